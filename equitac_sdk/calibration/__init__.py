@@ -1,0 +1,1 @@
+"""Normal-reconstructor calibration from ball presses of known radius."""

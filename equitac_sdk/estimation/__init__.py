@@ -1,0 +1,1 @@
+"""Normal map -> target in-hand yaw, run with onnxruntime."""

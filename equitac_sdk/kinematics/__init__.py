@@ -1,0 +1,1 @@
+"""Robot kinematics (Pinocchio): TCP frames, FK, IK, joint limits."""

@@ -1,0 +1,1 @@
+"""Tactile RGB -> surface normal map, run with onnxruntime."""

@@ -1,0 +1,1 @@
+"""Simulated tactile frames: object height maps rendered with Taxim."""

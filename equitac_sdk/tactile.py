@@ -1,0 +1,85 @@
+"""Tactile data that crosses stage boundaries: raw frames and normal maps.
+
+Colour order: the SDK takes RGB. OpenCV cameras deliver BGR; the sensor
+adapters convert (`cv2.cvtColor(img, cv2.COLOR_BGR2RGB)`), and
+`TactileFrame.from_bgr` does it for hand-written capture code.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from equitac_sdk.errors import FrameDtypeError, FrameShapeError, NonFiniteError
+
+
+def check_rgb_image(image, expected_hw=None, name="tactile frame"):
+    """Validate an (H, W, 3) uint8 RGB image; return it as an ndarray (no copy).
+
+    expected_hw: (H, W) in px the consumer was calibrated for, or None.
+    """
+    if not isinstance(image, np.ndarray):
+        raise FrameDtypeError(f"{name} is a {type(image).__name__}; expected a numpy.ndarray (H, W, 3) uint8")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise FrameShapeError(f"{name} has shape {image.shape}; expected (H, W, 3) RGB")
+    if image.dtype != np.uint8:
+        raise FrameDtypeError(f"{name} has dtype {image.dtype}; expected uint8 (0..255 RGB)")
+    if expected_hw is not None and tuple(image.shape[:2]) != tuple(expected_hw):
+        raise FrameShapeError(
+            f"{name} is {image.shape[0]}x{image.shape[1]} px; expected "
+            f"{expected_hw[0]}x{expected_hw[1]} px (the size the model was calibrated for)"
+        )
+    return image
+
+
+@dataclass(frozen=True)
+class TactileFrame:
+    """One tactile image with the time it was captured.
+
+    image: (H, W, 3) uint8, RGB. timestamp_s: time.monotonic() seconds at capture
+    (the same clock the corrector uses to reject stale frames).
+    """
+
+    image: np.ndarray
+    timestamp_s: float = field(default_factory=time.monotonic)
+
+    def __post_init__(self):
+        check_rgb_image(self.image)
+        if not np.isfinite(self.timestamp_s):
+            raise NonFiniteError(f"timestamp_s is {self.timestamp_s}; expected a finite time.monotonic() value")
+
+    @classmethod
+    def from_bgr(cls, image_bgr, timestamp_s=None):
+        """Build from an OpenCV (BGR) image; the stored image is RGB."""
+        check_rgb_image(image_bgr, name="BGR frame")
+        rgb = np.ascontiguousarray(image_bgr[..., ::-1])
+        return cls(rgb, time.monotonic() if timestamp_s is None else float(timestamp_s))
+
+
+@dataclass(frozen=True)
+class NormalMap:
+    """Per-pixel unit surface normals in the sensor frame.
+
+    normals: (H, W, 3) float32, (nx, ny, nz) with x along +W (image columns),
+    y up (along -H) and z out of the gel towards the camera; a flat gel is
+    (0, 0, 1). This y-up handedness is the one escnn's vector fields use, so
+    the channels feed the equivariant network without a sign flip.
+    contact_mask: (H, W) bool, pixels in contact. mm_per_px: pixel pitch.
+    """
+
+    normals: np.ndarray
+    contact_mask: np.ndarray
+    mm_per_px: float
+
+    def __post_init__(self):
+        n, m = self.normals, self.contact_mask
+        if n.ndim != 3 or n.shape[2] != 3:
+            raise FrameShapeError(f"normals have shape {n.shape}; expected (H, W, 3)")
+        if m.shape != n.shape[:2] or m.dtype != np.bool_:
+            raise FrameShapeError(f"contact_mask is {m.shape} {m.dtype}; expected {n.shape[:2]} bool")
+
+    @property
+    def contact_fraction(self) -> float:
+        """Fraction of pixels in contact, 0..1."""
+        return float(self.contact_mask.mean())

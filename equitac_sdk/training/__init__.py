@@ -1,0 +1,1 @@
+"""Training and export (torch, escnn). Never imported by the runtime path."""
