@@ -1,0 +1,69 @@
+"""Shared output of benchmarks: latency statistics, a printed table, optional JSON."""
+from __future__ import annotations
+
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def latency_stats_ms(samples_s) -> dict:
+    """p50 / p90 / p99 / mean / max in ms of a sequence of durations in s."""
+    ms = np.asarray(samples_s, dtype=np.float64) * 1e3
+    return {
+        "n": int(ms.size),
+        "p50_ms": float(np.percentile(ms, 50)),
+        "p90_ms": float(np.percentile(ms, 90)),
+        "p99_ms": float(np.percentile(ms, 99)),
+        "mean_ms": float(ms.mean()),
+        "max_ms": float(ms.max()),
+    }
+
+
+def time_call(fn, repeats: int, warmup: int = 5) -> dict:
+    """Run fn() warmup + repeats times; latency_stats_ms of the timed repeats."""
+    for _ in range(warmup):
+        fn()
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return latency_stats_ms(samples)
+
+
+def environment() -> dict:
+    """Where the figures were measured."""
+    import onnxruntime
+
+    return {
+        "date": time.strftime("%Y-%m-%d"),
+        "python": platform.python_version(),
+        "machine": platform.machine(),
+        "processor": platform.processor() or platform.machine(),
+        "numpy": np.__version__,
+        "onnxruntime": onnxruntime.__version__,
+    }
+
+
+def print_table(title: str, header: list, rows: list) -> None:
+    """Fixed-width table on stdout."""
+    cells = [[str(c) for c in header]] + [[f"{c:.2f}" if isinstance(c, float) else str(c) for c in r] for r in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    print(f"\n{title}")
+    for j, r in enumerate(cells):
+        print("  " + "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))))
+        if j == 0:
+            print("  " + "  ".join("-" * w for w in widths))
+
+
+def write_json(path, payload: dict) -> None:
+    """Write payload plus the environment to path (parents created)."""
+    if path is None:
+        return
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps({"environment": environment(), **payload}, indent=2))
+    print(f"wrote {p}")

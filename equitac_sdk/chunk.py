@@ -1,0 +1,204 @@
+"""Action chunks: m future TCP poses T_world_tcp in SE(3) plus gripper commands.
+
+An ActionChunk is immutable: constructors copy and validate, exporters return
+new arrays, and a corrected chunk is a new object. Formats (names accepted by
+`from_array` / `to_array`):
+
+=================  =========  ==============================================
+format             width      layout per step
+=================  =========  ==============================================
+"matrix"           (4, 4)     homogeneous T_world_tcp
+"pos_quat_xyzw"    7          x y z [m], qx qy qz qw (w >= 0 on export)
+"pos_quat_wxyz"    7          x y z [m], qw qx qy qz (w >= 0 on export)
+"pos_axis_angle"   6          x y z [m], rx ry rz [rad]: UR / RTDE pose
+"pos_rot6d"        9          x y z [m], first two columns of R (col by col)
+=================  =========  ==============================================
+
+Joint-space chunks go through a kinematics object (`from_joint_positions`,
+`to_joint_positions`), see equitac_sdk.kinematics.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from equitac_sdk.errors import ChunkError, UnknownFormatError
+from equitac_sdk.geometry import se3
+
+POSE_FORMATS = {
+    "matrix": (4, 4),
+    "pos_quat_xyzw": (7,),
+    "pos_quat_wxyz": (7,),
+    "pos_axis_angle": (6,),
+    "pos_rot6d": (9,),
+}
+
+
+def _readonly(a):
+    a = np.array(a, dtype=np.float64, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+def _check_format(fmt):
+    if fmt not in POSE_FORMATS:
+        raise UnknownFormatError(f"unknown pose format {fmt!r}; expected one of {sorted(POSE_FORMATS)}")
+    return POSE_FORMATS[fmt]
+
+
+def poses_from_array(array, fmt: str) -> np.ndarray:
+    """(m, *width) array in `fmt` -> (m, 4, 4) float64 T_world_tcp (validated)."""
+    width = _check_format(fmt)
+    a = np.asarray(array, dtype=np.float64)
+    if a.ndim != 1 + len(width) or a.shape[1:] != width or a.shape[0] == 0:
+        raise ChunkError(f"{fmt} poses have shape {a.shape}; expected (m, {', '.join(map(str, width))}) with m >= 1")
+    se3.check_finite(f"{fmt} poses", a)
+    if fmt == "matrix":
+        T = a.copy()
+    else:
+        p = a[:, :3]
+        if fmt == "pos_quat_xyzw":
+            R = se3.quat_xyzw_to_matrix(a[:, 3:7])
+        elif fmt == "pos_quat_wxyz":
+            R = se3.quat_xyzw_to_matrix(a[:, [4, 5, 6, 3]])
+        elif fmt == "pos_axis_angle":
+            R = se3.axis_angle_to_matrix(a[:, 3:6])
+        else:
+            R = se3.rot6d_to_matrix(a[:, 3:9])
+        T = se3.homogeneous(R, p)
+    se3.check_transforms(f"{fmt} poses", T)
+    return T
+
+
+def poses_to_array(T, fmt: str) -> np.ndarray:
+    """(m, 4, 4) T_world_tcp -> new (m, *width) float64 array in `fmt`."""
+    _check_format(fmt)
+    T = np.asarray(T, dtype=np.float64)
+    if fmt == "matrix":
+        return T.copy()
+    p, R = T[:, :3, 3], T[:, :3, :3]
+    if fmt == "pos_quat_xyzw":
+        return np.concatenate([p, se3.matrix_to_quat_xyzw(R)], -1)
+    if fmt == "pos_quat_wxyz":
+        q = se3.matrix_to_quat_xyzw(R)
+        return np.concatenate([p, q[:, 3:4], q[:, :3]], -1)
+    if fmt == "pos_axis_angle":
+        return np.concatenate([p, se3.matrix_to_axis_angle(R)], -1)
+    return np.concatenate([p, se3.matrix_to_rot6d(R)], -1)
+
+
+@dataclass(frozen=True, eq=False)
+class ActionChunk:
+    """m steps of (T_world_tcp, gripper command).
+
+    T_world_tcp: (m, 4, 4) float64, the TCP (fingertip/sensor centre) pose in the
+    world (robot base) frame, m. gripper: (m,) float64 command in the base
+    policy's own units (passed through untouched). Both are read-only copies.
+    """
+
+    T_world_tcp: np.ndarray
+    gripper: np.ndarray
+
+    def __post_init__(self):
+        T = np.asarray(self.T_world_tcp)
+        if T.ndim != 3 or T.shape[1:] != (4, 4) or T.shape[0] == 0:
+            raise ChunkError(f"T_world_tcp has shape {T.shape}; expected (m, 4, 4) with m >= 1")
+        se3.check_transforms("T_world_tcp", T)
+        g = np.asarray(self.gripper, dtype=np.float64)
+        if g.shape != (T.shape[0],):
+            raise ChunkError(f"gripper has shape {g.shape}; expected ({T.shape[0]},), one command per step")
+        se3.check_finite("gripper", g)
+        object.__setattr__(self, "T_world_tcp", _readonly(T))
+        object.__setattr__(self, "gripper", _readonly(g))
+
+    # -- constructors ----------------------------------------------------------------
+    @classmethod
+    def from_array(cls, poses, fmt: str = "matrix", gripper=None) -> "ActionChunk":
+        """From (m, width) poses in one of POSE_FORMATS; gripper (m,) or None (zeros)."""
+        T = poses_from_array(poses, fmt)
+        return cls(T, np.zeros(len(T)) if gripper is None else gripper)
+
+    @classmethod
+    def from_matrices(cls, T_world_tcp, gripper=None) -> "ActionChunk":
+        return cls.from_array(T_world_tcp, "matrix", gripper)
+
+    @classmethod
+    def from_pos_quat(cls, position_m, quat, order: str = "xyzw", gripper=None) -> "ActionChunk":
+        """position_m (m, 3); quat (m, 4) in `order` "xyzw" (ROS, scipy) or "wxyz" (Eigen, MuJoCo)."""
+        if order not in ("xyzw", "wxyz"):
+            raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
+        return cls.from_array(np.concatenate([np.asarray(position_m, float), np.asarray(quat, float)], -1),
+                              f"pos_quat_{order}", gripper)
+
+    @classmethod
+    def from_pos_axis_angle(cls, poses, gripper=None) -> "ActionChunk":
+        """UR / RTDE poses (m, 6): [x, y, z, rx, ry, rz] in m and rad."""
+        return cls.from_array(poses, "pos_axis_angle", gripper)
+
+    @classmethod
+    def from_pos_rot6d(cls, position_m, rot6d, gripper=None) -> "ActionChunk":
+        return cls.from_array(np.concatenate([np.asarray(position_m, float), np.asarray(rot6d, float)], -1),
+                              "pos_rot6d", gripper)
+
+    @classmethod
+    def from_joint_positions(cls, q, kinematics, gripper=None) -> "ActionChunk":
+        """Joint positions (m, nq) rad -> TCP poses by forward kinematics."""
+        q = np.asarray(q, dtype=np.float64)
+        if q.ndim != 2 or q.shape[0] == 0:
+            raise ChunkError(f"joint chunk has shape {q.shape}; expected (m, nq) with m >= 1")
+        return cls(kinematics.forward_kinematics_batch(q), np.zeros(len(q)) if gripper is None else gripper)
+
+    # -- exporters -------------------------------------------------------------------
+    def to_array(self, fmt: str = "matrix") -> np.ndarray:
+        return poses_to_array(self.T_world_tcp, fmt)
+
+    def to_matrices(self) -> np.ndarray:
+        return self.to_array("matrix")
+
+    def to_pos_quat(self, order: str = "xyzw"):
+        """(position_m (m, 3), quat (m, 4) in `order`, w >= 0)."""
+        if order not in ("xyzw", "wxyz"):
+            raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
+        a = self.to_array(f"pos_quat_{order}")
+        return a[:, :3], a[:, 3:]
+
+    def to_pos_axis_angle(self) -> np.ndarray:
+        return self.to_array("pos_axis_angle")
+
+    def to_pos_rot6d(self):
+        a = self.to_array("pos_rot6d")
+        return a[:, :3], a[:, 3:]
+
+    def to_joint_positions(self, kinematics, q_seed):
+        """IK of every step, each seeded from the previous solution.
+
+        Returns (q (m, nq), results) where results are the kinematics' per-step
+        IK reports; callers must check `all(r.success and r.within_limits ...)`
+        before sending (see correction.joint_space for the checked path).
+        """
+        results = kinematics.inverse_kinematics_chunk(self.T_world_tcp, np.asarray(q_seed, dtype=np.float64))
+        return np.stack([r.q for r in results]), results
+
+    # -- utilities ---------------------------------------------------------------------
+    def __len__(self) -> int:
+        return self.T_world_tcp.shape[0]
+
+    def __getitem__(self, index) -> "ActionChunk":
+        """Steps as a new chunk: chunk[k:] is the part not yet executed."""
+        if not isinstance(index, slice):
+            i = range(len(self))[index]
+            index = slice(i, i + 1)
+        return ActionChunk(self.T_world_tcp[index], self.gripper[index])
+
+    def with_poses(self, T_world_tcp) -> "ActionChunk":
+        """Same gripper commands, new poses (validated)."""
+        return ActionChunk(T_world_tcp, self.gripper)
+
+    def equals(self, other: "ActionChunk") -> bool:
+        """Bit-for-bit equality of poses and gripper commands."""
+        return (
+            isinstance(other, ActionChunk)
+            and np.array_equal(self.T_world_tcp, other.T_world_tcp)
+            and np.array_equal(self.gripper, other.gripper)
+        )
