@@ -16,7 +16,7 @@ echo "[setup] creating/updating .venv (first run installs torch, escnn, pinocchi
 .venv/bin/python -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
 .venv/bin/python -m pip install --quiet -r requirements/dev.txt
 .venv/bin/python -m pip install --quiet --no-deps escnn==1.0.11
-.venv/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+.venv/bin/python -m pip install --quiet --no-deps -e .
 rm -f .venv/.equitac-setup-*
 touch "$stamp"
 echo "[setup] .venv ready"
