@@ -83,7 +83,7 @@ class TactileCorrector:
 
     def __init__(self, reconstructor: NormalReconstructor, estimator: YawEstimator,
                  config: CorrectorConfig | None = None, residual_policy: ResidualPolicy | None = None,
-                 clock=time.monotonic):
+                 clock=time.monotonic, provenance=None):
         self.config = config if config is not None else CorrectorConfig()
         if not isinstance(self.config, CorrectorConfig):
             raise ConfigError(f"config is a {type(self.config).__name__}; expected a CorrectorConfig")
@@ -96,6 +96,7 @@ class TactileCorrector:
         self.residual_policy = residual_policy or ProportionalResidual(
             self.config.k_p, self.config.max_step_rad, self.config.max_rate_rad_s)
         self._clock = clock
+        self.provenance = provenance  # e.g. the BundleManifest it was loaded from
         self.reset()
 
     @classmethod

@@ -1,0 +1,171 @@
+"""Train the yaw estimator from a handful of canonical-orientation frames.
+
+The paper trains on a single object orientation and relies on equivariance
+(plus rotation augmentation, to cover the gaps of the discretised C8) for all
+others. Here: n (3-10 typical) frames, each with its label alpha_t (0 for a
+canonical frame), are squared once by estimation.preprocess (the runtime's own
+code), then every step draws a batch with replacement, rotates each sample by a
+uniform angle (if augment) and shifts it a few px, and regresses the
+double-angle vector with a mean squared error (targets on the unit circle, so
+the output norm learns to be ~1 on seen geometry: the runtime's confidence).
+
+Reproducible: one numpy Generator and torch.manual_seed from config.seed; with
+threads=1 the same config gives bit-identical weights.
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable
+
+import numpy as np
+import torch
+from pydantic import BaseModel
+
+from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError
+from equitac_sdk.estimation.preprocess import square_normals, square_rgb01
+from equitac_sdk.geometry.so2 import decode_double_angle, wrap_to_half_pi
+from equitac_sdk.training.augmentation import (augment_batch, background_rgb, rotate_label,
+                                               sample_augmentation)
+from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+from equitac_sdk.training.estimator_net import build_estimator_net, count_parameters
+
+UNIT_NORM_TOLERANCE = 0.05
+
+
+class EpochRecord(BaseModel):
+    epoch: int
+    loss: float
+    lr: float
+    elapsed_s: float
+
+
+class TrainingLog(BaseModel):
+    """What a run did. rotation_sweep_error_deg: mean |alpha error| over the training frames each
+    rotated to `sweep_angles` evenly spaced angles (a self-consistency check, not a test set)."""
+
+    config: EstimatorTrainConfig
+    n_frames: int
+    parameter_count: int
+    epochs: list[EpochRecord]
+    train_seconds: float
+    sweep_angles: int
+    rotation_sweep_error_deg: float | None
+
+
+def _validate(fields, alpha_t_rad, input_kind):
+    if not isinstance(fields, np.ndarray):
+        raise FrameDtypeError(f"fields is a {type(fields).__name__}; expected a numpy.ndarray (n, H, W, 3)")
+    if fields.ndim != 4 or fields.shape[3] != 3 or fields.shape[0] < 1:
+        raise FrameShapeError(f"fields have shape {fields.shape}; expected (n, H, W, 3) with n >= 1")
+    if not np.issubdtype(fields.dtype, np.floating):
+        raise FrameDtypeError(f"fields have dtype {fields.dtype}; expected float32 "
+                              "(unit normals, or RGB scaled to [0, 1] for input_kind 'rgb')")
+    if not np.all(np.isfinite(fields)):
+        raise NonFiniteError("fields contain NaN or Inf; expected finite values")
+    alpha = np.asarray(alpha_t_rad, dtype=np.float64)
+    if alpha.shape != (fields.shape[0],):
+        raise InputError(f"alpha_t_rad has shape {alpha.shape}; expected ({fields.shape[0]},), one label per frame")
+    if not np.all(np.isfinite(alpha)):
+        raise NonFiniteError("alpha_t_rad contains NaN or Inf; expected finite angles in rad")
+    if input_kind == "normals":
+        dev = float(np.abs(np.linalg.norm(fields, axis=-1) - 1.0).max())
+        if dev > UNIT_NORM_TOLERANCE:
+            raise InputError(f"fields deviate from unit length by up to {dev:.3f}; expected unit normals "
+                             f"(tolerance {UNIT_NORM_TOLERANCE}) for input_kind 'normals'")
+    else:
+        if fields.min() < 0.0 or fields.max() > 1.0:
+            raise InputError(f"RGB fields span [{fields.min():.3f}, {fields.max():.3f}]; expected values in [0, 1]")
+    return wrap_to_half_pi(alpha)
+
+
+def square_fields(fields: np.ndarray, input_px: int, input_kind: str) -> np.ndarray:
+    """(n, H, W, 3) -> (n, S, S, 3) float32 through the runtime preprocessing."""
+    fn = square_normals if input_kind == "normals" else square_rgb01
+    return np.stack([fn(f, input_px) for f in fields])
+
+
+def _lr_at(step, total, cfg):
+    """Cosine decay from lr to lr * final_lr_fraction."""
+    frac = cfg.final_lr_fraction + (1 - cfg.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * step / max(total, 1)))
+    return cfg.lr * frac
+
+
+def rotation_sweep_error_deg(model, squares, alpha, input_kind, fills, n_angles: int) -> float:
+    """Mean absolute decoded-yaw error (deg) over every frame rotated to n_angles angles k * 2 pi / n."""
+    angles = np.arange(n_angles) * (2 * np.pi / n_angles)
+    errs = []
+    model.eval()
+    with torch.no_grad():
+        for i in range(squares.shape[0]):
+            x, _ = augment_batch(np.repeat(squares[i:i + 1], n_angles, 0), np.full(n_angles, alpha[i]), angles,
+                                 np.zeros((n_angles, 2), int), input_kind,
+                                 None if fills is None else np.repeat(fills[i:i + 1], n_angles, 0))
+            pred = decode_double_angle(model(torch.from_numpy(x)).numpy())
+            truth = rotate_label(alpha[i], angles)
+            errs.append(np.abs(wrap_to_half_pi(pred - truth)))
+    return float(np.degrees(np.concatenate(errs).mean()))
+
+
+def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfig | None = None,
+                    progress: Callable[[str], None] | None = print, sweep_angles: int = 16):
+    """Train an estimator.
+
+    fields: (n, H, W, 3) float32 canonical frames (unit normals in the sensor frame,
+        or RGB in [0, 1] for config.input_kind "rgb"); any H, W (centre-cropped, resized).
+    alpha_t_rad: (n,) target yaw of each frame in rad (0 for canonical frames).
+    progress: called with one line per epoch (None: silent).
+    sweep_angles: rotations per frame for the final self-check (0 to skip).
+    Returns (model in eval mode, TrainingLog). The inputs are not modified.
+    """
+    cfg = config if config is not None else EstimatorTrainConfig()
+    alpha = _validate(fields, alpha_t_rad, cfg.input_kind)
+    arch = cfg.arch
+    squares = square_fields(fields, arch.input_px, cfg.input_kind)
+    fills = np.stack([background_rgb(s) for s in squares]) if cfg.input_kind == "rgb" else None
+
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(cfg.threads)
+    try:
+        rng = np.random.default_rng(cfg.seed)
+        model = build_estimator_net(arch, cfg.variant, cfg.input_kind, seed=cfg.seed)
+        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        total = cfg.epochs * cfg.steps_per_epoch
+        records = []
+        t0 = time.perf_counter()
+        step = 0
+        for epoch in range(1, cfg.epochs + 1):
+            model.train()
+            losses = []
+            for _ in range(cfg.steps_per_epoch):
+                lr = _lr_at(step, total, cfg)
+                for g in opt.param_groups:
+                    g["lr"] = lr
+                idx = rng.integers(0, squares.shape[0], size=cfg.batch_size)
+                angles, shifts = sample_augmentation(rng, cfg.batch_size, cfg.augment, cfg.max_shift_px)
+                x, target = augment_batch(squares[idx], alpha[idx], angles, shifts, cfg.input_kind,
+                                          None if fills is None else fills[idx])
+                y = model(torch.from_numpy(x))
+                loss = ((y - torch.from_numpy(target)) ** 2).sum(dim=1).mean()
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                losses.append(float(loss))
+                step += 1
+            rec = EpochRecord(epoch=epoch, loss=float(np.mean(losses)), lr=lr, elapsed_s=time.perf_counter() - t0)
+            records.append(rec)
+            if progress is not None:
+                progress(f"epoch {epoch}/{cfg.epochs}  loss {rec.loss:.4f}  lr {lr:.2e}  {rec.elapsed_s:.1f} s")
+        train_s = time.perf_counter() - t0
+        model.eval()
+        sweep = None
+        if sweep_angles > 0:
+            sweep = rotation_sweep_error_deg(model, squares, alpha, cfg.input_kind, fills, sweep_angles)
+            if progress is not None:
+                progress(f"rotation sweep ({sweep_angles} angles/frame): mean |error| {sweep:.2f} deg")
+    finally:
+        torch.set_num_threads(old_threads)
+    log = TrainingLog(config=cfg, n_frames=int(squares.shape[0]), parameter_count=count_parameters(model),
+                      epochs=records, train_seconds=train_s, sweep_angles=sweep_angles,
+                      rotation_sweep_error_deg=sweep)
+    return model, log
