@@ -59,9 +59,10 @@ def read_manifest(path) -> tuple[Path, BundleManifest]:
         raise ModelMetadataError(f"{manifest_path} does not match the bundle manifest: {exc}") from exc
 
 
-def load_bundle(path=None, **corrector_overrides):
+def load_bundle(path=None, clock=None, **corrector_overrides):
     """Build a TactileCorrector from a bundle folder (default: the shipped one).
 
+    clock: monotonic seconds for stale-frame and rate checks (default time.monotonic).
     corrector_overrides: CorrectorConfig fields to change, e.g. k_p=0.3.
     """
     from equitac_sdk.correction.corrector import TactileCorrector
@@ -80,7 +81,8 @@ def load_bundle(path=None, **corrector_overrides):
         raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "
                                  f"{tuple(reconstructor.input_hw_px)} px")
     estimator = OnnxYawEstimator(folder / manifest.estimator_file)
-    return TactileCorrector(reconstructor, estimator, config, provenance=manifest)
+    extra = {} if clock is None else {"clock": clock}
+    return TactileCorrector(reconstructor, estimator, config, provenance=manifest, **extra)
 
 
 def _same_aspect(a, b) -> bool:

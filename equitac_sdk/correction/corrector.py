@@ -100,11 +100,14 @@ class TactileCorrector:
         self.reset()
 
     @classmethod
-    def from_bundle(cls, path=None, **overrides) -> "TactileCorrector":
-        """Load reconstructor + estimator + config from a bundle (default: the shipped one)."""
+    def from_bundle(cls, path=None, clock=None, **overrides) -> "TactileCorrector":
+        """Load reconstructor + estimator + config from a bundle (default: the shipped one).
+
+        overrides: CorrectorConfig fields, e.g. from_bundle(k_p=0.3).
+        """
         from equitac_sdk.bundle import load_bundle
 
-        return load_bundle(path, **overrides)
+        return load_bundle(path, clock=clock, **overrides)
 
     # -- state ---------------------------------------------------------------------
     @property
