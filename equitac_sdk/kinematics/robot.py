@@ -215,12 +215,8 @@ class RobotKinematics:
         if a.shape != (4, 4):
             raise RotationError(f"{name} has shape {a.shape}; expected (4, 4)")
         se3.check_transforms(name, a)
-        U, _, Vt = np.linalg.svd(a[:3, :3])
-        R = U @ Vt
-        if np.linalg.det(R) < 0:  # cannot happen after check_transforms; kept for safety
-            U[:, -1] *= -1
-            R = U @ Vt
-        return pin.SE3(R, a[:3, 3].copy())
+        U, _, Vt = np.linalg.svd(a[:3, :3])  # det(U Vt) = +1: det(R) is within 1e-6 of 1
+        return pin.SE3(U @ Vt, a[:3, 3].copy())
 
     # -- joint limits --------------------------------------------------------------------------
     def within_joint_limits(self, q) -> bool:
@@ -244,7 +240,10 @@ class RobotKinematics:
         Limits are not checked here (FK is defined everywhere); call
         check_joint_limits when q is a command.
         """
-        return self.frame_placement(q, TCP_FRAME_NAME)
+        a = self._joint_vector(q)
+        model, data = self._model, self._data()
+        pin.forwardKinematics(model, data, a)
+        return np.array(pin.updateFramePlacement(model, data, self._tcp_frame_id).homogeneous)
 
     def forward_kinematics_batch(self, q) -> np.ndarray:
         """q (m, nq) rad -> T_world_tcp (m, 4, 4) float64, new array."""
@@ -274,7 +273,7 @@ class RobotKinematics:
         position_tol_m: float = 1e-7,
         rotation_tol_rad: float = 1e-7,
         max_iterations: int = 100,
-        damping: float = 1e-6,
+        damping: float = 1e-2,
         max_step_rad: float = 0.5,
         clip_to_limits: bool = True,
         raise_on_failure: bool = False,
@@ -282,10 +281,11 @@ class RobotKinematics:
         """Joint positions that put the TCP at T_world_tcp, found near q_seed.
 
         T_world_tcp: (4, 4) rigid transform, m. q_seed: (nq,) rad, normally the
-        current joints: the solver converges to the solution nearest the seed,
+        current joints: the solver converges, as a rule, to a solution near the seed,
         which keeps the arm on its current branch (elbow up/down, wrist flip)
         and, with UR's +-2 pi joints, on the same turn.
-        damping: initial Levenberg-Marquardt damping lambda (>= 0).
+        damping: Levenberg-Marquardt tau (>= 0): the initial lambda is
+        damping * max_j |J[:, j]|^2; 0 starts from plain Gauss-Newton steps.
         max_step_rad: largest joint change per iteration.
         clip_to_limits: project every iterate onto the joint limits (then q is
         always within limits); if False, limits are only reported.

@@ -23,7 +23,7 @@ from equitac_sdk.geometry import se3
 
 # Nominal GelSight Mini centre on a Robotiq 2F-85 gripper (see TcpConfig).
 _DEFAULT_TRANSLATION_M = (0.0, 0.0, 0.15)
-_DEFAULT_RPY_RAD = (-math.pi / 2, 0.0, 0.0)
+_DEFAULT_RPY_RAD = (math.pi / 2, 0.0, 0.0)
 
 
 class TcpConfig(BaseModel):
@@ -35,11 +35,15 @@ class TcpConfig(BaseModel):
 
     The defaults assume a Robotiq 2F-85 on the UR flange whose fingers close
     along tool0's y axis, with a GelSight Mini as the pad of the finger on the
-    -y side: the sensor centre lies on the flange axis, nominally 0.15 m out
-    along tool0 z, and its gel faces +y. rpy (-pi/2, 0, 0) gives TCP z = tool0 +y
-    (the finger normal), TCP x = tool0 x, TCP y = tool0 -z (back toward the
-    flange). 0.15 m is a rounded nominal figure, not a measurement: measure
-    your own mount (e.g. the UR pendant's TCP wizard) before running on a robot.
+    -y side (its gel faces +y, its camera sits behind the gel at -y). The TCP
+    lies on the flange axis between the pads (the paper's "centre of the
+    gripper fingertips"), nominally 0.15 m out along tool0 z.
+    TCP z is the finger normal oriented like the sensor frame's z (from the gel
+    toward the sensor's camera, docs/frames.md), i.e. tool0 -y, so that
+    CorrectorConfig.yaw_sign = +1 holds: rpy (pi/2, 0, 0) gives TCP x = tool0 x,
+    TCP y = tool0 z (toward the fingertips), TCP z = tool0 -y. 0.15 m is a
+    rounded nominal figure, not a measurement: measure your own mount (e.g. the
+    UR pendant's TCP wizard) before running on a robot.
 
     `TcpConfig.identity()` puts the TCP on the flange (T_tool0_tcp = I), which is
     what a pose stream in UR tool0 coordinates needs. Invalid fields raise
