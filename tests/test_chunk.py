@@ -95,3 +95,18 @@ def test_bad_chunks_raise_typed_errors():
         ActionChunk.from_pos_quat(np.zeros((1, 3)), np.array([[0, 0, 0, 1.0]]), order="zyxw")
     with pytest.raises(NonFiniteError):
         ActionChunk.from_matrices(good, np.full(len(good), np.inf))
+
+
+def test_joint_chunks_round_trip_through_real_ur5_kinematics():
+    from equitac_sdk.kinematics import RobotKinematics
+
+    kin = RobotKinematics.ur5()
+    q0 = np.array([0.1, -1.8, 1.7, -1.5, -1.6, 0.2])
+    q = q0 + np.linspace(0, 0.2, 12)[:, None] * np.array([1, 0.5, -0.5, 0.3, 0.2, -0.4])
+    chunk = ActionChunk.from_joint_positions(q, kin)
+    np.testing.assert_allclose(chunk.T_world_tcp[3], kin.forward_kinematics(q[3]), atol=1e-12)
+    q_back, reports = chunk.to_joint_positions(kin, q0)
+    assert all(r.success and r.within_limits for r in reports)
+    # IK converges to 1e-7 m / rad (its tolerance), far inside the 1e-5 m / 1e-4 rad requirement
+    np.testing.assert_allclose(ActionChunk.from_joint_positions(q_back, kin).T_world_tcp, chunk.T_world_tcp, atol=1e-6)
+    np.testing.assert_allclose(q_back, q, atol=1e-6)  # same branch: seeded from the previous step
