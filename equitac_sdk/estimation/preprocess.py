@@ -65,12 +65,13 @@ def square_normals(normals: np.ndarray, input_px: int) -> np.ndarray:
     """
     s = _check_input_px(input_px)
     _check_hw3_float(normals, "normal map")
-    out = _resize_square(normals, s)
-    norm = np.linalg.norm(out, axis=-1, keepdims=True)
-    flat = norm[..., 0] < 1e-6
-    out = out / np.maximum(norm, 1e-6)
-    out[flat] = (0.0, 0.0, 1.0)
-    return out.astype(np.float32, copy=False)
+    out = _resize_square(normals, s)  # a new float32 array, safe to write
+    norm = np.sqrt(np.einsum("ijk,ijk->ij", out, out))
+    flat = norm < 1e-6
+    out /= np.maximum(norm, np.float32(1e-6))[..., None]
+    if flat.any():
+        out[flat] = (0.0, 0.0, 1.0)
+    return out
 
 
 def normals_to_input(normals: np.ndarray, input_px: int) -> np.ndarray:

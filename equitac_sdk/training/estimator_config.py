@@ -7,12 +7,14 @@ Presets
 -------
 reference
     The paper's network: 240 px input, four C8 blocks of 16/32/64/128 regular
-    fields. About 0.5 s a frame on one CPU core (CONTEXT.md): an offline model.
+    fields (the paper does not state kernel sizes; 7 px then 5 px here).
+    About 0.7 s a frame on one CPU core here: an offline model.
 fast
     The real-time CPU preset. Chosen by measuring onnxruntime at one thread
-    (docs/estimator.md, "Choosing the fast preset"): 64 px input and 4/8/16/32
-    regular fields. The input side must be a multiple of 2**len(widths) so every
-    2x max-pool sees an even size and 90 deg rotations stay exact.
+    (docs/estimator.md, "Choosing the fast preset"): 96 px input, 4/8/16/32
+    regular fields, a 5 px first kernel and 3 px kernels after it (~3.3 ms p50).
+    The input side must be a multiple of 2**len(widths) so every 2x max-pool
+    sees an even size and 90 deg rotations stay exact.
 """
 from __future__ import annotations
 
@@ -72,7 +74,7 @@ class EstimatorArchitecture(BaseModel):
 
 ESTIMATOR_PRESETS: dict[str, EstimatorArchitecture] = {
     "reference": EstimatorArchitecture(input_px=240, widths=(16, 32, 64, 128), kernel_px=(7, 5, 5, 5)),
-    "fast": EstimatorArchitecture(input_px=64, widths=(4, 8, 16, 32), kernel_px=(5, 5, 5, 5)),
+    "fast": EstimatorArchitecture(input_px=96, widths=(4, 8, 16, 32), kernel_px=(5, 3, 3, 3)),
 }
 
 
@@ -107,7 +109,7 @@ class EstimatorTrainConfig(BaseModel):
     input_kind: InputKind = "normals"
     augment: bool = True
     max_shift_px: int = Field(default=3, ge=0)
-    epochs: int = Field(default=30, gt=0)
+    epochs: int = Field(default=20, gt=0)
     steps_per_epoch: int = Field(default=20, gt=0)
     batch_size: int = Field(default=16, gt=0)
     lr: float = Field(default=3e-3, gt=0)

@@ -150,7 +150,7 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
                 opt.zero_grad()
                 loss.backward()
                 opt.step()
-                losses.append(float(loss))
+                losses.append(float(loss.detach()))
                 step += 1
             rec = EpochRecord(epoch=epoch, loss=float(np.mean(losses)), lr=lr, elapsed_s=time.perf_counter() - t0)
             records.append(rec)
