@@ -1,0 +1,65 @@
+"""Calibration settings (validated once, at the CLI / API boundary)."""
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+
+class CalibrationConfig(BaseModel):
+    """How the per-pixel MLP (R, G, B, U, V) -> (gx, gy) is trained.
+
+    hidden_sizes: widths of the hidden layers (ReLU). On the GelSight pack,
+    (16, 16) / (32, 32) / (32, 32, 32) / (64, 64) gave about 6.0 / 5.6 / 5.2 /
+    5.1 deg held-out error; the runtime evaluates the MLP on the contact's
+    bounding box only, so the 3-layer default stays ~1 ms for a press.
+    holdout_every: every k-th press (indices k-1, 2k-1, ...) is held out whole
+    and never trained on; 0 holds out nothing.
+    scales: downsampling factors of the training images; 2 adds the 2x-area-
+    averaged presses the runtime sees at 240x320.
+    flat_margin: flat (zero-gradient) samples are taken farther than
+    flat_margin * contact radius from the centre; the ring in between (gel
+    shading, shadow) has no known geometry and is not trained on.
+    loss: "normal" compares unit normals (bounded, weights every pixel by its
+    angular error, the figure reported) or "gradient" (MSE of gx, gy).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    hidden_sizes: tuple[int, ...] = (32, 32, 32)
+    epochs: int = Field(60, ge=1)
+    batch_size: int = Field(4096, ge=16)
+    learning_rate: float = Field(3e-3, gt=0.0)
+    weight_decay: float = Field(0.0, ge=0.0)
+    loss: Literal["normal", "gradient"] = "normal"
+    holdout_every: int = Field(6, ge=0)
+    scales: tuple[int, ...] = (1, 2)
+    contact_samples_per_press: int = Field(10000, ge=10)
+    flat_samples_per_press: int = Field(3000, ge=0)
+    flat_margin: float = Field(1.5, ge=1.0)
+    use_labels: bool = True  # use a data pack's labelled circles (else detect them)
+    seed: int = 0
+    threads: int = Field(1, ge=1)
+
+    @field_validator("hidden_sizes")
+    @classmethod
+    def _hidden(cls, v):
+        if not v or any(h < 1 or h > 512 for h in v):
+            raise ValueError(f"hidden_sizes {v}: expected 1..8 layers of 1..512 units")
+        if len(v) > 8:
+            raise ValueError(f"hidden_sizes {v}: at most 8 layers")
+        return tuple(v)
+
+    @field_validator("scales")
+    @classmethod
+    def _scales(cls, v):
+        if not v or any(s < 1 or s > 8 for s in v):
+            raise ValueError(f"scales {v}: expected integers 1..8")
+        return tuple(v)
+
+
+def holdout_indices(n_presses: int, holdout_every: int) -> list[int]:
+    """Indices of the held-out presses: every holdout_every-th, spread over the recording."""
+    if holdout_every <= 0:
+        return []
+    return [i for i in range(n_presses) if i % holdout_every == holdout_every - 1]

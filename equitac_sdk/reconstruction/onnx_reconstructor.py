@@ -1,0 +1,211 @@
+"""Tactile RGB frame -> NormalMap with the calibrated MLP, run by onnxruntime.
+
+Per frame (numpy + OpenCV around one onnxruntime call; no torch):
+1. check the frame ((H, W, 3) uint8 RGB, the calibration's aspect) and resize
+   it to the output size (area averaging);
+2. features = [frame - background (uint8 levels, RGB), U, V] into a buffer
+   whose U, V channels were filled once per output size;
+3. the contact mask (reconstruction.contact) from the colour difference;
+4. the ONNX graph maps every pixel to its unit normal in the sensor frame
+   (x along +W, y UP, z towards the camera; see reconstruction.gradients).
+   Outside the mask the normals are the flat (0, 0, 1) (unless the mask config
+   says otherwise), so the graph runs only on the mask's bounding box: a
+   typical press costs a fraction of a full frame.
+
+The background defaults to the calibration background stored in the model and
+is replaced by `set_background` with a frame captured on the user's sensor.
+An instance keeps scratch buffers: use one per thread.
+"""
+from __future__ import annotations
+
+import copy
+from importlib import resources
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from equitac_sdk.errors import BackgroundMissingError, FrameShapeError, ModelFileError, ModelMetadataError
+from equitac_sdk.onnx_model import load_onnx_model
+from equitac_sdk.reconstruction.background import decode_background_png
+from equitac_sdk.reconstruction.contact import ContactMaskConfig, contact_mask, difference_magnitude
+from equitac_sdk.reconstruction.resolution import (check_same_aspect, mm_per_px_at, normalised_pixel_coordinates,
+                                                   resize_image)
+from equitac_sdk.tactile import NormalMap, check_rgb_image
+
+MODEL_KIND = "normal_reconstructor"
+RECONSTRUCTOR_VERSION = 1
+FEATURES = "dR,dG,dB,U,V"  # colour difference in uint8 levels (RGB), pixel centre in (-1, 1)
+REQUIRED_KEYS = ("reconstructor_version", "input_hw_px", "mm_per_px", "features", "calibration_id", "contact_mask")
+DEFAULT_MODEL_FILE = "reconstructor_gelsight.onnx"
+FLAT_NORMAL = np.array([0.0, 0.0, 1.0], dtype=np.float32)
+
+
+def default_reconstructor_path() -> Path:
+    """Path of the shipped GelSight calibration (equitac_sdk/assets/reconstructor_gelsight.onnx)."""
+    return Path(str(resources.files("equitac_sdk") / "assets" / DEFAULT_MODEL_FILE))
+
+
+def _validate_metadata(meta: dict, path: str) -> None:
+    version = meta["reconstructor_version"]
+    if version != RECONSTRUCTOR_VERSION:
+        raise ModelMetadataError(f"{path} is reconstructor version {version!r}; this SDK runs version "
+                                 f"{RECONSTRUCTOR_VERSION} (re-export it with `equitac calibrate`)")
+    if meta["features"] != FEATURES:
+        raise ModelMetadataError(f"{path} takes features {meta['features']!r}; expected {FEATURES!r}")
+    hw = meta["input_hw_px"]
+    if not (isinstance(hw, list) and len(hw) == 2 and all(isinstance(v, int) and v > 0 for v in hw)):
+        raise ModelMetadataError(f"{path}: input_hw_px is {hw!r}; expected [H, W] positive integers")
+    mm = meta["mm_per_px"]
+    if not (isinstance(mm, (int, float)) and 0 < mm < 10):
+        raise ModelMetadataError(f"{path}: mm_per_px is {mm!r}; expected a pitch in (0, 10) mm/px")
+
+
+class OnnxNormalReconstructor:
+    """NormalReconstructor running an exported calibration with onnxruntime.
+
+    model_path: ONNX file written by `equitac calibrate` (kind normal_reconstructor).
+    background: (H, W, 3) uint8 RGB no-contact frame of the calibration's aspect;
+    None uses the background stored in the model.
+    output_hw_px: (h, w) of the returned NormalMap (same aspect); frames are
+    resized to it, e.g. a 240x320 frame reconstructed at 120x160 for speed.
+    None: the size of each frame.
+    intra_op_threads: onnxruntime threads (1 for predictable latency).
+    contact_config: overrides the contact-mask settings stored in the model.
+    """
+
+    def __init__(self, model_path, *, background=None, output_hw_px=None, intra_op_threads: int = 1,
+                 contact_config: ContactMaskConfig | None = None):
+        self._model = load_onnx_model(model_path, MODEL_KIND, REQUIRED_KEYS, intra_op_threads=intra_op_threads)
+        meta = self._model.metadata
+        _validate_metadata(meta, self._model.path)
+        self._input_hw = tuple(int(v) for v in meta["input_hw_px"])
+        self._mm_per_px = float(meta["mm_per_px"])
+        self._check_graph()
+        try:
+            self._contact = contact_config or ContactMaskConfig(**meta["contact_mask"])
+        except (TypeError, ValueError) as exc:
+            raise ModelMetadataError(f"{self._model.path}: contact_mask metadata is invalid ({exc})") from exc
+        self._output_hw = None if output_hw_px is None else check_same_aspect(output_hw_px, self._input_hw,
+                                                                               "output_hw_px")
+        self._background = None
+        self._cache = {}
+        if background is not None:
+            self.set_background(background)
+        elif "background_png" in meta:
+            bg = decode_background_png(meta["background_png"], meta.get("background_hw_px"))
+            try:
+                check_same_aspect(bg.shape[:2], self._input_hw, "stored background")
+            except FrameShapeError as exc:
+                raise ModelMetadataError(f"{self._model.path}: {exc}") from exc
+            self._background = bg
+
+    def _check_graph(self):
+        inp = self._model.session.get_inputs()[0]
+        shape = list(inp.shape)
+        if len(shape) != 4 or shape[1] != 5 or inp.type != "tensor(float)":
+            raise ModelFileError(f"{self._model.path} takes input {inp.name} {shape} {inp.type}; expected a float "
+                                 "tensor (1, 5, H, W) of [dR, dG, dB, U, V] features")
+        self._fixed_hw = tuple(shape[2:]) if all(isinstance(v, int) for v in shape[2:]) else None
+        if self._fixed_hw is not None:
+            try:
+                check_same_aspect(self._fixed_hw, self._input_hw, "graph input")
+            except FrameShapeError as exc:
+                raise ModelFileError(f"{self._model.path}: {exc}") from exc
+        outs = self._model.session.get_outputs()
+        if len(outs) != 1 or len(outs[0].shape) != 4 or outs[0].shape[3] != 3:
+            raise ModelFileError(f"{self._model.path} outputs {[o.shape for o in outs]}; expected one (1, H, W, 3)")
+
+    # -- properties -------------------------------------------------------------------------
+    @property
+    def metadata(self) -> dict:
+        """The model's decoded metadata (a deep copy; the stored background PNG omitted)."""
+        return copy.deepcopy({k: v for k, v in self._model.metadata.items() if k != "background_png"})
+
+    @property
+    def input_hw_px(self) -> tuple[int, int]:
+        """(H, W) of the calibration frames; frames must have this aspect."""
+        return self._input_hw
+
+    @property
+    def output_hw_px(self):
+        """(h, w) of the output normal maps, or None (each frame's own size)."""
+        return self._output_hw
+
+    @property
+    def mm_per_px(self) -> float:
+        """Pitch (mm/px) at input_hw_px; a NormalMap reports the pitch of its own size."""
+        return self._mm_per_px
+
+    @property
+    def calibration_id(self) -> str:
+        return str(self._model.metadata["calibration_id"])
+
+    @property
+    def contact_config(self) -> ContactMaskConfig:
+        return self._contact
+
+    @property
+    def has_background(self) -> bool:
+        return self._background is not None
+
+    @property
+    def background(self):
+        """A copy of the background in use ((H, W, 3) uint8 RGB), or None."""
+        return None if self._background is None else self._background.copy()
+
+    # -- background -------------------------------------------------------------------------
+    def set_background(self, image) -> None:
+        """Use `image` ((H, W, 3) uint8 RGB, no contact, calibration aspect) as background (copied)."""
+        img = check_rgb_image(image, name="background")
+        check_same_aspect(img.shape[:2], self._input_hw, "background")
+        self._background = np.array(img, copy=True)
+        self._cache.clear()
+
+    def _buffers(self, hw):
+        entry = self._cache.get(hw)
+        if entry is None:
+            if self._background is None:
+                raise BackgroundMissingError(
+                    "no background frame: the model stores none and none was set; expected "
+                    "set_background(frame) with a no-contact (H, W, 3) uint8 RGB frame")
+            feats = np.empty((1, 5, hw[0], hw[1]), dtype=np.float32)
+            feats[0, 3], feats[0, 4] = normalised_pixel_coordinates(hw)
+            bg = resize_image(self._background, hw).astype(np.float32).transpose(2, 0, 1).copy()
+            flat = np.empty((hw[0], hw[1], 3), dtype=np.float32)
+            flat[:] = FLAT_NORMAL
+            entry = (feats, bg, flat)
+            self._cache[hw] = entry
+        return entry
+
+    # -- inference --------------------------------------------------------------------------
+    def reconstruct(self, image) -> NormalMap:
+        """(H, W, 3) uint8 RGB frame -> NormalMap at output_hw_px (or the frame's size).
+
+        Raises FrameDtypeError / FrameShapeError for a wrong dtype, channel count
+        or aspect, BackgroundMissingError without a background. The input is not modified.
+        """
+        img = check_rgb_image(image)
+        check_same_aspect(img.shape[:2], self._input_hw, "tactile frame")
+        hw = self._output_hw or (int(img.shape[0]), int(img.shape[1]))
+        if self._fixed_hw is not None and hw != self._fixed_hw:
+            raise FrameShapeError(f"this model's graph runs only at {self._fixed_hw} px; asked for {hw} px")
+        feats, bg, flat = self._buffers(hw)
+        small = resize_image(img, hw)
+        np.subtract(small.transpose(2, 0, 1), bg, out=feats[0, :3])
+        mm = mm_per_px_at(hw, self._input_hw, self._mm_per_px)
+        mask = contact_mask(difference_magnitude(feats[0, :3]), self._contact, mm)
+        if not self._contact.flatten_outside:
+            return NormalMap(self._model.run(feats)[0][0], mask, mm)
+        # Outside the mask the answer is the flat normal whatever the MLP says, so the
+        # MLP runs only on the mask's bounding box (it is per pixel: no context lost).
+        normals = flat.copy()
+        x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
+        if w > 0 and h > 0:
+            if self._fixed_hw is None:
+                n_roi = self._model.run(np.ascontiguousarray(feats[:, :, y:y + h, x:x + w]))[0][0]
+            else:
+                n_roi = self._model.run(feats)[0][0][y:y + h, x:x + w]
+            inside = mask[y:y + h, x:x + w, None]
+            normals[y:y + h, x:x + w] = np.where(inside, n_roi, FLAT_NORMAL)
+        return NormalMap(normals, mask, mm)
