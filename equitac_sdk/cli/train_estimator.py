@@ -2,8 +2,11 @@
 
     equitac train-estimator --frames DIR --out EST.onnx [--preset fast] [--seed N] [--epochs N]
 
-DIR holds canonical normal maps as .npy (H, W, 3) float unit normals (sensor
-frame, y up); --labels JSON gives alpha_t (rad) per file name, default 0.
+DIR holds canonical frames: tactile .png frames (turned into normal maps by
+the normal reconstructor, --reconstructor, default the shipped calibration;
+an optional background.png in DIR is its no-contact frame) and/or .npy
+(H, W, 3) float unit normals (sensor frame, y up). --labels JSON gives
+alpha_t (rad) per file name, default 0.
 Torch and escnn are imported only when the command runs.
 """
 from __future__ import annotations
@@ -13,13 +16,20 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from equitac_sdk.errors import ConfigError, EquitacError
 
 
 def register(subparsers):
     p = subparsers.add_parser("train-estimator", help="train the C8 yaw estimator from canonical frames",
                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--frames", required=True, help="folder of canonical frames (.npy (H, W, 3) unit normals)")
+    p.add_argument("--frames", required=True,
+                   help="folder of canonical frames (.png tactile frames and/or .npy (H, W, 3) unit normals)")
+    p.add_argument("--reconstructor", default=None,
+                   help="normal reconstructor .onnx for .png frames (default: the shipped GelSight calibration)")
+    p.add_argument("--reconstruct-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
+                   help="reconstruct .png frames at this size in px (as the bundle will at run time)")
     p.add_argument("--out", required=True, help="output .onnx path")
     p.add_argument("--labels", default=None, help="JSON {file name: alpha_t_rad}; unlisted frames get 0")
     p.add_argument("--preset", default="fast", help="architecture preset (fast, reference)")
@@ -50,6 +60,29 @@ def _config(args):
         raise ConfigError(f"invalid training options: {exc}") from exc
 
 
+def frame_sources(args):
+    """The .npy source, plus .png through a normal reconstructor when the folder has PNGs."""
+    from equitac_sdk.training.canonical_frames import (BACKGROUND_FILE, NpyNormalSource,
+                                                       ReconstructedPngSource)
+
+    folder = Path(args.frames)
+    if not any(p.suffix.lower() == ".png" and p.name != BACKGROUND_FILE for p in folder.glob("*")):
+        return (NpyNormalSource(),)
+    import cv2
+
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
+
+    background = None
+    if (folder / BACKGROUND_FILE).is_file():
+        background = np.ascontiguousarray(cv2.imread(str(folder / BACKGROUND_FILE), cv2.IMREAD_COLOR)[..., ::-1])
+    reconstructor = OnnxNormalReconstructor(args.reconstructor or default_reconstructor_path(),
+                                            background=background,
+                                            output_hw_px=tuple(args.reconstruct_hw) if args.reconstruct_hw else None)
+    print(f"reconstructing .png frames with {reconstructor.calibration_id}"
+          f"{' and ' + BACKGROUND_FILE if background is not None else ' and its calibration background'}")
+    return (NpyNormalSource(), ReconstructedPngSource(reconstructor))
+
+
 def run(args) -> int:
     try:
         cfg = _config(args)
@@ -57,7 +90,7 @@ def run(args) -> int:
         from equitac_sdk.training.export_estimator import export_estimator_onnx
         from equitac_sdk.training.train_estimator import train_estimator
 
-        frames = load_canonical_frames(args.frames, args.labels)
+        frames = load_canonical_frames(args.frames, args.labels, sources=frame_sources(args))
         print(f"{len(frames.names)} frames {frames.fields.shape[1]}x{frames.fields.shape[2]} px from {args.frames}; "
               f"preset {cfg.preset} ({cfg.arch.input_px} px, widths {list(cfg.arch.widths)}), variant {cfg.variant}, "
               f"augment {cfg.augment}, {cfg.epochs} epochs x {cfg.steps_per_epoch} steps x {cfg.batch_size}")

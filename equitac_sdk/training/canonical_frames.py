@@ -2,8 +2,9 @@
 
 A folder holds one file per frame. Each file type is handled by a FrameSource
 (suffixes + load(path) -> (H, W, 3) float32 unit normals, sensor frame, y up).
-Built in: `.npy` normal maps. A second source (tactile PNGs through a normal
-reconstructor) plugs in by passing it in `sources`; nothing else changes.
+Built in: `.npy` normal maps, and tactile PNG frames turned into normal maps by
+a normal reconstructor (`ReconstructedPngSource`). A file named
+`background.png` is the no-contact frame for the reconstructor, not a frame.
 
 Labels: optional JSON file {"frame_file_name": alpha_t_rad, ...}; frames it does
 not list get alpha_t = 0 (canonical orientation).
@@ -55,6 +56,29 @@ class NpyNormalSource:
         return arr.astype(np.float32)
 
 
+class ReconstructedPngSource:
+    """Tactile `.png` frames (as cv2.imwrite wrote them: BGR on disk) -> normal maps.
+
+    reconstructor: anything with reconstruct(rgb_uint8) -> NormalMap, e.g.
+    OnnxNormalReconstructor, already given its background.
+    """
+
+    suffixes = (".png",)
+
+    def __init__(self, reconstructor):
+        self.reconstructor = reconstructor
+
+    def load(self, path: Path) -> np.ndarray:
+        import cv2
+
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise InputError(f"{path} could not be read as an image; expected an RGB tactile frame saved as PNG")
+        return self.reconstructor.reconstruct(np.ascontiguousarray(bgr[..., ::-1])).normals.astype(np.float32)
+
+
+BACKGROUND_FILE = "background.png"
+
 DEFAULT_SOURCES: tuple = (NpyNormalSource(),)
 
 
@@ -90,7 +114,8 @@ def load_canonical_frames(directory, labels_path=None, sources: Sequence[FrameSo
     if not d.is_dir():
         raise InputError(f"frames folder {d} does not exist; expected a folder of canonical frames")
     by_suffix = {sfx: src for src in sources for sfx in src.suffixes}
-    files = sorted(p for p in d.iterdir() if p.is_file() and p.suffix.lower() in by_suffix)
+    files = sorted(p for p in d.iterdir()
+                   if p.is_file() and p.suffix.lower() in by_suffix and p.name != BACKGROUND_FILE)
     if not files:
         raise InputError(f"{d} holds no frames; expected files with suffix {sorted(by_suffix)}")
     labels = load_labels(labels_path) if labels_path is not None else {}

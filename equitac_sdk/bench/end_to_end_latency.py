@@ -1,0 +1,115 @@
+"""`equitac bench latency`: raw tactile frame in, corrected 16-step chunk out, one core.
+
+Times `TactileCorrector.correct()` on the bundle's stored demo frames (real
+contact, so every stage runs) with onnxruntime limited to one intra-op
+thread and OpenCV to one thread, and breaks the time down by stage. With
+--with-reference it also times the pipeline with a reference-preset
+estimator (the paper's 240 px, 16/32/64/128 network; built untrained, since
+latency does not depend on the weights) to show how far it is from real time.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from equitac_sdk.bench.report import latency_stats_ms, print_table, write_json
+
+TARGET_P50_MS = 10.0
+
+
+def register(subparsers):
+    p = subparsers.add_parser("latency", help="end-to-end correct() latency (raw 240x320 frame -> 16-step chunk)")
+    p.add_argument("--bundle", default=None, help="bundle folder (default: the shipped one)")
+    p.add_argument("--repeats", type=int, default=300)
+    p.add_argument("--steps", type=int, default=16, help="chunk length")
+    p.add_argument("--with-reference", action="store_true",
+                   help="also time a reference-preset estimator in the same pipeline (needs torch + escnn)")
+    p.add_argument("--reference-repeats", type=int, default=10)
+    p.add_argument("--json", default=None)
+    p.set_defaults(func=run)
+
+
+def _chunk(steps):
+    from equitac_sdk.chunk import ActionChunk
+    from equitac_sdk.geometry.se3 import homogeneous, rot_z
+
+    T = homogeneous(np.repeat(rot_z(0.3)[None], steps, 0), np.stack([np.linspace(0.4, 0.5, steps),
+                                                                    np.zeros(steps), np.full(steps, 0.2)], -1))
+    return ActionChunk.from_matrices(T, np.full(steps, 0.5))
+
+
+def time_corrector(corrector, frames, chunk, repeats) -> dict:
+    """Latency of correct() over `repeats` calls cycling through frames, plus per-stage p50."""
+    from equitac_sdk.tactile import TactileFrame
+
+    stages = {"reconstruct": [], "estimate": [], "correct": []}
+    totals, statuses = [], {}
+    for i in range(repeats + 5):
+        frame = TactileFrame(frames[i % len(frames)], time.monotonic())
+        t0 = time.perf_counter()
+        result = corrector.correct(chunk, frame)
+        dt = time.perf_counter() - t0
+        if i < 5:
+            continue  # warm-up
+        totals.append(dt)
+        statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
+        for k in stages:
+            if k in result.timings_ms:
+                stages[k].append(result.timings_ms[k])
+    out = latency_stats_ms(totals)
+    out["stage_p50_ms"] = {k: float(np.median(v)) for k, v in stages.items() if v}
+    out["statuses"] = statuses
+    return out
+
+
+def run(args) -> int:
+    import cv2
+
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
+    from equitac_sdk.correction.corrector import TactileCorrector
+
+    cv2.setNumThreads(1)
+    folder = Path(args.bundle) if args.bundle else DEFAULT_BUNDLE
+    corrector = load_bundle(folder)
+    frames = np.load(folder / "demo_frames.npz")["frames"]
+    chunk = _chunk(args.steps)
+    preset = corrector.provenance.training.get("preset", "?")
+    print(f"[latency] bundle {folder.name}: {len(frames)} frames {frames.shape[1]}x{frames.shape[2]} px, "
+          f"{args.steps}-step chunk, onnxruntime 1 thread, {args.repeats} calls")
+    results = {preset: time_corrector(corrector, frames, chunk, args.repeats)}
+    if args.with_reference:
+        results["reference"] = _reference(corrector, frames, chunk, args.reference_repeats, TactileCorrector)
+    rows = []
+    for name, r in results.items():
+        s = r["stage_p50_ms"]
+        rows.append([name, r["n"], r["p50_ms"], r["p99_ms"], s.get("reconstruct", float("nan")),
+                     s.get("estimate", float("nan")), s.get("correct", float("nan")),
+                     f"{r['p50_ms'] / TARGET_P50_MS:.1f}x target"])
+    print_table("end-to-end correct() latency, one core (ms)",
+                ["estimator", "n", "p50", "p99", "reconstruct p50", "estimate p50", "correct p50", "p50 vs 10 ms"],
+                rows)
+    write_json(args.json, {"bundle": str(folder), "steps": args.steps, "target_p50_ms": TARGET_P50_MS,
+                           "results": results})
+    return 0
+
+
+def _reference(corrector, frames, chunk, repeats, TactileCorrector):
+    """The same pipeline with an untrained reference-preset estimator (latency only)."""
+    from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+    from equitac_sdk.training.estimator_net import build_estimator_net
+    from equitac_sdk.training.export_estimator import export_estimator_onnx
+
+    cfg = EstimatorTrainConfig(preset="reference")
+    model = build_estimator_net(cfg.arch, seed=0).eval()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_estimator_onnx(model, Path(tmp) / "reference.onnx", cfg, training_object="untrained")
+        # Confidence of an untrained net is arbitrary: accept every estimate so all stages run.
+        ref = TactileCorrector(corrector.reconstructor, OnnxYawEstimator(path),
+                               corrector.config.model_copy(update={"min_confidence": 0.0}))
+        print(f"[latency] reference preset ({cfg.arch.input_px} px, widths {list(cfg.arch.widths)}), "
+              f"{repeats} calls")
+        return time_corrector(ref, frames, chunk, repeats)

@@ -1,0 +1,105 @@
+"""`equitac make-bundle`: train an estimator on Taxim frames and write a corrector bundle.
+
+    equitac make-bundle --object key --out equitac_sdk/assets/default_bundle
+
+This is how the shipped default bundle is made: canonical frames of a sim
+object are rendered with Taxim from the real GelSight calibration, turned into
+normal maps by the shipped (real-data) normal reconstructor at the bundle's
+reconstruction size, the C8 estimator is trained on them, exported to ONNX and
+checked on re-rendered random in-hand yaws through the runtime path. A few of
+those frames are stored with the bundle so the demo runs without Taxim.
+"""
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def register(subparsers):
+    p = subparsers.add_parser("make-bundle", help="train on Taxim frames of a sim object and write a bundle",
+                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--object", default=None, help="sim object name (default: the demo object)")
+    p.add_argument("--out", required=True, help="bundle folder to write")
+    p.add_argument("--preset", default="fast", help="estimator preset (fast, reference)")
+    p.add_argument("--frames", type=int, default=5, help="canonical training frames")
+    p.add_argument("--eval-frames", type=int, default=100, help="random-yaw frames for the accuracy check")
+    p.add_argument("--demo-frames", type=int, default=12, help="frames stored with the bundle for the demo")
+    p.add_argument("--frame-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
+    p.add_argument("--reconstruct-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"),
+                   help="normal reconstruction size at run time (smaller = faster)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, default=None)
+    p.add_argument("--steps-per-epoch", type=int, default=None)
+    p.add_argument("--threads", type=int, default=1)
+    p.set_defaults(func=run)
+
+
+def angle_errors_deg(alpha_t_rad, true_in_hand_yaw_rad) -> np.ndarray:
+    """|alpha_t - (-theta)| wrapped to the double-angle period, deg."""
+    from equitac_sdk.geometry.so2 import wrap_to_half_pi
+
+    return np.degrees(np.abs(wrap_to_half_pi(np.asarray(alpha_t_rad) + np.asarray(true_in_hand_yaw_rad))))
+
+
+def run(args) -> int:
+    from equitac_sdk.bundle import BundleManifest, write_bundle
+    from equitac_sdk.correction.config import CorrectorConfig
+    from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
+    from equitac_sdk.sim.dataset import canonical_set, random_yaw_set
+    from equitac_sdk.sim.objects import DEMO_OBJECT
+    from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+    from equitac_sdk.training.export_estimator import export_estimator_onnx
+    from equitac_sdk.training.train_estimator import train_estimator
+
+    t_start = time.perf_counter()
+    name = args.object or DEMO_OBJECT
+    frame_hw, rec_hw = tuple(args.frame_hw), tuple(args.reconstruct_hw)
+    rec_path = default_reconstructor_path()
+    reconstructor = OnnxNormalReconstructor(rec_path, output_hw_px=None if rec_hw == frame_hw else rec_hw)
+    print(f"[make-bundle] object {name}, preset {args.preset}; reconstructor {reconstructor.calibration_id} "
+          f"at {rec_hw[0]}x{rec_hw[1]} px")
+    train = canonical_set(name, n_frames=args.frames, seed=args.seed)
+    if tuple(train.frames.shape[1:3]) != frame_hw:
+        print(f"error: sim frames are {train.frames.shape[1:3]} px, expected {frame_hw}", file=sys.stderr)
+        return 1
+    fields = np.stack([reconstructor.reconstruct(f).normals for f in train.frames])
+    overrides = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch}.items()
+                 if v is not None}
+    cfg = EstimatorTrainConfig(preset=args.preset, seed=args.seed, threads=args.threads, training_object=name,
+                               **overrides)
+    model, log = train_estimator(fields, np.zeros(len(fields)), cfg, progress=print)
+    with tempfile.TemporaryDirectory() as tmp:
+        est_path = export_estimator_onnx(model, Path(tmp) / "estimator.onnx", cfg, training_object=name)
+        estimator = OnnxYawEstimator(est_path)
+        test = random_yaw_set(name, n=args.eval_frames, seed=args.seed + 1)
+        pred = np.array([estimator.estimate(reconstructor.reconstruct(f)).alpha_t_rad for f in test.frames])
+        err = angle_errors_deg(pred, test.yaws_rad)
+        print(f"[make-bundle] {len(err)} re-rendered random yaws: mean {err.mean():.2f} deg, "
+              f"median {np.median(err):.2f}, p95 {np.percentile(err, 95):.2f}, max {err.max():.2f}")
+        manifest = BundleManifest(
+            name=f"{name}-{args.preset}",
+            frame_hw_px=frame_hw,
+            reconstruct_hw_px=None if rec_hw == frame_hw else rec_hw,
+            corrector=CorrectorConfig(),
+            training={
+                "object": name, "preset": args.preset, "seed": args.seed, "canonical_frames": args.frames,
+                "epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch, "train_seconds": log.train_seconds,
+                "reconstructor": rec_path.name, "reconstructor_calibration": reconstructor.calibration_id,
+                "eval_frames": int(len(err)), "eval_mean_error_deg": float(err.mean()),
+                "eval_p95_error_deg": float(np.percentile(err, 95)),
+                "command": "equitac make-bundle " + " ".join(shlex.quote(a) for a in sys.argv[2:]),
+                "sim": "Taxim (JAX), real GelSight calibration (taxim 1.4.1 calib/gelsight)",
+            },
+        )
+        folder = write_bundle(args.out, manifest, rec_path, est_path)
+    k = min(args.demo_frames, len(test.frames))
+    np.savez_compressed(folder / "demo_frames.npz", frames=test.frames[:k], yaws_rad=test.yaws_rad[:k])
+    print(f"[make-bundle] wrote {folder} ({k} demo frames) in {time.perf_counter() - t_start:.0f} s")
+    return 0
