@@ -13,6 +13,7 @@ import shutil
 import time
 from pathlib import Path
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from equitac_sdk.correction.config import CorrectorConfig
@@ -33,6 +34,10 @@ class BundleManifest(BaseModel):
     created: str = Field(default_factory=lambda: time.strftime("%Y-%m-%dT%H:%M:%S"))
     reconstructor_file: str = "reconstructor.onnx"
     estimator_file: str = "estimator.onnx"
+    background_file: str | None = Field(
+        None, description="No-contact frame (PNG, RGB) of the sensor the bundle was made for; None = the "
+                          "reconstructor's calibration background. On a real sensor, capture your own at start-up "
+                          "and call corrector.reconstructor.set_background(frame).")
     reconstruct_hw_px: tuple[int, int] | None = Field(
         None, description="Reconstruct normals at this (H, W) px instead of the frame size (speed).")
     frame_hw_px: tuple[int, int] = Field(..., description="(H, W) px of the raw tactile frames the bundle expects.")
@@ -74,7 +79,10 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
         config = CorrectorConfig.model_validate({**manifest.corrector.model_dump(), **corrector_overrides})
     except ValidationError as exc:
         raise ConfigError(f"invalid corrector override {corrector_overrides}: {exc}") from exc
-    reconstructor = OnnxNormalReconstructor(folder / manifest.reconstructor_file,
+    background = None
+    if manifest.background_file is not None:
+        background = read_png_rgb(folder / manifest.background_file)
+    reconstructor = OnnxNormalReconstructor(folder / manifest.reconstructor_file, background=background,
                                             output_hw_px=manifest.reconstruct_hw_px)
     expected = tuple(manifest.frame_hw_px)
     if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
@@ -89,10 +97,30 @@ def _same_aspect(a, b) -> bool:
     return a[0] * b[1] == a[1] * b[0]
 
 
-def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path) -> Path:
-    """Write a bundle folder: copies both ONNX files next to bundle.json."""
+def read_png_rgb(path) -> np.ndarray:
+    """A PNG on disk (BGR, as OpenCV writes it) -> (H, W, 3) uint8 RGB."""
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ModelFileError(f"{path} could not be read as a PNG image; expected the bundle's background frame")
+    return np.ascontiguousarray(bgr[..., ::-1])
+
+
+def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None) -> Path:
+    """Write a bundle folder: copies both ONNX files next to bundle.json.
+
+    background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
+    manifest.background_file (default name background.png).
+    """
+    import cv2
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    if background is not None:
+        if manifest.background_file is None:
+            manifest = manifest.model_copy(update={"background_file": "background.png"})
+        cv2.imwrite(str(folder / manifest.background_file), np.ascontiguousarray(background[..., ::-1]))
     shutil.copyfile(reconstructor_path, folder / manifest.reconstructor_file)
     shutil.copyfile(estimator_path, folder / manifest.estimator_file)
     (folder / MANIFEST_NAME).write_text(manifest.model_dump_json(indent=2) + "\n")

@@ -45,16 +45,20 @@ def plot_demo(path, frame_rgb, normal_map, true_in_hand_yaw_rad, result, base_ch
         ax.set_xticks([])
         ax.set_yticks([])
     ax = axes[3]
-    for T, colour, label in ((base_chunk.T_world_tcp, "0.5", "base chunk"), (executed_T, "tab:blue", "corrected")):
-        p = T[:, :3, 3]
-        ax.plot(p[:, 0], p[:, 1], "-", color=colour, label=label)
-        x_axis = T[:, :3, 0]
-        ax.quiver(p[:, 0], p[:, 1], x_axis[:, 0], x_axis[:, 1], color=colour, scale=25, width=0.004)
-    ax.set_aspect("equal")
-    ax.set_xlabel("world x [m]")
-    ax.set_ylabel("world y [m]")
-    ax.set_title("TCP path, arrows = TCP x axis (yaw)", fontsize=9)
-    ax.legend(fontsize=8)
+    # Yaw of each executed pose about its own TCP z relative to the base pose, and what it
+    # does to the object: its yaw error in the world is the in-hand yaw plus that turn.
+    R_rel = np.swapaxes(base_chunk.T_world_tcp[:, :3, :3], -1, -2) @ executed_T[:, :3, :3]
+    turn_deg = np.degrees(np.arctan2(R_rel[:, 1, 0], R_rel[:, 0, 0]))
+    steps = np.arange(len(turn_deg))
+    theta_deg = math.degrees(true_in_hand_yaw_rad)
+    ax.axhline(0.0, color="0.8", lw=1)
+    ax.plot(steps, np.full(len(steps), theta_deg), "--", color="0.4", label="object yaw error, base chunk")
+    ax.plot(steps, theta_deg + turn_deg, "-o", ms=3, color="tab:blue", label="object yaw error, corrected")
+    ax.plot(steps, turn_deg, ":", color="tab:red", label="correction about TCP z")
+    ax.set_xlabel("chunk step")
+    ax.set_ylabel("deg")
+    ax.set_title("corrected vs base chunk (yaw about TCP z)", fontsize=9)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

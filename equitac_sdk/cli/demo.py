@@ -26,6 +26,7 @@ def register(subparsers):
                    help="render frames with Taxim, or use the frames stored in the bundle")
     p.add_argument("--steps", type=int, default=16, help="steps per base chunk")
     p.add_argument("--sensor-hz", type=float, default=60.0, help="simulated sensor rate (calls of correct())")
+    p.add_argument("--control-hz", type=float, default=10.0, help="rate at which chunk steps are executed")
     p.add_argument("--png", default="out/demo.png", help="figure to write ('' to skip)")
     p.add_argument("--json", default=None, help="write the table as JSON")
     p.set_defaults(func=run)
@@ -75,15 +76,18 @@ def run(args) -> int:
     kin = RobotKinematics.ur5()
     chunk, q0 = base_chunk(kin, args.steps)
     print(f"equitac demo: bundle {folder.name} ({corrector.provenance.training.get('object', '?')}, "
-          f"preset {corrector.provenance.training.get('preset', '?')}), {len(frames)} frames: {source}")
+          f"preset {corrector.provenance.training.get('preset', '?')}), {len(frames)} frames: {source}; "
+          f"{args.steps}-step UR5 chunk at {args.control_hz:g} Hz, correct() at {args.sensor_hz:g} Hz")
     rows, records, last = [], [], None
     R_base_end = chunk.T_world_tcp[-1, :3, :3]
     for frame_rgb, theta in zip(frames, yaws):
         corrector.reset()
         executed = []
-        for k in range(len(chunk)):  # sensor rate: one call per executed step
-            clock.advance(1.0 / args.sensor_hz)
-            result = corrector.correct(chunk[k:], TactileFrame(frame_rgb, clock()))
+        calls_per_step = max(1, int(round(args.sensor_hz / args.control_hz)))
+        for k in range(len(chunk)):  # correct() at sensor rate on the steps not yet executed
+            for _ in range(calls_per_step):
+                clock.advance(1.0 / args.sensor_hz)
+                result = corrector.correct(chunk[k:], TactileFrame(frame_rgb, clock()))
             executed.append(result.chunk.T_world_tcp[0])
         # The object's orientation relative to where the demonstrations had it (TCP frame of the
         # base chunk's last pose): R_base^T R_executed Rz(in-hand yaw); its yaw about TCP z.

@@ -62,7 +62,12 @@ def run(args) -> int:
     name = args.object or DEMO_OBJECT
     frame_hw, rec_hw = tuple(args.frame_hw), tuple(args.reconstruct_hw)
     rec_path = default_reconstructor_path()
-    reconstructor = OnnxNormalReconstructor(rec_path, output_hw_px=None if rec_hw == frame_hw else rec_hw)
+    from equitac_sdk.sim.dataset import default_renderer
+
+    # The sensor's own no-contact frame, as a user captures it at start-up.
+    background = default_renderer().background()
+    reconstructor = OnnxNormalReconstructor(rec_path, background=background,
+                                            output_hw_px=None if rec_hw == frame_hw else rec_hw)
     print(f"[make-bundle] object {name}, preset {args.preset}; reconstructor {reconstructor.calibration_id} "
           f"at {rec_hw[0]}x{rec_hw[1]} px")
     train = canonical_set(name, n_frames=args.frames, seed=args.seed)
@@ -96,9 +101,10 @@ def run(args) -> int:
                 "eval_p95_error_deg": float(np.percentile(err, 95)),
                 "command": "equitac make-bundle " + " ".join(shlex.quote(a) for a in sys.argv[2:]),
                 "sim": "Taxim (JAX), real GelSight calibration (taxim 1.4.1 calib/gelsight)",
+                "background": "the simulated sensor's no-contact frame (TaximRenderer.background())",
             },
         )
-        folder = write_bundle(args.out, manifest, rec_path, est_path)
+        folder = write_bundle(args.out, manifest, rec_path, est_path, background=background)
     k = min(args.demo_frames, len(test.frames))
     np.savez_compressed(folder / "demo_frames.npz", frames=test.frames[:k], yaws_rad=test.yaws_rad[:k])
     print(f"[make-bundle] wrote {folder} ({k} demo frames) in {time.perf_counter() - t_start:.0f} s")
