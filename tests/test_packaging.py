@@ -15,6 +15,8 @@ RUNTIME_MODULES = [
     "equitac_sdk.estimation",
     "equitac_sdk.kinematics",
     "equitac_sdk.bundle",
+    "equitac_sdk.correction.joint_space",
+    "equitac_sdk.estimation.baselines",
 ]
 
 
@@ -38,10 +40,9 @@ def test_runtime_path_never_imports_torch_or_escnn():
     code = (
         "import importlib, sys\n"
         f"for m in {RUNTIME_MODULES!r}:\n"
-        "    try:\n"
-        "        importlib.import_module(m)\n"
-        "    except ModuleNotFoundError as e:\n"
-        "        if not e.name.startswith('equitac_sdk'): raise\n"
+        "    importlib.import_module(m)\n"
+        "from equitac_sdk import TactileCorrector\n"
+        "TactileCorrector.from_bundle()\n"
         "bad = [m for m in ('torch', 'escnn', 'jax', 'taxim') if m in sys.modules]\n"
         "assert not bad, bad\n"
         "print('clean')\n"
