@@ -15,12 +15,12 @@ assert "torch" not in sys.modules and "escnn" not in sys.modules, "runtime impor
 import numpy, pinocchio, onnxruntime, cv2, pydantic
 print("runtime install ok:", "numpy", numpy.__version__, "| pin", pinocchio.__version__,
       "| onnxruntime", onnxruntime.__version__, "| opencv", cv2.__version__, "| pydantic", pydantic.__version__)
-try:
-    from equitac_sdk import TactileCorrector
-    corrector = TactileCorrector.from_bundle()
-    print("default bundle loaded:", type(corrector.reconstructor).__name__, type(corrector.estimator).__name__)
-except ImportError as exc:
-    print("TactileCorrector not exported yet:", exc)
+from equitac_sdk import TactileCorrector
+corrector = TactileCorrector.from_bundle()
+print("default bundle loaded:", type(corrector.reconstructor).__name__, type(corrector.estimator).__name__)
 assert "torch" not in sys.modules and "escnn" not in sys.modules, "loading the bundle imported torch/escnn"
 print("torch imported:", "torch" in sys.modules)
 PY
+# The whole pipeline (reconstruct -> estimate -> correct -> Pinocchio IK) on the runtime alone.
+"$venv/bin/equitac" demo --source bundled --png ''
+"$venv/bin/python" -c "import sys, equitac_sdk.cli.demo; assert 'torch' not in sys.modules"
