@@ -1,0 +1,56 @@
+"""FlowMatchingConfig: sizes, conditioning and sampling of the reference flow-matching policy."""
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+class FlowMatchingConfig(BaseModel):
+    """The paper's base policy pi_b (Sec. "Flow Matching Policy"), small enough for a CPU.
+
+    state_dim: proprioception width (batch key "observation.state", (B, state_dim)).
+    action_dim: D, width of one action; chunk_size: m, steps per chunk.
+    image_feature_dim / tactile_feature_dim: widths of optional conditioning
+        vectors ("observation.image_features", "observation.tactile_features");
+        0 leaves that input out (e.g. the "without tactile" baseline).
+    hidden_dim, n_layers: the velocity MLP; time_embedding_dim: sinusoidal t features.
+    n_euler_steps: N of x_{i+1} = x_i + v(x_i, i/N, c) / N at sampling time.
+    noise_std: sigma of x_0 ~ N(0, sigma^2 I), in normalised action units.
+    n_action_steps: actions select_action serves from one chunk before asking for the next.
+    relative_dims: the first k action dims are the same quantities as the first
+        k state dims (the current pose and gripper); they are predicted as
+        offsets from the state, which a small network learns far more easily
+        than absolute poses (0: absolute actions).
+    learning_rate, batch_size, training_steps, seed: training (training.py).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    state_dim: int = Field(8, ge=1)
+    action_dim: int = Field(7, ge=1)
+    chunk_size: int = Field(8, ge=1)
+    image_feature_dim: int = Field(2, ge=0)
+    tactile_feature_dim: int = Field(0, ge=0)
+    hidden_dim: int = Field(128, ge=8)
+    n_layers: int = Field(3, ge=1)
+    time_embedding_dim: int = Field(32, ge=2)
+    n_euler_steps: int = Field(10, ge=1)
+    noise_std: float = Field(1.0, gt=0.0)
+    n_action_steps: int = Field(4, ge=1)
+    relative_dims: int = Field(7, ge=0)
+    learning_rate: float = Field(3e-3, gt=0.0)
+    batch_size: int = Field(128, ge=1)
+    training_steps: int = Field(3000, ge=1)
+    seed: int = 0
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.n_action_steps > self.chunk_size:
+            raise ValueError(f"n_action_steps {self.n_action_steps} > chunk_size {self.chunk_size}; "
+                             "expected to serve at most one chunk's actions")
+        if self.relative_dims > min(self.state_dim, self.action_dim):
+            raise ValueError(f"relative_dims {self.relative_dims} > min(state_dim, action_dim); expected the "
+                             "first relative_dims state and action dims to be the same quantities")
+        if self.time_embedding_dim % 2:
+            raise ValueError(f"time_embedding_dim {self.time_embedding_dim} is odd; expected an even number "
+                             "(sin and cos pairs)")
+        return self

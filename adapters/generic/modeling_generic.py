@@ -1,0 +1,118 @@
+"""EquitacCallablePolicy: EquiTac correction around any callable that returns a chunk.
+
+`fn(*args, **kwargs)` may return numpy arrays, torch tensors (duck-typed) or
+ActionChunk objects, alone or inside a dict / tuple (see output_key). The
+wrapper is called exactly like `fn` and returns what `fn` returned, with only
+the pose (or joint) dims corrected; when nothing is applied (no contact,
+stale frame, disabled, no frame yet) the very object `fn` returned.
+"""
+from __future__ import annotations
+
+from pydantic import ValidationError
+
+from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
+from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionCorrectionReport, ActionLayout
+from equitac_sdk.adapters.frames import FrameFeed
+from equitac_sdk.adapters.generic.configuration_generic import GenericAdapterConfig
+from equitac_sdk.adapters.lerobot.modeling_lerobot import as_corrector_list
+from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.errors import ChunkError, ConfigError
+
+
+def _as_config(config) -> GenericAdapterConfig:
+    if config is None:
+        return GenericAdapterConfig()
+    if isinstance(config, GenericAdapterConfig):
+        return config
+    if isinstance(config, ActionLayoutConfig):  # just the layout: every other setting at its default
+        return GenericAdapterConfig(layout=config)
+    if isinstance(config, dict):
+        try:
+            return GenericAdapterConfig.model_validate(config)
+        except ValidationError as exc:
+            raise ConfigError(f"invalid GenericAdapterConfig: {exc.errors(include_url=False)}") from exc
+    raise ConfigError(f"config is a {type(config).__name__}; expected a GenericAdapterConfig or a dict of its fields")
+
+
+class EquitacCallablePolicy:
+    """Calls `fn` and corrects the chunk it returns.
+
+    fn: the base policy, any callable. corrector: TactileCorrector (or one per
+    batch element). config: GenericAdapterConfig (or dict). frame_source:
+    sensor adapter(s) / callable(s) with the newest TactileFrame, one per
+    batch element. kinematics: RobotKinematics for joint-space actions.
+    `last_reports`: one ActionCorrectionReport per batch element of the last call.
+    """
+
+    def __init__(self, fn, corrector, config: GenericAdapterConfig | dict | None = None, frame_source=None,
+                 kinematics=None):
+        if not callable(fn):
+            raise ConfigError(f"base policy is a {type(fn).__name__}; expected a callable returning a chunk")
+        self.fn = fn
+        self.correctors = as_corrector_list(corrector)
+        self.config = _as_config(config)
+        self.layout = ActionLayout(self.config.layout, kinematics)
+        self.feed = FrameFeed(frame_source)
+        self.last_reports: list[ActionCorrectionReport] = []
+
+    def reset(self) -> None:
+        """New grasp: every corrector starts with no correction."""
+        for c in self.correctors:
+            c.reset()
+        self.last_reports = []
+
+    def __call__(self, *args, **kwargs):
+        out = self.fn(*args, **kwargs)
+        key = self.config.output_key
+        if key is None:
+            return self._correct(out)
+        try:
+            actions = out[key]
+        except (KeyError, IndexError, TypeError) as exc:
+            raise ChunkError(f"the base policy returned a {type(out).__name__} without output_key {key!r}; "
+                             "expected a dict / tuple holding the actions there") from exc
+        corrected = self._correct(actions)
+        if corrected is actions:
+            return out
+        if isinstance(out, dict):
+            return {**out, key: corrected}
+        items = list(out)
+        items[key] = corrected
+        if isinstance(out, tuple):
+            return type(out)(*items) if hasattr(out, "_fields") else tuple(items)  # namedtuples too
+        return items
+
+    def _correct(self, actions):
+        if isinstance(actions, ActionChunk):
+            return self._correct_chunk(actions)
+        if isinstance(actions, (list, tuple)) and actions and all(isinstance(c, ActionChunk) for c in actions):
+            return type(actions)(self._correct_chunks(list(actions)))
+        per_step = self.config.output_kind == "step"
+        ndim = len(getattr(actions, "shape", ()))
+        batched = ndim == (2 if per_step else 3)
+        b = actions.shape[0] if batched else 1
+        frames = self.feed.frames(b)
+        result, reports = self.layout.correct(actions, self.correctors if batched else self.correctors[0],
+                                              frames if batched else frames[0], per_step=per_step)
+        self.last_reports = reports
+        return result
+
+    def _correct_chunk(self, chunk: ActionChunk) -> ActionChunk:
+        return self._correct_chunks([chunk])[0]
+
+    def _correct_chunks(self, chunks: list) -> list:
+        frames = self.feed.frames(len(chunks))
+        if len(self.correctors) != len(chunks):
+            raise ConfigError(f"{len(chunks)} chunks need {len(chunks)} correctors; got {len(self.correctors)}")
+        out, reports = [], []
+        for chunk, corrector, frame in zip(chunks, self.correctors, frames):
+            if frame is None:
+                out.append(chunk)
+                reports.append(ActionCorrectionReport(False, "no_frame", None, (),
+                                                      "no tactile frame yet; chunk passed through unchanged"))
+                continue
+            result = corrector.correct(chunk, frame)
+            out.append(result.chunk)
+            reports.append(ActionCorrectionReport(result.applied, result.status.value, result, (), result.message))
+        self.last_reports = reports
+        return out

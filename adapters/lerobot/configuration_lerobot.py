@@ -1,0 +1,26 @@
+"""LeRobotAdapterConfig: which actions to correct and where the tactile frame comes from."""
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
+
+
+class LeRobotAdapterConfig(BaseModel):
+    """Settings of EquitacLeRobotPolicy.
+
+    layout: which action dims are the TCP pose (or joints) and the gripper.
+    tactile_key: batch entry with the tactile image, used when the wrapper
+        has no frame source (LeRobot image convention (B, 3, H, W) in [0, 1]).
+    tactile_timestamp_key: batch entry (B,) with capture times (monotonic s), or None.
+    correct_select_action / correct_predict_action_chunk: which outputs are
+        corrected (both by default; False passes that method through untouched).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    layout: ActionLayoutConfig = Field(default_factory=ActionLayoutConfig)
+    tactile_key: str | None = None
+    tactile_timestamp_key: str | None = None
+    correct_select_action: bool = True
+    correct_predict_action_chunk: bool = True

@@ -1,0 +1,77 @@
+"""The Taxim-simulated sensor: real-calibration renders of an object at a settable in-hand yaw."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from equitac_sdk.adapters import make_sensor
+from equitac_sdk.adapters.taxim_sim import TaximSimSensorConfig, TaximSimTactileSensor
+from equitac_sdk.errors import ConfigError, NonFiniteError
+
+pytest.importorskip("taxim", reason="the simulated sensor needs the sim extra (taxim + jax)")
+
+CFG = TaximSimSensorConfig(object_name="key", rate_hz=60.0, yaw_grid_rad=math.radians(5.0), noise_std=1.5)
+
+
+@pytest.fixture(scope="module")
+def sensor():
+    s = TaximSimTactileSensor(CFG)
+    s.start()
+    yield s
+    s.close()
+
+
+def test_frames_are_rgb_uint8_at_the_configured_size_and_rate(sensor):
+    sensor.read(2.0)
+    frames = [sensor.read(1.0) for _ in range(12)]
+    for f in frames:
+        assert f.image.shape == (240, 320, 3) and f.image.dtype == np.uint8
+    dt = np.diff([f.timestamp_s for f in frames])
+    assert np.all(dt > 0)
+    assert 1 / 60 * 0.7 < np.median(dt) < 1 / 60 * 1.6, np.median(dt)
+
+
+def test_every_frame_has_fresh_noise_like_a_camera(sensor):
+    a, b = sensor.read(1.0).image, sensor.read(1.0).image
+    assert not np.array_equal(a, b)
+    assert np.abs(a.astype(int) - b.astype(int)).mean() < 3.0  # the same scene, only noise apart
+
+
+def test_turning_the_object_in_hand_changes_the_frames_and_lifting_it_gives_the_background(sensor):
+    sensor.set_in_hand_yaw(0.0)
+    still = sensor.render_clean()
+    sensor.rotate_in_hand(math.radians(30.0))
+    assert sensor.in_hand_yaw_rad == pytest.approx(math.radians(30.0))
+    turned = sensor.render_clean()
+    assert np.abs(turned.astype(int) - still.astype(int)).mean() > 1.0
+    sensor.set_contact(False)
+    try:
+        bg = sensor.render_clean()
+        np.testing.assert_array_equal(bg, sensor.renderer.background())
+        deadline = time.monotonic() + 1.0
+        frame = sensor.read(1.0)
+        while time.monotonic() < deadline and np.abs(frame.image.astype(int) - bg).mean() > 3.0:
+            frame = sensor.read(1.0)  # frames already in flight may still show the press
+        assert np.abs(frame.image.astype(int) - bg).mean() < 3.0
+    finally:
+        sensor.set_contact(True)
+        sensor.set_in_hand_yaw(0.0)
+
+
+def test_yaws_are_rounded_to_the_cache_grid(sensor):
+    a = sensor.render_clean(yaw_rad=math.radians(10.0))
+    b = sensor.render_clean(yaw_rad=math.radians(11.0))  # the same 5 deg grid point
+    assert a is b
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ConfigError, match="noise_std = 0"):
+        TaximSimTactileSensor({"noise_std": 0.0})
+    with pytest.raises(ConfigError, match="unknown object"):
+        make_sensor("taxim_sim", object_name="teapot")
+    s = TaximSimTactileSensor(CFG)
+    with pytest.raises(NonFiniteError):
+        s.set_in_hand_yaw(float("nan"))
