@@ -25,7 +25,7 @@ import threading
 import time
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from equitac_sdk.errors import ConfigError, EquitacError, SensorError
 from equitac_sdk.tactile import TactileFrame, check_rgb_image
@@ -43,19 +43,6 @@ class SensorConfig(BaseModel):
     background_frames: int = Field(10, ge=1, description="Frames averaged (median) by capture_background().")
     close_timeout_s: float = Field(2.0, gt=0.0, description="How long close() waits for the capture thread.")
 
-
-def as_config(config, cls):
-    """config as an instance of the pydantic model `cls` (dicts are validated); ConfigError if invalid."""
-    if config is None:
-        return cls()
-    if isinstance(config, cls):
-        return config
-    if isinstance(config, dict):
-        try:
-            return cls.model_validate(config)
-        except ValidationError as exc:
-            raise ConfigError(f"invalid {cls.__name__}: {exc.errors(include_url=False)}") from exc
-    raise ConfigError(f"config is a {type(config).__name__}; expected a {cls.__name__} or a dict of its fields")
 
 
 class TactileSensor(abc.ABC):

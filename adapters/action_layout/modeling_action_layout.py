@@ -12,11 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import ValidationError
-
 from equitac_sdk.adapters.action_layout.arrays import replace_rows, to_float64_numpy
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.configuration import coerce_config
 from equitac_sdk.correction.corrector import CorrectionResult, TactileCorrector
 from equitac_sdk.correction.joint_space import correct_joint_chunk
 from equitac_sdk.errors import ChunkError, ConfigError
@@ -43,16 +42,6 @@ class ActionCorrectionReport:
     message: str
 
 
-def _as_layout_config(config) -> ActionLayoutConfig:
-    if isinstance(config, ActionLayoutConfig):
-        return config
-    if isinstance(config, dict):
-        try:
-            return ActionLayoutConfig.model_validate(config)
-        except ValidationError as exc:
-            raise ConfigError(f"invalid action layout: {exc.errors(include_url=False)}") from exc
-    raise ConfigError(f"layout is a {type(config).__name__}; expected an ActionLayoutConfig or a dict of its fields")
-
 
 def _closest_rotvec(r_new: np.ndarray, r_base: np.ndarray) -> np.ndarray:
     """Per step, the rotation vector of the same rotation closest to the base's.
@@ -77,7 +66,7 @@ class ActionLayout:
     """
 
     def __init__(self, config: ActionLayoutConfig | dict | None = None, kinematics=None):
-        self.config = _as_layout_config(ActionLayoutConfig() if config is None else config)
+        self.config = coerce_config(config, ActionLayoutConfig, name="layout")
         self.kinematics = kinematics
         if self.config.action_space == "joint_positions":
             if kinematics is None:

@@ -8,8 +8,6 @@ stale frame, disabled, no frame yet) the very object `fn` returned.
 """
 from __future__ import annotations
 
-from pydantic import ValidationError
-
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionCorrectionReport, ActionLayout
 from equitac_sdk.adapters.frames import FrameFeed
@@ -17,21 +15,13 @@ from equitac_sdk.adapters.generic.configuration_generic import GenericAdapterCon
 from equitac_sdk.adapters.lerobot.modeling_lerobot import as_corrector_list
 from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.errors import ChunkError, ConfigError
+from equitac_sdk.configuration import coerce_config
 
 
 def _as_config(config) -> GenericAdapterConfig:
-    if config is None:
-        return GenericAdapterConfig()
-    if isinstance(config, GenericAdapterConfig):
-        return config
     if isinstance(config, ActionLayoutConfig):  # just the layout: every other setting at its default
         return GenericAdapterConfig(layout=config)
-    if isinstance(config, dict):
-        try:
-            return GenericAdapterConfig.model_validate(config)
-        except ValidationError as exc:
-            raise ConfigError(f"invalid GenericAdapterConfig: {exc.errors(include_url=False)}") from exc
-    raise ConfigError(f"config is a {type(config).__name__}; expected a GenericAdapterConfig or a dict of its fields")
+    return coerce_config(config, GenericAdapterConfig)
 
 
 class EquitacCallablePolicy:

@@ -24,31 +24,21 @@ sees physical poses, and do not apply it again to the wrapper's output.
 """
 from __future__ import annotations
 
-from pydantic import ValidationError
-
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
 from equitac_sdk.correction.corrector import TactileCorrector
 from equitac_sdk.errors import ConfigError
+from equitac_sdk.configuration import coerce_config
 
 _POLICY_METHODS = ("select_action", "predict_action_chunk", "reset")
 
 
 def _as_config(config) -> LeRobotAdapterConfig:
-    if config is None:
-        return LeRobotAdapterConfig()
-    if isinstance(config, LeRobotAdapterConfig):
-        return config
     if isinstance(config, ActionLayoutConfig):  # just the layout: every other setting at its default
         return LeRobotAdapterConfig(layout=config)
-    if isinstance(config, dict):
-        try:
-            return LeRobotAdapterConfig.model_validate(config)
-        except ValidationError as exc:
-            raise ConfigError(f"invalid LeRobotAdapterConfig: {exc.errors(include_url=False)}") from exc
-    raise ConfigError(f"config is a {type(config).__name__}; expected a LeRobotAdapterConfig or a dict of its fields")
+    return coerce_config(config, LeRobotAdapterConfig)
 
 
 def as_corrector_list(corrector) -> list:

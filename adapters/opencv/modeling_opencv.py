@@ -11,7 +11,8 @@ import cv2
 import numpy as np
 
 from equitac_sdk.adapters.opencv.configuration_opencv import OpenCVSensorConfig
-from equitac_sdk.adapters.sensor_base import TactileSensor, as_config
+from equitac_sdk.adapters.sensor_base import TactileSensor
+from equitac_sdk.configuration import coerce_config
 from equitac_sdk.errors import FrameDtypeError, FrameShapeError, SensorError
 
 _BACKENDS = {"any": cv2.CAP_ANY, "v4l2": cv2.CAP_V4L2, "ffmpeg": cv2.CAP_FFMPEG}
@@ -57,7 +58,7 @@ class OpenCVTactileSensor(TactileSensor):
     """
 
     def __init__(self, config: OpenCVSensorConfig | dict | None = None, capture_factory=None, **kwargs):
-        super().__init__(as_config(config, OpenCVSensorConfig), **kwargs)
+        super().__init__(coerce_config(config, OpenCVSensorConfig), **kwargs)
         self._factory = capture_factory or cv2.VideoCapture
         self._cap = None
 

@@ -14,7 +14,8 @@ import cv2
 import numpy as np
 
 from equitac_sdk.adapters.replay.configuration_replay import ReplaySensorConfig
-from equitac_sdk.adapters.sensor_base import TactileSensor, as_config
+from equitac_sdk.adapters.sensor_base import TactileSensor
+from equitac_sdk.configuration import coerce_config
 from equitac_sdk.errors import ConfigError, SensorError
 from equitac_sdk.tactile import check_rgb_image
 
@@ -44,7 +45,7 @@ class ReplayTactileSensor(TactileSensor):
     """Replays a folder, video or array file as a TactileSensor (see ReplaySensorConfig)."""
 
     def __init__(self, config: ReplaySensorConfig | dict, **kwargs):
-        super().__init__(as_config(config, ReplaySensorConfig), **kwargs)
+        super().__init__(coerce_config(config, ReplaySensorConfig), **kwargs)
         self._kind = None
         self._items = None      # image paths, or the (N, H, W, 3) array
         self._video = None

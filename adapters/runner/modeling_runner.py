@@ -22,11 +22,10 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 
-from pydantic import ValidationError
-
 from equitac_sdk.adapters.runner.configuration_runner import RunnerConfig
 from equitac_sdk.adapters.runner.deadline_stats import DeadlineStats, DeadlineSummary
 from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.configuration import coerce_config
 from equitac_sdk.errors import ChunkError, ConfigError
 
 
@@ -69,18 +68,6 @@ class RunReport:
         return "\n".join(lines)
 
 
-def _as_runner_config(config) -> RunnerConfig:
-    if config is None:
-        return RunnerConfig()
-    if isinstance(config, RunnerConfig):
-        return config
-    if isinstance(config, dict):
-        try:
-            return RunnerConfig.model_validate(config)
-        except ValidationError as exc:
-            raise ConfigError(f"invalid RunnerConfig: {exc.errors(include_url=False)}") from exc
-    raise ConfigError(f"config is a {type(config).__name__}; expected a RunnerConfig or a dict of its fields")
-
 
 class TwoRateRunner:
     """Runs a base policy and a TactileCorrector at their own rates (see module docstring).
@@ -102,7 +89,7 @@ class TwoRateRunner:
             raise ConfigError(f"sensor is a {type(sensor).__name__}; expected a TactileSensor with read()")
         self.chunk_fn, self.sensor, self.corrector = chunk_fn, sensor, corrector
         self.sink = sink
-        self.config = _as_runner_config(config)
+        self.config = coerce_config(config, RunnerConfig)
         self._clock = clock
         self._lock = threading.Lock()
         self._stop = threading.Event()

@@ -15,7 +15,8 @@ import time
 
 import numpy as np
 
-from equitac_sdk.adapters.sensor_base import TactileSensor, as_config
+from equitac_sdk.adapters.sensor_base import TactileSensor
+from equitac_sdk.configuration import coerce_config
 from equitac_sdk.adapters.taxim_sim.configuration_taxim_sim import TaximSimSensorConfig
 from equitac_sdk.errors import ConfigError, NonFiniteError
 
@@ -31,7 +32,7 @@ class TaximSimTactileSensor(TactileSensor):
     """
 
     def __init__(self, config: TaximSimSensorConfig | dict | None = None, renderer=None, **kwargs):
-        cfg = as_config(config, TaximSimSensorConfig)
+        cfg = coerce_config(config, TaximSimSensorConfig)
         if cfg.noise_std == 0 and cfg.max_identical_frames > 0:
             raise ConfigError("noise_std = 0 makes every frame of a still object identical, which the sensor "
                               "contract reports as a frozen driver; expected noise_std > 0 or max_identical_frames = 0")
