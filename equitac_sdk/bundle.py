@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.errors import ConfigError, ModelFileError, ModelMetadataError
+from equitac_sdk.reconstruction.contact import ContactMaskConfig
 
 BUNDLE_FORMAT_VERSION = 1
 MANIFEST_NAME = "bundle.json"
@@ -41,6 +42,8 @@ class BundleManifest(BaseModel):
     reconstruct_hw_px: tuple[int, int] | None = Field(
         None, description="Reconstruct normals at this (H, W) px instead of the frame size (speed).")
     frame_hw_px: tuple[int, int] = Field(..., description="(H, W) px of the raw tactile frames the bundle expects.")
+    contact_mask: ContactMaskConfig | None = Field(
+        None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
     corrector: CorrectorConfig = Field(default_factory=CorrectorConfig)
     training: dict = Field(default_factory=dict, description="Provenance: object, preset, seed, frames, command.")
 
@@ -83,7 +86,8 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
     if manifest.background_file is not None:
         background = read_png_rgb(folder / manifest.background_file)
     reconstructor = OnnxNormalReconstructor(folder / manifest.reconstructor_file, background=background,
-                                            output_hw_px=manifest.reconstruct_hw_px)
+                                            output_hw_px=manifest.reconstruct_hw_px,
+                                            contact_config=manifest.contact_mask)
     expected = tuple(manifest.frame_hw_px)
     if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
         raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "

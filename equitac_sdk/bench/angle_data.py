@@ -73,12 +73,19 @@ def make_renderer(protocol: AngleProtocol):
     return TaximRenderer(out_hw_px=protocol.render_out_hw_px, render_hw_px=protocol.render_hw_px)
 
 
-def make_reconstructor(background: np.ndarray, model_path=None):
-    """OnnxNormalReconstructor (default: the shipped GelSight calibration), 1 thread, given background."""
+def make_reconstructor(background: np.ndarray, model_path=None, contact_threshold_rgb_levels=None):
+    """OnnxNormalReconstructor (default: the shipped GelSight calibration), 1 thread, given background.
+
+    contact_threshold_rgb_levels: the simulated sensor's contact threshold (None: the model's own).
+    """
     from equitac_sdk.reconstruction.onnx_reconstructor import OnnxNormalReconstructor, default_reconstructor_path
 
     path = Path(model_path) if model_path is not None else default_reconstructor_path()
-    return OnnxNormalReconstructor(path, background=background, intra_op_threads=1)
+    rec = OnnxNormalReconstructor(path, background=background, intra_op_threads=1)
+    if contact_threshold_rgb_levels is None:
+        return rec
+    contact = rec.contact_config.model_copy(update={"threshold_rgb_levels": float(contact_threshold_rgb_levels)})
+    return OnnxNormalReconstructor(path, background=background, intra_op_threads=1, contact_config=contact)
 
 
 def load_object_data(name: str, protocol: AngleProtocol, renderer, reconstructor_path=None,
@@ -93,7 +100,7 @@ def load_object_data(name: str, protocol: AngleProtocol, renderer, reconstructor
     test = random_yaw_set(name, n=protocol.n_test_frames, seed=protocol.test_seed,
                           max_offset_mm=protocol.test_max_offset_mm, noise_std=protocol.noise_std,
                           renderer=renderer, progress=show)
-    rec = make_reconstructor(canonical.background, reconstructor_path)
+    rec = make_reconstructor(canonical.background, reconstructor_path, protocol.contact_threshold_rgb_levels)
     canon_rec = tuple(rec.reconstruct(f) for f in canonical.frames)
     test_rec = tuple(rec.reconstruct(f) for f in test.frames)
     return ObjectData(name=name, canonical=canonical, test=test, canonical_reconstructed=canon_rec,

@@ -20,6 +20,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from equitac_sdk.errors import ConfigError
+from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS
 from equitac_sdk.sim.objects import OBJECTS, TABLE_I_OBJECTS, TABLE_II_OBJECTS
 from equitac_sdk.training.estimator_config import EstimatorArchitecture
 
@@ -110,6 +111,8 @@ class AngleProtocol(BaseModel):
         frame (0 skips it; on the reference preset it costs as much as evaluating 80 frames).
     latency_repeats / reference_latency_repeats: timed single-frame estimates per variant.
     qualitative_frames_per_object: test frames per object in the Fig. 4-style figure.
+    contact_threshold_rgb_levels: contact-mask threshold matched to the simulated sensor's noise
+        (equitac_sdk.sim.dataset.SIM_CONTACT_THRESHOLD_RGB_LEVELS); None keeps the real-data default.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -140,6 +143,9 @@ class AngleProtocol(BaseModel):
     latency_repeats: int = Field(default=50, gt=0)
     reference_latency_repeats: int = Field(default=5, gt=0)
     qualitative_frames_per_object: int = Field(default=3, ge=1)
+    contact_threshold_rgb_levels: float | None = Field(
+        default=SIM_CONTACT_THRESHOLD_RGB_LEVELS, gt=0,
+        description="reconstructor contact-mask threshold for the simulated sensor (None: the model's own)")
 
     @model_validator(mode="after")
     def _check(self):

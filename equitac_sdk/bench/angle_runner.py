@@ -187,7 +187,7 @@ def reconstructor_info(datas: dict[str, ObjectData], reconstructor_path, protoco
     from equitac_sdk.reconstruction.onnx_reconstructor import default_reconstructor_path
 
     first = next(iter(datas.values()))
-    rec = make_reconstructor(first.canonical.background, reconstructor_path)
+    rec = make_reconstructor(first.canonical.background, reconstructor_path, protocol.contact_threshold_rgb_levels)
     frame = first.test.frames[0]
     lat = LatencyStats(**time_call(lambda: rec.reconstruct(frame), repeats=protocol.latency_repeats, warmup=3))
     quality = {name: ReconstructionQuality(**reconstruction_quality(d)) for name, d in datas.items()}

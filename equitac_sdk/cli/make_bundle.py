@@ -33,6 +33,9 @@ def register(subparsers):
     p.add_argument("--frame-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"),
                    help="normal reconstruction size at run time (smaller = faster)")
+    p.add_argument("--contact-threshold", type=float, default=None,
+                   help="contact-mask threshold in RGB levels for the simulated sensor "
+                        "(default: equitac_sdk.sim.dataset.SIM_CONTACT_THRESHOLD_RGB_LEVELS)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=None)
     p.add_argument("--steps-per-epoch", type=int, default=None)
@@ -62,11 +65,14 @@ def run(args) -> int:
     name = args.object or DEMO_OBJECT
     frame_hw, rec_hw = tuple(args.frame_hw), tuple(args.reconstruct_hw)
     rec_path = default_reconstructor_path()
-    from equitac_sdk.sim.dataset import default_renderer
+    from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, default_renderer
 
-    # The sensor's own no-contact frame, as a user captures it at start-up.
+    # The sensor's own no-contact frame, as a user captures it at start-up, and a contact
+    # threshold matched to its noise (the shipped model's is the real GelSight's).
     background = default_renderer().background()
-    reconstructor = OnnxNormalReconstructor(rec_path, background=background,
+    threshold = SIM_CONTACT_THRESHOLD_RGB_LEVELS if args.contact_threshold is None else args.contact_threshold
+    contact = OnnxNormalReconstructor(rec_path).contact_config.model_copy(update={"threshold_rgb_levels": threshold})
+    reconstructor = OnnxNormalReconstructor(rec_path, background=background, contact_config=contact,
                                             output_hw_px=None if rec_hw == frame_hw else rec_hw)
     print(f"[make-bundle] object {name}, preset {args.preset}; reconstructor {reconstructor.calibration_id} "
           f"at {rec_hw[0]}x{rec_hw[1]} px")
@@ -92,6 +98,7 @@ def run(args) -> int:
             name=f"{name}-{args.preset}",
             frame_hw_px=frame_hw,
             reconstruct_hw_px=None if rec_hw == frame_hw else rec_hw,
+            contact_mask=contact,
             corrector=CorrectorConfig(),
             training={
                 "object": name, "preset": args.preset, "seed": args.seed, "canonical_frames": args.frames,

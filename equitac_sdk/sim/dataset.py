@@ -30,6 +30,13 @@ from equitac_sdk.sim.tactile_set import SET_FORMAT_VERSION, TactileSet
 
 #: Gaussian sensor noise added to simulated frames, in 0..255 intensity levels.
 DEFAULT_NOISE_STD = 2.0
+#: Contact-mask threshold (difference from background, RGB levels) for frames of this simulated
+#: sensor. The shipped reconstructor's threshold (~23 levels) is set by the real GelSight's noise;
+#: the simulated frames carry DEFAULT_NOISE_STD = 2 levels, and at 23 levels the mask keeps only
+#: 8 % of a coin's broad, shallow contact (IoU 0.08; normal error 5.1 deg inside the true contact).
+#: At 12 levels: coin IoU 0.94 (2.95 deg), screw 0.72 (4.5 deg, was 0.28 / 11.9), key 0.51 (3.65 deg,
+#: was 0.64 / 4.0); measured on 10 frames each of random_yaw_set(seed=1), 2026-12-13.
+SIM_CONTACT_THRESHOLD_RGB_LEVELS = 12.0
 #: Default radius of the contact-position jitter, mm.
 DEFAULT_MAX_OFFSET_MM = 0.3
 
