@@ -2,21 +2,12 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
+from example_scripts import run_example
+
 pytest.importorskip("torch", reason="the reference flow-matching policy needs torch (train extra)")
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_example(name, *args, timeout=120):
-    out = subprocess.run([sys.executable, str(ROOT / "examples" / name), *args], capture_output=True, text=True,
-                         timeout=timeout, cwd=ROOT)
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
-    return out.stdout
 
 
 def test_flow_matching_example_trains_and_prints_reproduction_errors():

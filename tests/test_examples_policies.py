@@ -1,22 +1,12 @@
 """Smoke tests: the policy examples run here (short) and print what they promise."""
 from __future__ import annotations
 
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
+
+from example_scripts import run_example
 
 pytest.importorskip("torch", reason="the policy examples use torch (train extra)")
 pytest.importorskip("taxim", reason="the examples' tactile frames come from the sim extra (taxim + jax)")
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_example(name, *args, timeout=120):
-    out = subprocess.run([sys.executable, str(ROOT / "examples" / name), *args], capture_output=True, text=True,
-                         timeout=timeout, cwd=ROOT)
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-3000:]
-    return out.stdout
 
 
 def test_lerobot_example_wraps_the_policy_and_is_bit_for_bit_without_contact():
