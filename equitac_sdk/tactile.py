@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from equitac_sdk.errors import FrameDtypeError, FrameShapeError, NonFiniteError
+from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError
 
 
 def check_rgb_image(image, expected_hw=None, name="tactile frame"):
@@ -46,6 +46,9 @@ class TactileFrame:
 
     def __post_init__(self):
         check_rgb_image(self.image)
+        if isinstance(self.timestamp_s, bool) or not isinstance(self.timestamp_s, (int, float, np.floating, np.integer)):
+            raise InputError(f"timestamp_s is a {type(self.timestamp_s).__name__}; expected time.monotonic() seconds "
+                             "(a number)")
         if not np.isfinite(self.timestamp_s):
             raise NonFiniteError(f"timestamp_s is {self.timestamp_s}; expected a finite time.monotonic() value")
 

@@ -136,6 +136,10 @@ def test_bad_input_raises_typed_errors(corrector, clock, demo):
         corrector.correct(chunk(), frame.astype(np.float32))
     with pytest.raises(FrameShapeError):
         corrector.correct(chunk(), frame[:100, :100])
+    with pytest.raises(InputError, match="timestamp_s is a NoneType"):
+        TactileFrame(frame, None)
+    with pytest.raises(InputError, match="NaN|finite"):
+        TactileFrame(frame, float("nan"))
     with pytest.raises(InputError, match="future"):
         corrector.correct(chunk(), TactileFrame(frame, clock() + 1.0))
     with pytest.raises(ConfigError, match="k_p"):
