@@ -10,7 +10,7 @@ from equitac_sdk.correction.protocols import NormalReconstructor, ResidualPolicy
 from equitac_sdk.tactile import NormalMap, TactileFrame
 from equitac_sdk import errors
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"  # the release; pyproject reads it, CHANGELOG.md has its entry
 
 __all__ = [
     "ActionChunk",

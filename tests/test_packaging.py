@@ -32,6 +32,9 @@ def test_every_package_folder_is_listed_for_installation():
         for init in (ROOT / top).rglob("__init__.py"):
             rel = init.parent.relative_to(ROOT / top).parts
             found.add(".".join((name,) + rel))
+    # Data folders (no __init__.py) are listed so that setuptools ships their files without warnings.
+    data = {"equitac_sdk.assets.default_bundle", "equitac_sdk.kinematics.urdf"}
+    found |= data
     assert found == listed, f"pyproject packages differ from the tree: missing {found - listed}, stale {listed - found}"
     assert "adapters" not in listed  # never a generic top-level module in site-packages
 

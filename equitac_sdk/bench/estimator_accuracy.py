@@ -15,6 +15,10 @@ from pathlib import Path
 import tempfile
 
 
+# Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
+REQUIRES_EXTRAS = ("sim", "train")
+
+
 def register(subparsers):
     p = subparsers.add_parser("estimator", help="accuracy of the fast and reference presets on the demo object")
     p.add_argument("--object", default=None, help="sim object (default: the demo object)")

@@ -40,6 +40,10 @@ SWEEP_CANDIDATES = (
 )
 
 
+# Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
+REQUIRES_EXTRAS = ("train",)
+
+
 def register(subparsers):
     p = subparsers.add_parser("estimator-latency", help="yaw estimator latency per preset (onnxruntime vs escnn)")
     p.add_argument("--presets", nargs="+", default=["fast", "reference"])

@@ -1,7 +1,7 @@
 """`equitac bench NAME`: dispatch to the benchmark modules in equitac_sdk.bench."""
 from __future__ import annotations
 
-import importlib
+import argparse
 
 # name -> module defining register(subparsers)
 BENCHES = {
@@ -15,12 +15,10 @@ BENCHES = {
 }
 
 
-def register(subparsers):
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from equitac_sdk.cli import register_command
+
     parser = subparsers.add_parser("bench", help="benchmarks (print figures, --json to save them)")
     sub = parser.add_subparsers(dest="bench", metavar="NAME")
     for name, module in BENCHES.items():
-        try:
-            importlib.import_module(module).register(sub)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
+        register_command(sub, name, module, f"benchmark {name}", f"bench {name}")

@@ -24,6 +24,10 @@ def _hidden(text):
         raise argparse.ArgumentTypeError(f"--hidden {text!r}: expected comma-separated layer widths, e.g. 32,32")
 
 
+# Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
+REQUIRES_EXTRAS = ("train",)
+
+
 def register(subparsers):
     p = subparsers.add_parser("calibrate", help="train a normal reconstructor from ball presses (ONNX out)",
                               description=__doc__.split("\n\n")[0])

@@ -34,20 +34,24 @@ def register(subparsers):
 
 def demo_frames(bundle_folder: Path, n: int, seed: int, source: str):
     """(frames (n, H, W, 3) uint8 RGB, true in-hand yaws (n,) rad, source name)."""
+    why_bundled = ""
     if source in ("auto", "render"):
-        try:
+        try:  # the sim extra (taxim + jax); MissingDependencyError is an ImportError too
             from equitac_sdk.sim.dataset import random_yaw_set
             from equitac_sdk.sim.objects import DEMO_OBJECT
+
+            s = random_yaw_set(DEMO_OBJECT, n=n, seed=seed)
         except ImportError:
             if source == "render":
                 raise
+            why_bundled = (" (the sim extra is not installed; with pip install 'equitac-sdk[sim]' "
+                           "the demo renders new frames with Taxim)")
         else:
-            s = random_yaw_set(DEMO_OBJECT, n=n, seed=seed)
             return s.frames, s.yaws_rad, f"Taxim-rendered {DEMO_OBJECT}"
     data = np.load(bundle_folder / "demo_frames.npz")
     rng = np.random.default_rng(seed)
     idx = rng.choice(len(data["frames"]), size=min(n, len(data["frames"])), replace=False)
-    return data["frames"][idx], data["yaws_rad"][idx], "frames stored in the bundle"
+    return data["frames"][idx], data["yaws_rad"][idx], "frames stored in the bundle" + why_bundled
 
 
 def base_chunk(kinematics, steps: int):

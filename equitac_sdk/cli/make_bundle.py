@@ -13,12 +13,17 @@ from __future__ import annotations
 
 import argparse
 import shlex
+import shutil
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+
+# Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
+REQUIRES_EXTRAS = ("sim", "train")
 
 
 def register(subparsers):
@@ -111,7 +116,9 @@ def run(args) -> int:
                 "background": "the simulated sensor's no-contact frame (TaximRenderer.background())",
             },
         )
-        folder = write_bundle(args.out, manifest, rec_path, est_path, background=background)
+        # A private copy: the shipped calibration lives in the default bundle, which may be the output.
+        rec_copy = shutil.copyfile(rec_path, Path(tmp) / "reconstructor.onnx")
+        folder = write_bundle(args.out, manifest, rec_copy, est_path, background=background)
     k = min(args.demo_frames, len(test.frames))
     np.savez_compressed(folder / "demo_frames.npz", frames=test.frames[:k], yaws_rad=test.yaws_rad[:k])
     print(f"[make-bundle] wrote {folder} ({k} demo frames) in {time.perf_counter() - t_start:.0f} s")

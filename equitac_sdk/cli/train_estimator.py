@@ -21,6 +21,10 @@ import numpy as np
 from equitac_sdk.errors import ConfigError, EquitacError
 
 
+# Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
+REQUIRES_EXTRAS = ("train",)
+
+
 def register(subparsers):
     p = subparsers.add_parser("train-estimator", help="train the C8 yaw estimator from canonical frames",
                               formatter_class=argparse.ArgumentDefaultsHelpFormatter)

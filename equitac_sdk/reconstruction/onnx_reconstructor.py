@@ -37,13 +37,14 @@ MODEL_KIND = "normal_reconstructor"
 RECONSTRUCTOR_VERSION = 1
 FEATURES = "dR,dG,dB,U,V"  # colour difference in uint8 levels (RGB), pixel centre in (-1, 1)
 REQUIRED_KEYS = ("reconstructor_version", "input_hw_px", "mm_per_px", "features", "calibration_id", "contact_mask")
-DEFAULT_MODEL_FILE = "reconstructor_gelsight.onnx"
+# The shipped GelSight calibration is the default bundle's reconstructor: one file, shipped once.
+DEFAULT_MODEL_FILE = "reconstructor.onnx"
 FLAT_NORMAL = np.array([0.0, 0.0, 1.0], dtype=np.float32)
 
 
 def default_reconstructor_path() -> Path:
-    """Path of the shipped GelSight calibration (equitac_sdk/assets/reconstructor_gelsight.onnx)."""
-    return Path(str(resources.files("equitac_sdk") / "assets" / DEFAULT_MODEL_FILE))
+    """Path of the shipped GelSight calibration (equitac_sdk/assets/default_bundle/reconstructor.onnx)."""
+    return Path(str(resources.files("equitac_sdk") / "assets" / "default_bundle" / DEFAULT_MODEL_FILE))
 
 
 def _validate_metadata(meta: dict, path: str) -> None:
