@@ -1,5 +1,7 @@
 # The two set-up commands of the README. Each creates .venv on first use.
-.PHONY: demo test venv check-runtime
+.PHONY: demo test venv check-runtime typecheck mypy test-lerobot dist
+
+PY312 ?= /root/.pyenv/versions/3.12.1/bin/python
 
 venv:
 	@tools/setup_venv.sh
@@ -10,6 +12,23 @@ demo: venv
 test: venv
 	.venv/bin/python -m pytest -q
 
-# A fresh, runtime-only install (`pip install .`): no torch, numpy 2 + pin 4 from PyPI.
-check-runtime:
+# mypy (pydantic plugin) on the package, configured in pyproject.toml.
+typecheck: venv
+	tools/typecheck.sh
+mypy: typecheck
+
+# A fresh, runtime-only install from the sdist: no torch, numpy 2 + pin 4 from PyPI, runtime tests.
+# PYTHON=/root/.pyenv/versions/3.13.0/bin/python make check-runtime for another interpreter.
+check-runtime: venv
 	tools/check_runtime_install.sh
+
+# Real lerobot 0.6.1 ACT and Diffusion policies (Python 3.12; builds .venv-lerobot, ~5.5 GB, minutes).
+test-lerobot:
+	PYTHON312=$(PY312) tools/setup_lerobot_venv.sh
+	.venv-lerobot/bin/python -m pytest -q -p no:cacheprovider -rA tests/test_adapters_lerobot.py
+
+# Wheel + sdist in dist/, checked by twine.
+dist: venv
+	rm -rf dist
+	.venv/bin/python -m build --no-isolation --outdir dist .
+	.venv/bin/python -m twine check --strict dist/*

@@ -1,10 +1,10 @@
 """The LeRobot wrapper against real lerobot ACT and Diffusion policies (only where lerobot is installed).
 
-lerobot is optional and not in the project's environment (0.4.4, the newest
-for Python 3.11, pins torch < 2.11); the drop-in contract itself is tested
-without it in test_adapters_policies.py. See docs/integration_ur5_gelsight_mini.md
-section 7 for the separate venv this ran in:
-    .venv-lerobot/bin/python -m pytest tests/test_adapters_lerobot.py
+lerobot is optional and not in the project's environment (lerobot >= 0.5 needs
+Python >= 3.12; the development venv is 3.11); the drop-in contract itself is
+tested without it in test_adapters_policies.py. `make test-lerobot` builds
+.venv-lerobot (Python 3.12, lerobot 0.6.1, tools/setup_lerobot_venv.sh) and
+runs this file there; docs/integration_ur5_gelsight_mini.md has its output.
 """
 from __future__ import annotations
 
@@ -82,3 +82,106 @@ def test_real_lerobot_policies_are_wrapped_drop_in(name, frames):
         torch.manual_seed(0)
         chunk = policy.predict_action_chunk(dict(batch))
         assert chunk.ndim == 3 and chunk.shape[0] == 1 and chunk.shape[2] == 7
+
+
+def _rotation_turn_rad(a, b) -> float:
+    """Angle about TCP z that turns the base action b's rotation into a's (both (6+,) RTDE poses)."""
+    R_rel = se3.axis_angle_to_matrix(b[3:6].double().numpy()).T @ se3.axis_angle_to_matrix(a[3:6].double().numpy())
+    return math.atan2(R_rel[1, 0], R_rel[0, 0])
+
+
+def _wrapped(name, frames_by_element, background, postprocessor=None, postprocessor_for=None):
+    base, batch = EXAMPLE.build_policy(name)
+    twin = copy.deepcopy(base)
+    correctors = []
+    for _ in frames_by_element:
+        c = TactileCorrector.from_bundle()
+        c.reconstructor.set_background(background)
+        correctors.append(c)
+    # each robot's sensor shows frames_by_element[i] at call time (the test may swap it)
+    sources = [(lambda i=i: TactileFrame(frames_by_element[i])) for i in range(len(frames_by_element))]
+    policy = EquitacLeRobotPolicy(base, correctors if len(correctors) > 1 else correctors[0],
+                                  LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde()),
+                                  frame_source=sources if len(sources) > 1 else sources[0],
+                                  postprocessor=postprocessor_for(base) if postprocessor_for else postprocessor)
+    return policy, twin, batch, correctors
+
+
+@pytest.mark.parametrize("name", ["act", "diffusion"])
+def test_reset_drops_the_correction_and_the_base_queue(name, frames):
+    contact, background = frames
+    images = [contact]
+    policy, twin, batch, (corrector,) = _wrapped(name, images, background)
+    policy.reset()
+    with torch.no_grad():
+        for step in range(3):
+            torch.manual_seed(step)
+            policy.select_action(dict(batch))
+        assert policy.last_reports[0].applied and abs(corrector.alpha_rad) > 1e-3
+        policy.reset()  # new grasp: no correction, the base policy's queues emptied
+        twin.reset()
+        assert corrector.alpha_rad == 0.0 and policy.last_reports == []
+        images[0] = background  # released: nothing on the gel
+        for step in range(3):
+            torch.manual_seed(100 + step)
+            a = policy.select_action(dict(batch))
+            torch.manual_seed(100 + step)
+            assert torch.equal(a, twin.select_action(dict(batch)))  # fresh queue, alpha 0: bit for bit
+            assert policy.last_reports[0].status == "no_contact"
+
+
+@pytest.mark.parametrize("name", ["act", "diffusion"])
+def test_lerobot_postprocessor_runs_before_the_correction(name, frames):
+    from lerobot.policies.factory import make_pre_post_processors
+
+    contact, background = frames
+    def stat(mean, std):  # ACT normalises by mean / std, Diffusion by min / max
+        return {"mean": mean, "std": std, "min": mean - 2 * std, "max": mean + 2 * std}
+
+    stats = {"observation.state": stat(torch.zeros(7), torch.ones(7)),
+             "observation.environment_state": stat(torch.zeros(7), torch.ones(7)),
+             "action": stat(torch.tensor([0.4, 0.0, 0.2, math.pi - 0.5, 0.0, 0.0, 0.5]),
+                            torch.tensor([0.05, 0.05, 0.05, 0.02, 0.02, 0.02, 0.5]))}
+    made = {}
+
+    def postprocessor_for(base):
+        made["pre"], made["post"] = make_pre_post_processors(base.config, dataset_stats=stats)
+        return made["post"]
+
+    policy, twin, batch, (corrector,) = _wrapped(name, [contact], background, postprocessor_for=postprocessor_for)
+    pre, post = made["pre"], made["post"]
+    policy.reset()
+    twin.reset()
+    with torch.no_grad():
+        for step in range(3):
+            torch.manual_seed(step)
+            a = policy.select_action(pre(dict(batch)))
+            torch.manual_seed(step)
+            b = post(twin.select_action(pre(dict(batch))))  # physical units: what the robot would get
+            r = policy.last_reports[0]
+            assert r.applied, r.message
+            assert a.shape == b.shape == (1, 7)
+            assert torch.equal(a[:, :3], b[:, :3]) and torch.equal(a[:, 6], b[:, 6])
+            assert abs(_rotation_turn_rad(a[0], b[0]) - r.correction.alpha_rad) < 2e-6
+
+
+@pytest.mark.parametrize("name", ["act", "diffusion"])
+def test_batch_of_two_robots_each_with_its_own_sensor(name, frames):
+    contact, background = frames
+    policy, twin, batch, correctors = _wrapped(name, [contact, background], background)
+    batch2 = {k: torch.cat([v, v + 0.01]) for k, v in batch.items()}
+    policy.reset()
+    twin.reset()
+    with torch.no_grad():
+        for step in range(3):
+            torch.manual_seed(step)
+            a = policy.select_action(dict(batch2))
+            torch.manual_seed(step)
+            b = twin.select_action(dict(batch2))
+            r0, r1 = policy.last_reports
+            assert a.shape == b.shape == (2, 7)
+            assert r0.applied and r1.status == "no_contact", (r0.message, r1.message)
+            assert torch.equal(a[1], b[1])  # robot 2: nothing on its gel, its base action bit for bit
+            assert torch.equal(a[0, :3], b[0, :3]) and torch.equal(a[0, 6], b[0, 6])
+            assert abs(_rotation_turn_rad(a[0], b[0]) - correctors[0].alpha_rad) < 2e-6
+    assert correctors[1].alpha_rad == 0.0

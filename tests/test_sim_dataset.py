@@ -65,7 +65,7 @@ def test_cache_returns_identical_arrays_and_keys_on_every_parameter(kw, tmp_path
                               **{k: v for k, v in kw.items() if k != "progress"})
     files = list(tmp_path.glob("*.npz"))
     assert len(files) == 1
-    assert "rendering brush" in capsys.readouterr().err  # progress shown
+    assert capsys.readouterr().err == ""  # rendered; the tqdm bar stays silent off a terminal (test_progress.py)
     again = render_object_set("brush", [0.0, 1.0], seed=3, progress=True,
                               **{k: v for k, v in kw.items() if k != "progress"})
     assert "from cache" in capsys.readouterr().err

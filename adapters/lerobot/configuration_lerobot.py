@@ -15,6 +15,8 @@ class LeRobotAdapterConfig(BaseModel):
     tactile_timestamp_key: batch entry (B,) with capture times (monotonic s), or None.
     correct_select_action / correct_predict_action_chunk: which outputs are
         corrected (both by default; False passes that method through untouched).
+    reuse_unchanged_frames: reconstruct and estimate a frame once, however many
+        calls see it (equitac_sdk.correction.frame_memo); results are identical.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -24,3 +26,6 @@ class LeRobotAdapterConfig(BaseModel):
     tactile_timestamp_key: str | None = None
     correct_select_action: bool = True
     correct_predict_action_chunk: bool = True
+    reuse_unchanged_frames: bool = Field(
+        default=True, description="Skip reconstruct + estimate when a call sees the same pixels as the last one "
+                                  "(control loop faster than the sensor); the results are identical.")

@@ -14,6 +14,11 @@ the base's chunk corrected. The correction rotates every TCP pose of a chunk
 about its own z by one angle, so correcting each action as it leaves the
 queue is the same as correcting the chunk in the queue, with a fresher frame.
 
+Cost per call: the tactile pipeline (reconstruct + estimate, ~15 ms on one
+CPU core) runs for each new frame; calls that see the same pixels again
+(control loop faster than the sensor) reuse its result (frame_memo), so a
+queued ACT action costs the queue pop plus the rotation.
+
 Without contact, with a stale frame, with the corrector disabled, or before
 the first frame, the base policy's output object is returned itself (bit for
 bit). A frame source whose sensor failed (disconnected) raises SensorError
@@ -29,6 +34,7 @@ from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayo
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
 from equitac_sdk.correction.corrector import TactileCorrector
+from equitac_sdk.correction.frame_memo import memoize_stages
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.configuration import coerce_config
 
@@ -82,6 +88,9 @@ class EquitacLeRobotPolicy:
             base_policy=policy, correctors=as_corrector_list(corrector), adapter_config=_as_config(config),
             postprocessor=postprocessor, last_reports=[],
         )
+        if self.adapter_config.reuse_unchanged_frames:  # a frame's pipeline runs once, not once per call
+            for c in self.correctors:
+                memoize_stages(c)
         self.__dict__["layout"] = ActionLayout(self.adapter_config.layout, kinematics)
         cfg = self.adapter_config
         self.__dict__["feed"] = FrameFeed(frame_source, cfg.tactile_key, cfg.tactile_timestamp_key)

@@ -32,6 +32,7 @@ from equitac_sdk.bench.angle_schema import (SCHEMA_VERSION, AnglesReport, ErrorS
                                             VariantResult)
 from equitac_sdk.bench.angle_tables import build_table_i, build_table_ii
 from equitac_sdk.bench.report import environment, time_call
+from equitac_sdk.progress import progress_bar
 
 
 class Progress:
@@ -127,7 +128,12 @@ def _estimate_fn(spec: VariantSpec, estimator, data: ObjectData):
 def evaluate(spec: VariantSpec, estimator, data: ObjectData, trained_on: str, n_frames: int) -> ObjectResult:
     """Estimate the first n_frames test frames of an object; errors and per-frame values."""
     fn = _estimate_fn(spec, estimator, data)
-    estimates = [fn(i) for i in range(n_frames)]
+    bar = progress_bar(n_frames, "estimating", unit="frame")
+    estimates = []
+    for i in range(n_frames):
+        estimates.append(fn(i))
+        bar.update(1)
+    bar.close()
     pred = np.array([e.alpha_t_rad for e in estimates])
     conf = np.array([e.confidence for e in estimates])
     yaws = np.asarray(data.test.yaws_rad[:n_frames], dtype=np.float64)

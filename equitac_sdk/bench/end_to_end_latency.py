@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from equitac_sdk.bench.report import latency_stats_ms, print_table, write_json
+from equitac_sdk.progress import progress_bar
 
 TARGET_P50_MS = 10.0
 
@@ -47,7 +48,9 @@ def time_corrector(corrector, frames, chunk, repeats) -> dict:
 
     stages = {"reconstruct": [], "estimate": [], "correct": []}
     totals, statuses = [], {}
+    bar = progress_bar(repeats + 5, "correct() latency", unit="call")
     for i in range(repeats + 5):
+        bar.update(1)
         frame = TactileFrame(frames[i % len(frames)], time.monotonic())
         t0 = time.perf_counter()
         result = corrector.correct(chunk, frame)
@@ -59,6 +62,7 @@ def time_corrector(corrector, frames, chunk, repeats) -> dict:
         for k in stages:
             if k in result.timings_ms:
                 stages[k].append(result.timings_ms[k])
+    bar.close()
     out = latency_stats_ms(totals)
     out["stage_p50_ms"] = {k: float(np.median(v)) for k, v in stages.items() if v}
     out["statuses"] = statuses

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from equitac_sdk.errors import MissingDependencyError
+from equitac_sdk.progress import progress_bar
 
 # Colour differences span about +-100 levels: scaling them to ~unit range
 # keeps Adam's steps balanced with U, V in (-1, 1). Folded into the first
@@ -95,6 +96,7 @@ def train_gradient_mlp(features, targets, config, *, validation=None, progress=p
     gen = torch.Generator().manual_seed(config.seed)
     history = []
     t0 = time.perf_counter()
+    bar = progress_bar(config.epochs * steps_per_epoch, "calibrating", unit="step", enabled=progress is not None)
     for epoch in range(config.epochs):
         model.train()
         perm = torch.randperm(len(x), generator=gen)
@@ -111,6 +113,7 @@ def train_gradient_mlp(features, targets, config, *, validation=None, progress=p
             opt.step()
             sched.step()
             total += float(loss.detach()) * len(idx)
+            bar.update(1)
         row = {"epoch": epoch + 1, "train_loss": total / len(x)}
         if validation is not None:
             row["holdout_mean_deg"] = evaluate_mean_angle(model, *validation)
@@ -119,6 +122,7 @@ def train_gradient_mlp(features, targets, config, *, validation=None, progress=p
             extra = f"  held-out mean {row['holdout_mean_deg']:.2f} deg" if "holdout_mean_deg" in row else ""
             progress(f"  epoch {epoch + 1:3d}/{config.epochs}  loss {row['train_loss']:.5f}{extra}  "
                      f"({time.perf_counter() - t0:.0f} s)")
+    bar.close()
     model.eval()
     return model, history
 

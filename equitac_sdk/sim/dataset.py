@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import math
 import sys
-import time
 
 import numpy as np
 
@@ -27,6 +26,7 @@ from equitac_sdk.geometry.so2 import wrap_to_half_pi
 from equitac_sdk.sim.cache import cache_path, default_cache_dir, set_cache_key
 from equitac_sdk.sim.objects import ObjectSpec, get_object, sample_height_map
 from equitac_sdk.sim.tactile_set import SET_FORMAT_VERSION, TactileSet
+from equitac_sdk.progress import progress_bar
 
 #: Gaussian sensor noise added to simulated frames, in 0..255 intensity levels.
 DEFAULT_NOISE_STD = 2.0
@@ -85,23 +85,6 @@ def _disc_offsets(rng: np.random.Generator, n: int, max_offset_mm: float) -> np.
     return np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
 
 
-class _Progress:
-    """Prints `label: i/n frames, elapsed, eta` to stderr about every 10 % (and at the end)."""
-
-    def __init__(self, label: str, n: int, enabled: bool):
-        self.label, self.n, self.enabled = label, n, enabled
-        self.t0 = time.perf_counter()
-        self.every = max(1, n // 10)
-
-    def step(self, i: int):
-        if not self.enabled or (i % self.every and i != self.n):
-            return
-        dt = time.perf_counter() - self.t0
-        eta = dt / i * (self.n - i)
-        print(f"[equitac sim] {self.label}: {i}/{self.n} frames, {dt:.1f} s elapsed, ~{eta:.0f} s left",
-              file=sys.stderr, flush=True)
-
-
 def render_object_set(name_or_spec, yaws_rad, offsets_mm=None, *, press_depth_mm=None,
                       noise_std: float = DEFAULT_NOISE_STD, seed: int = 0, renderer=None,
                       cache: bool = True, cache_dir=None, progress: bool = True) -> TactileSet:
@@ -155,13 +138,14 @@ def render_object_set(name_or_spec, yaws_rad, offsets_mm=None, *, press_depth_mm
     frames = np.empty((n, h, w, 3), np.uint8)
     normals = np.empty((n, h, w, 3), np.float32)
     masks = np.empty((n, h, w), bool)
-    bar = _Progress(f"rendering {spec.name}", n, progress)
+    bar = progress_bar(n, f"rendering {spec.name}", unit="frame", enabled=progress)
     for i in range(n):
         hm = sample_height_map(spec, grid, yaws[i], offsets[i])
         frame, gt = renderer.render_with_ground_truth(hm, press, noise_std=ns,
                                                       rng=np.random.default_rng([seed, i]))
         frames[i], normals[i], masks[i] = frame, gt.normals, gt.contact_mask
-        bar.step(i + 1)
+        bar.update(1)
+    bar.close()
     meta = {"object": spec.name, "spec": spec.to_json(), "press_depth_mm": press, "noise_std": ns,
             "seed": seed, "renderer": config, "cache_key": key, "format_version": SET_FORMAT_VERSION}
     out = TactileSet(frames=frames, yaws_rad=yaws, offsets_mm=offsets, normals=normals, contact_masks=masks,

@@ -29,6 +29,7 @@ from equitac_sdk.training.augmentation import (augment_batch, background_rgb, ro
                                                sample_augmentation)
 from equitac_sdk.training.estimator_config import EstimatorTrainConfig
 from equitac_sdk.training.estimator_net import build_estimator_net, count_parameters
+from equitac_sdk.progress import progress_bar
 
 UNIT_NORM_TOLERANCE = 0.05
 
@@ -134,6 +135,7 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
         records = []
         t0 = time.perf_counter()
         step = 0
+        bar = progress_bar(total, "training estimator", unit="step", enabled=progress is not None)
         for epoch in range(1, cfg.epochs + 1):
             model.train()
             losses = []
@@ -152,10 +154,13 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
                 opt.step()
                 losses.append(float(loss.detach()))
                 step += 1
+                bar.update(1)
+                bar.set_postfix_str(f"epoch {epoch}/{cfg.epochs} loss {losses[-1]:.4f}", refresh=False)
             rec = EpochRecord(epoch=epoch, loss=float(np.mean(losses)), lr=lr, elapsed_s=time.perf_counter() - t0)
             records.append(rec)
             if progress is not None:
                 progress(f"epoch {epoch}/{cfg.epochs}  loss {rec.loss:.4f}  lr {lr:.2e}  {rec.elapsed_s:.1f} s")
+        bar.close()
         train_s = time.perf_counter() - t0
         model.eval()
         sweep = None
