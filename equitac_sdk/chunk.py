@@ -20,11 +20,16 @@ Joint-space chunks go through a kinematics object (`from_joint_positions`,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from equitac_sdk.errors import ChunkError, UnknownFormatError
 from equitac_sdk.geometry import se3
+
+if TYPE_CHECKING:  # annotations only: the kinematics (Pinocchio) load lazily
+    from equitac_sdk.kinematics import RobotKinematics
 
 POSE_FORMATS = {
     "matrix": (4, 4),
@@ -35,19 +40,19 @@ POSE_FORMATS = {
 }
 
 
-def _readonly(a):
+def _readonly(a: npt.ArrayLike) -> np.ndarray:
     a = np.array(a, dtype=np.float64, copy=True)
     a.setflags(write=False)
     return a
 
 
-def _check_format(fmt):
+def _check_format(fmt: str) -> tuple:
     if fmt not in POSE_FORMATS:
         raise UnknownFormatError(f"unknown pose format {fmt!r}; expected one of {sorted(POSE_FORMATS)}")
     return POSE_FORMATS[fmt]
 
 
-def poses_from_array(array, fmt: str) -> np.ndarray:
+def poses_from_array(array: npt.ArrayLike, fmt: str) -> np.ndarray:
     """(m, *width) array in `fmt` -> (m, 4, 4) float64 T_world_tcp (validated)."""
     width = _check_format(fmt)
     a = np.asarray(array, dtype=np.float64)
@@ -71,7 +76,7 @@ def poses_from_array(array, fmt: str) -> np.ndarray:
     return T
 
 
-def poses_to_array(T, fmt: str) -> np.ndarray:
+def poses_to_array(T: npt.ArrayLike, fmt: str) -> np.ndarray:
     """(m, 4, 4) T_world_tcp -> new (m, *width) float64 array in `fmt`."""
     _check_format(fmt)
     T = np.asarray(T, dtype=np.float64)
@@ -100,7 +105,7 @@ class ActionChunk:
     T_world_tcp: np.ndarray
     gripper: np.ndarray
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         T = np.asarray(self.T_world_tcp)
         if T.ndim != 3 or T.shape[1:] != (4, 4) or T.shape[0] == 0:
             raise ChunkError(f"T_world_tcp has shape {T.shape}; expected (m, 4, 4) with m >= 1")
@@ -114,17 +119,19 @@ class ActionChunk:
 
     # -- constructors ----------------------------------------------------------------
     @classmethod
-    def from_array(cls, poses, fmt: str = "matrix", gripper=None) -> "ActionChunk":
+    def from_array(cls, poses: npt.ArrayLike, fmt: str = "matrix",
+                   gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         """From (m, width) poses in one of POSE_FORMATS; gripper (m,) or None (zeros)."""
         T = poses_from_array(poses, fmt)
         return cls(T, np.zeros(len(T)) if gripper is None else gripper)
 
     @classmethod
-    def from_matrices(cls, T_world_tcp, gripper=None) -> "ActionChunk":
+    def from_matrices(cls, T_world_tcp: npt.ArrayLike, gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         return cls.from_array(T_world_tcp, "matrix", gripper)
 
     @classmethod
-    def from_pos_quat(cls, position_m, quat, order: str = "xyzw", gripper=None) -> "ActionChunk":
+    def from_pos_quat(cls, position_m: npt.ArrayLike, quat: npt.ArrayLike, order: str = "xyzw",
+                      gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         """position_m (m, 3); quat (m, 4) in `order` "xyzw" (ROS, scipy) or "wxyz" (Eigen, MuJoCo)."""
         if order not in ("xyzw", "wxyz"):
             raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
@@ -132,17 +139,19 @@ class ActionChunk:
                               f"pos_quat_{order}", gripper)
 
     @classmethod
-    def from_pos_axis_angle(cls, poses, gripper=None) -> "ActionChunk":
+    def from_pos_axis_angle(cls, poses: npt.ArrayLike, gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         """UR / RTDE poses (m, 6): [x, y, z, rx, ry, rz] in m and rad."""
         return cls.from_array(poses, "pos_axis_angle", gripper)
 
     @classmethod
-    def from_pos_rot6d(cls, position_m, rot6d, gripper=None) -> "ActionChunk":
+    def from_pos_rot6d(cls, position_m: npt.ArrayLike, rot6d: npt.ArrayLike,
+                       gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         return cls.from_array(np.concatenate([np.asarray(position_m, float), np.asarray(rot6d, float)], -1),
                               "pos_rot6d", gripper)
 
     @classmethod
-    def from_joint_positions(cls, q, kinematics, gripper=None) -> "ActionChunk":
+    def from_joint_positions(cls, q: npt.ArrayLike, kinematics: RobotKinematics,
+                             gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         """Joint positions (m, nq) rad -> TCP poses by forward kinematics."""
         q = np.asarray(q, dtype=np.float64)
         if q.ndim != 2 or q.shape[0] == 0:
@@ -156,7 +165,7 @@ class ActionChunk:
     def to_matrices(self) -> np.ndarray:
         return self.to_array("matrix")
 
-    def to_pos_quat(self, order: str = "xyzw"):
+    def to_pos_quat(self, order: str = "xyzw") -> tuple[np.ndarray, np.ndarray]:
         """(position_m (m, 3), quat (m, 4) in `order`, w >= 0)."""
         if order not in ("xyzw", "wxyz"):
             raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
@@ -166,11 +175,11 @@ class ActionChunk:
     def to_pos_axis_angle(self) -> np.ndarray:
         return self.to_array("pos_axis_angle")
 
-    def to_pos_rot6d(self):
+    def to_pos_rot6d(self) -> tuple[np.ndarray, np.ndarray]:
         a = self.to_array("pos_rot6d")
         return a[:, :3], a[:, 3:]
 
-    def to_joint_positions(self, kinematics, q_seed):
+    def to_joint_positions(self, kinematics: RobotKinematics, q_seed: npt.ArrayLike) -> tuple[np.ndarray, list]:
         """IK of every step, each seeded from the previous solution.
 
         Returns (q (m, nq), results) where results are the kinematics' per-step
@@ -184,14 +193,14 @@ class ActionChunk:
     def __len__(self) -> int:
         return self.T_world_tcp.shape[0]
 
-    def __getitem__(self, index) -> "ActionChunk":
+    def __getitem__(self, index: int | slice) -> "ActionChunk":
         """Steps as a new chunk: chunk[k:] is the part not yet executed."""
         if not isinstance(index, slice):
             i = range(len(self))[index]
             index = slice(i, i + 1)
         return ActionChunk(self.T_world_tcp[index], self.gripper[index])
 
-    def with_poses(self, T_world_tcp) -> "ActionChunk":
+    def with_poses(self, T_world_tcp: npt.ArrayLike) -> "ActionChunk":
         """Same gripper commands, new poses (validated)."""
         return ActionChunk(T_world_tcp, self.gripper)
 

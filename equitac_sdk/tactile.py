@@ -14,7 +14,7 @@ import numpy as np
 from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError
 
 
-def check_rgb_image(image, expected_hw=None, name="tactile frame"):
+def check_rgb_image(image: object, expected_hw: tuple[int, int] | None = None, name: str = "tactile frame") -> np.ndarray:
     """Validate an (H, W, 3) uint8 RGB image; return it as an ndarray (no copy).
 
     expected_hw: (H, W) in px the consumer was calibrated for, or None.
@@ -44,7 +44,7 @@ class TactileFrame:
     image: np.ndarray
     timestamp_s: float = field(default_factory=time.monotonic)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_rgb_image(self.image)
         if isinstance(self.timestamp_s, bool) or not isinstance(self.timestamp_s, (int, float, np.floating, np.integer)):
             raise InputError(f"timestamp_s is a {type(self.timestamp_s).__name__}; expected time.monotonic() seconds "
@@ -53,7 +53,7 @@ class TactileFrame:
             raise NonFiniteError(f"timestamp_s is {self.timestamp_s}; expected a finite time.monotonic() value")
 
     @classmethod
-    def from_bgr(cls, image_bgr, timestamp_s=None):
+    def from_bgr(cls, image_bgr: np.ndarray, timestamp_s: float | None = None) -> "TactileFrame":
         """Build from an OpenCV (BGR) image; the stored image is RGB."""
         check_rgb_image(image_bgr, name="BGR frame")
         rgb = np.ascontiguousarray(image_bgr[..., ::-1])
@@ -75,7 +75,7 @@ class NormalMap:
     contact_mask: np.ndarray
     mm_per_px: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         n, m = self.normals, self.contact_mask
         if n.ndim != 3 or n.shape[2] != 3:
             raise FrameShapeError(f"normals have shape {n.shape}; expected (H, W, 3)")
