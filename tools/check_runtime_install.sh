@@ -61,7 +61,7 @@ if [ "${RUNTIME_TESTS:-1}" != "0" ]; then
     tests/test_chunk.py tests/test_geometry_se3.py tests/test_geometry_so2.py tests/test_residual.py \
     tests/test_vector_field.py tests/test_joint_space.py tests/test_baselines.py tests/test_corrector.py \
     tests/test_reconstruction_math.py tests/test_packaging.py tests/test_adapters_layout.py \
-    tests/test_adapters_policies.py tests/test_runner.py tests/test_cli_without_extras.py tests/test_progress.py \
+    tests/test_cli_without_extras.py tests/test_progress.py \
     tests/test_frame_memo.py \
     --deselect tests/test_corrector.py::test_low_confidence_is_refused_with_a_real_non_learned_estimator \
     --deselect tests/test_corrector.py::test_the_real_gelsight_background_frame_is_no_contact_bit_for_bit

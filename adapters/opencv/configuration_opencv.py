@@ -1,7 +1,7 @@
 """OpenCVSensorConfig: device, capture mode, crop and output size of a UVC tactile camera."""
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, model_validator
 
@@ -54,7 +54,7 @@ class OpenCVSensorConfig(SensorConfig):
         stream; the camera mode is left at its default. Check yours with
         `v4l2-ctl -d /dev/videoN --list-formats-ext`.
         """
-        values = dict(device=device, crop_border_fraction=1.0 / 7.0, output_hw_px=(240, 320))
+        values: dict[str, Any] = dict(device=device, crop_border_fraction=1.0 / 7.0, output_hw_px=(240, 320))
         values.update(overrides)
         return cls(**values)
 
@@ -64,6 +64,6 @@ class OpenCVSensorConfig(SensorConfig):
 
         Nominal DIGIT streaming mode; some units only offer 30 Hz at this size.
         """
-        values = dict(device=device, capture_wh_px=(320, 240), capture_fps_hz=60.0)
+        values: dict[str, Any] = dict(device=device, capture_wh_px=(320, 240), capture_fps_hz=60.0)
         values.update(overrides)
         return cls(**values)

@@ -7,6 +7,8 @@ makes read() raise SensorError after stall_timeout_s instead of hanging.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 
@@ -57,10 +59,12 @@ class OpenCVTactileSensor(TactileSensor):
     cv2.VideoCapture. Frames: (H, W, 3) uint8 RGB, monotonic timestamps.
     """
 
+    config: OpenCVSensorConfig
+
     def __init__(self, config: OpenCVSensorConfig | dict | None = None, capture_factory=None, **kwargs):
         super().__init__(coerce_config(config, OpenCVSensorConfig), **kwargs)
         self._factory = capture_factory or cv2.VideoCapture
-        self._cap = None
+        self._cap: Any = None  # cv2.VideoCapture (or the factory's object) while open
 
     @property
     def name(self) -> str:
@@ -73,7 +77,7 @@ class OpenCVTactileSensor(TactileSensor):
             raise SensorError(f"cannot open tactile camera {cfg.device!r} (backend {cfg.backend}); expected a "
                               "connected UVC device index, a /dev/video path, or a readable video file")
         if cfg.fourcc is not None:
-            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*cfg.fourcc))
+            cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*cfg.fourcc))
         if cfg.capture_wh_px is not None:
             cap.set(cv2.CAP_PROP_FRAME_WIDTH, cfg.capture_wh_px[0])
             cap.set(cv2.CAP_PROP_FRAME_HEIGHT, cfg.capture_wh_px[1])

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -44,13 +45,15 @@ def write_frame_folder(frames_rgb, folder, prefix: str = "frame") -> list[Path]:
 class ReplayTactileSensor(TactileSensor):
     """Replays a folder, video or array file as a TactileSensor (see ReplaySensorConfig)."""
 
+    config: ReplaySensorConfig
+
     def __init__(self, config: ReplaySensorConfig | dict, **kwargs):
         super().__init__(coerce_config(config, ReplaySensorConfig), **kwargs)
-        self._kind = None
-        self._items = None      # image paths, or the (N, H, W, 3) array
-        self._video = None
+        self._kind: str | None = None
+        self._items: Any = None      # image paths, or the (N, H, W, 3) array
+        self._video: Any = None      # cv2.VideoCapture while a video plays
         self._index = 0
-        self._next_due_s = None
+        self._next_due_s: float | None = None
 
     @property
     def name(self) -> str:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,8 @@ class TaximSimTactileSensor(TactileSensor):
     generator); default one built from the config.
     """
 
+    config: TaximSimSensorConfig
+
     def __init__(self, config: TaximSimSensorConfig | dict | None = None, renderer=None, **kwargs):
         cfg = coerce_config(config, TaximSimSensorConfig)
         if cfg.noise_std == 0 and cfg.max_identical_frames > 0:
@@ -45,11 +48,11 @@ class TaximSimTactileSensor(TactileSensor):
         self._yaw = float(cfg.initial_yaw_rad)
         self._contact = True
         self._cache: dict = {}
-        self._background = None
+        self._background: np.ndarray | None = None
         self._rng = np.random.default_rng(cfg.seed)
-        self._noise_bank = None
+        self._noise_bank: np.ndarray | None = None
         self._noise_index = 0
-        self._next_due_s = None
+        self._next_due_s: float | None = None
 
     @property
     def name(self) -> str:

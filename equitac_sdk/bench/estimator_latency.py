@@ -92,7 +92,8 @@ def measure_preset(name, arch_override=None, repeats=200, eager_repeats=20, fram
     est = OnnxYawEstimator(path, intra_op_threads=1)
     rng = np.random.default_rng(0)
     x = rng.standard_normal((1, 3, arch.input_px, arch.input_px)).astype(np.float32)
-    nm = NormalMap(_flat_bumpy_normals(*frame_hw, rng), np.ones(tuple(frame_hw), bool), 0.0634)
+    h, w = frame_hw
+    nm = NormalMap(_flat_bumpy_normals(h, w, rng), np.ones((h, w), bool), 0.0634)
     xt = torch.from_numpy(x)
     calls = {"ort_net": (lambda: est.estimate_array(x), repeats),
              "ort_estimate": (lambda: est.estimate(nm), repeats)}
