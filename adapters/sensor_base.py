@@ -25,13 +25,14 @@ import threading
 import time
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.errors import ConfigError, EquitacError, SensorError
 from equitac_sdk.tactile import TactileFrame, check_rgb_image
 
 
-class SensorConfig(BaseModel):
+class SensorConfig(EquitacConfig):
     """Settings every sensor adapter shares (s, counts)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")

@@ -1,14 +1,57 @@
 """Validation of configuration at the API boundary, one rule for every config model.
 
-A public call that takes a config accepts the pydantic model itself, a dict of
-its fields, or None (the defaults); anything invalid becomes a ConfigError that
-names the model, so callers catch one error family (equitac_sdk.errors).
+Every config model of the SDK derives from `EquitacConfig`: building one with
+bad values raises ConfigError (an EquitacError, keeping pydantic's message),
+never pydantic's own ValidationError, so callers catch one error family
+(equitac_sdk.errors). Numbers must be finite (no NaN / Inf limits) and unknown
+fields are refused. A public call that takes a config accepts the model itself,
+a dict of its fields, or None (the defaults), see `coerce_config`.
 """
 from __future__ import annotations
 
-from pydantic import BaseModel, ValidationError
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from equitac_sdk.errors import ConfigError
+
+
+def _config_error(cls: type, exc: ValidationError) -> ConfigError:
+    lines = [f"{'.'.join(str(p) for p in e['loc']) or cls.__name__}: {e['msg']} (got {e.get('input')!r:.80})"
+             for e in exc.errors(include_url=False)]
+    return ConfigError(f"invalid {cls.__name__}: " + "; ".join(lines))
+
+
+class EquitacConfig(BaseModel):
+    """Base of the SDK's config models: finite numbers, no unknown fields, ConfigError on bad input."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    def __init__(self, /, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            raise _config_error(type(self), exc) from None
+
+    @classmethod
+    def model_validate(cls, obj: Any, *args: Any, **kwargs: Any):  # type: ignore[override]
+        try:
+            return super().model_validate(obj, *args, **kwargs)
+        except ValidationError as exc:
+            raise _config_error(cls, exc) from None
+
+    @classmethod
+    def model_validate_json(cls, json_data: Any, *args: Any, **kwargs: Any):  # type: ignore[override]
+        try:
+            return super().model_validate_json(json_data, *args, **kwargs)
+        except ValidationError as exc:
+            raise _config_error(cls, exc) from None
+
+    def model_copy(self, *, update: dict | None = None, deep: bool = False):  # type: ignore[override]
+        """A copy with `update` applied and validated (pydantic's own model_copy does not validate)."""
+        if not update:
+            return super().model_copy(deep=deep)
+        return type(self).model_validate({**self.model_dump(), **update})
 
 
 def coerce_config(config, cls: type[BaseModel], *, name: str = "config", allow_none: bool = True):

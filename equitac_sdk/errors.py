@@ -80,5 +80,13 @@ class SensorError(EquitacError, RuntimeError):
     """A sensor disconnected, stalled or delivered an unusable frame."""
 
 
+class ConcurrencyError(EquitacError, RuntimeError):
+    """Corrector state was changed by another call between computing and committing a result."""
+
+
+class ColourOrderError(InputError):
+    """A tactile frame's colour order (RGB vs BGR) does not match the calibration background."""
+
+
 class MissingDependencyError(EquitacError, ImportError):
     """An optional dependency (extra) is needed for this call."""

@@ -14,10 +14,14 @@ import numpy as np
 from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError
 
 
+MIN_FRAME_PX = 16  # smaller frames cannot hold a contact the estimator could read
+
+
 def check_rgb_image(image, expected_hw=None, name="tactile frame"):
     """Validate an (H, W, 3) uint8 RGB image; return it as an ndarray (no copy).
 
     expected_hw: (H, W) in px the consumer was calibrated for, or None.
+    Frames smaller than MIN_FRAME_PX on a side are refused (FrameShapeError).
     """
     if not isinstance(image, np.ndarray):
         raise FrameDtypeError(f"{name} is a {type(image).__name__}; expected a numpy.ndarray (H, W, 3) uint8")
@@ -25,6 +29,9 @@ def check_rgb_image(image, expected_hw=None, name="tactile frame"):
         raise FrameShapeError(f"{name} has shape {image.shape}; expected (H, W, 3) RGB")
     if image.dtype != np.uint8:
         raise FrameDtypeError(f"{name} has dtype {image.dtype}; expected uint8 (0..255 RGB)")
+    if min(image.shape[:2]) < MIN_FRAME_PX:
+        raise FrameShapeError(f"{name} is {image.shape[0]}x{image.shape[1]} px; expected at least "
+                              f"{MIN_FRAME_PX} px on each side (a tactile frame, e.g. 240x320)")
     if expected_hw is not None and tuple(image.shape[:2]) != tuple(expected_hw):
         raise FrameShapeError(
             f"{name} is {image.shape[0]}x{image.shape[1]} px; expected "
@@ -49,8 +56,13 @@ class TactileFrame:
         if isinstance(self.timestamp_s, bool) or not isinstance(self.timestamp_s, (int, float, np.floating, np.integer)):
             raise InputError(f"timestamp_s is a {type(self.timestamp_s).__name__}; expected time.monotonic() seconds "
                              "(a number)")
-        if not np.isfinite(self.timestamp_s):
-            raise NonFiniteError(f"timestamp_s is {self.timestamp_s}; expected a finite time.monotonic() value")
+        try:
+            stamp = float(self.timestamp_s)
+        except OverflowError:
+            stamp = float("inf")
+        if not np.isfinite(stamp):
+            raise NonFiniteError(f"timestamp_s is {self.timestamp_s:.6g}; expected a finite time.monotonic() value")
+        object.__setattr__(self, "timestamp_s", stamp)
 
     @classmethod
     def from_bgr(cls, image_bgr, timestamp_s=None):

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 import torch
-from pydantic import ValidationError
+from equitac_sdk.errors import ConfigError
 
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.geometry.vector_field import rotate_field_quarter_turns
@@ -114,14 +114,14 @@ def test_presets_are_data_and_keep_quarter_turns_exact():
     (dict(input_px=32, widths=(2, 2, 2), kernel_px=(3, 3, 3, 3)), "one kernel per block"),
 ])
 def test_bad_architectures_are_rejected_with_a_reason(kwargs, message):
-    with pytest.raises(ValidationError, match=message):
+    with pytest.raises(ConfigError, match=message):
         EstimatorArchitecture(**kwargs)
 
 
 def test_train_config_rejects_unknown_presets_and_variants():
-    with pytest.raises(ValidationError, match="unknown estimator preset"):
+    with pytest.raises(ConfigError, match="unknown estimator preset"):
         EstimatorTrainConfig(preset="nope")
-    with pytest.raises(ValidationError):
+    with pytest.raises(ConfigError):
         EstimatorTrainConfig(variant="resnet")
     with pytest.raises(ConfigError):
         build_estimator_net(TINY, "resnet")

@@ -14,7 +14,7 @@ import threading
 import numpy as np
 import pinocchio as pin
 import pytest
-from pydantic import ValidationError
+from equitac_sdk.errors import ConfigError
 
 from equitac_sdk.errors import (
     ConfigError,
@@ -151,13 +151,13 @@ def test_tcp_from_transform_round_trips():
 
 
 def test_tcp_config_rejects_bad_fields():
-    with pytest.raises(ValidationError):
+    with pytest.raises(ConfigError):
         TcpConfig(translation_m=(0.0, 0.0))
-    with pytest.raises(ValidationError):
+    with pytest.raises(ConfigError):
         TcpConfig(rpy_rad=(0.0, float("nan"), 0.0))
-    with pytest.raises(ValidationError):
+    with pytest.raises(ConfigError):
         TcpConfig(parent_frame="")
-    with pytest.raises(ValidationError):
+    with pytest.raises(ConfigError):
         TcpConfig(offset_m=(0, 0, 0))
     with pytest.raises(ConfigError, match="translation_m"):
         RobotKinematics.ur5({"translation_m": (0.0, float("inf"), 0.0)})

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.chunk import POSE_FORMATS
 
@@ -24,7 +25,7 @@ def pose_width(fmt: str) -> int:
     return width
 
 
-class ActionLayoutConfig(BaseModel):
+class ActionLayoutConfig(EquitacConfig):
     """Layout of one action vector (last axis of the base policy's output).
 
     action_space:

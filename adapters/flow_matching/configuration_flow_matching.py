@@ -1,10 +1,11 @@
 """FlowMatchingConfig: sizes, conditioning and sampling of the reference flow-matching policy."""
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
+from equitac_sdk.configuration import EquitacConfig
 
 
-class FlowMatchingConfig(BaseModel):
+class FlowMatchingConfig(EquitacConfig):
     """The paper's base policy pi_b (Sec. "Flow Matching Policy"), small enough for a CPU.
 
     state_dim: proprioception width (batch key "observation.state", (B, state_dim)).

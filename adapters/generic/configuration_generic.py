@@ -3,12 +3,13 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 
 
-class GenericAdapterConfig(BaseModel):
+class GenericAdapterConfig(EquitacConfig):
     """Settings of EquitacCallablePolicy.
 
     layout: which action dims are the TCP pose (or joints) and the gripper

@@ -1,12 +1,13 @@
 """LeRobotAdapterConfig: which actions to correct and where the tactile frame comes from."""
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 
 
-class LeRobotAdapterConfig(BaseModel):
+class LeRobotAdapterConfig(EquitacConfig):
     """Settings of EquitacLeRobotPolicy.
 
     layout: which action dims are the TCP pose (or joints) and the gripper.

@@ -1,10 +1,11 @@
 """RunnerConfig: rates, deadlines and the bounded run time of the two-rate loop."""
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+from equitac_sdk.configuration import EquitacConfig
 
 
-class RunnerConfig(BaseModel):
+class RunnerConfig(EquitacConfig):
     """Rates (Hz), deadlines and durations (s) of TwoRateRunner.
 
     chunk_rate_hz: how often the base policy is asked for a new chunk (paper: low rate).

@@ -22,12 +22,13 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.tactile import check_rgb_image
 
 
-class CircleDetectionConfig(BaseModel):
+class CircleDetectionConfig(EquitacConfig):
     """Parameters of detect_contact_circle; sizes in px of the press images."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)

@@ -3,10 +3,11 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import ConfigDict, Field, field_validator
+from equitac_sdk.configuration import EquitacConfig
 
 
-class CalibrationConfig(BaseModel):
+class CalibrationConfig(EquitacConfig):
     """How the per-pixel MLP (R, G, B, U, V) -> (gx, gy) is trained.
 
     hidden_sizes: widths of the hidden layers (ReLU). On the GelSight pack,

@@ -7,32 +7,49 @@ returned chunk is base @ Rot_z(alpha) -- the same as right-multiplying the
 chunk as corrected so far by the paper's T_r. The in-hand yaw persists across
 chunks, so alpha does too; call reset() when a new grasp starts.
 
-Pass the base policy's chunk (or its not-yet-executed remainder) as emitted,
-uncorrected. A frame that cannot be trusted (disabled, stale, no contact, low
-confidence) returns that chunk object unchanged and leaves alpha as it was.
+The refusal contract (docs/frames.md, "Faults"): a frame that cannot be
+trusted (stale, no contact, implausible contact, low confidence, ...) keeps
+the correction already applied: the returned chunk is the base chunk turned
+by the current alpha and the status says why. The object is still in the
+hand; losing one frame is no reason to turn the wrist back. So the commanded
+yaw never moves by more than max_step_rad / max_rate_rad_s from one call to
+the next, whatever the status. The base chunk object itself comes back only
+while alpha is 0 (and always when the corrector is disabled, when alpha is 0
+by construction). After hold_s without a trusted frame, config.on_hold_expired
+decides: keep holding, decay to 0 within the clamps (default), or reset to 0.
+
+One caller at a time: correct() takes the corrector's lock, so concurrent
+callers are serialised (each sees the state the previous one left).
 """
 from __future__ import annotations
 
 import enum
+import math
+import threading
 import time
 from dataclasses import dataclass, field
+from numbers import Real
+from typing import Any, Callable
 
 import numpy as np
 
 from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.correction.protocols import NormalReconstructor, ResidualPolicy, YawEstimate, YawEstimator
-from equitac_sdk.correction.residual import ProportionalResidual, apply_yaw_in_tcp_frame
-from equitac_sdk.errors import ChunkError, ConfigError, InputError
+from equitac_sdk.correction.residual import ProportionalResidual, apply_yaw_in_tcp_frame, clamp_increment
+from equitac_sdk.errors import ChunkError, ConcurrencyError, ConfigError, InputError, NonFiniteError
 from equitac_sdk.geometry.so2 import wrap_to_half_pi
-from equitac_sdk.tactile import TactileFrame, check_rgb_image
+from equitac_sdk.tactile import NormalMap, TactileFrame, check_rgb_image
 
 
 class CorrectionStatus(str, enum.Enum):
+    """Why a call did or did not apply a new estimate (the value is the log string)."""
+
     APPLIED = "applied"
     DISABLED = "disabled"
     STALE_FRAME = "stale_frame"
     NO_CONTACT = "no_contact"
+    CONTACT_IMPLAUSIBLE = "contact_implausible"
     LOW_CONFIDENCE = "low_confidence"
 
     @property
@@ -40,16 +57,46 @@ class CorrectionStatus(str, enum.Enum):
         return self is CorrectionStatus.APPLIED
 
 
+class Fallback(str, enum.Enum):
+    """What a refused call did with the correction already applied."""
+
+    HOLD = "hold"      # kept as it was
+    DECAY = "decay"    # turned towards 0 within the clamps (hold_s expired)
+    RESET = "reset"    # dropped to 0 (hold_s expired, on_hold_expired='reset')
+
+
+@dataclass(frozen=True)
+class CorrectorState:
+    """The corrector's whole state, as a value (see TactileCorrector.commit).
+
+    alpha_rad: correction applied on top of the base chunk (rad, TCP z).
+    last_update_s: corrector clock (monotonic s) when alpha last changed; the rate limit counts from it.
+    last_trusted_s: when a frame was last applied (or reset() set a non-zero alpha); hold_s counts from it.
+    version: number of state changes so far; a result can only be committed onto the state it was computed from.
+    """
+
+    alpha_rad: float = 0.0
+    last_update_s: float | None = None
+    last_trusted_s: float | None = None
+    version: int = 0
+
+
 @dataclass(frozen=True)
 class CorrectionResult:
     """What correct() did, and why.
 
-    chunk: the corrected chunk, or the input chunk object itself when not applied.
+    chunk: the chunk to send: base @ Rot_z(alpha_rad) (world frame, m); the
+        input chunk object itself when alpha_rad is 0 and nothing was applied.
+    status: why (APPLIED, or the reason the frame was refused).
     alpha_t_rad: target yaw about TCP z (rad, [-pi/2, pi/2)), None if not estimated.
-    residual_rad: change of the correction made by this call (0 if not applied).
-    alpha_rad: total correction about TCP z now applied on top of the base chunk.
+    residual_rad: change of the correction made by this call (rad): the bounded
+        K_p step when applied, the decay step (or reset) when refused after hold_s, else 0.
+    alpha_rad: total correction about TCP z now applied on top of the base chunk (rad).
+    fallback: for a refused frame, what happened to the correction (Fallback); None when applied.
     limited: a per-call or rate bound clipped the residual.
-    timings_ms: per stage ("reconstruct", "estimate", "correct", "total").
+    timings_ms: per stage ("reconstruct", "estimate", "correct", "total"), ms.
+    computed_at_s: corrector clock (monotonic s) when computed.
+    state: the corrector state after this call (what commit() adopts).
     """
 
     chunk: ActionChunk
@@ -64,11 +111,29 @@ class CorrectionResult:
     message: str
     timings_ms: dict = field(default_factory=dict)
     estimate: YawEstimate | None = None
-    computed_at_s: float | None = None  # corrector clock (monotonic s) when computed
+    computed_at_s: float | None = None
+    fallback: Fallback | None = None
+    state: CorrectorState | None = None
 
     @property
     def applied(self) -> bool:
         return self.status.applied
+
+
+def check_alpha_rad(alpha_rad: Any, name: str = "alpha_rad") -> float:
+    """A correction angle: a finite real number in [-pi/2, pi/2] rad (the range of alpha_t)."""
+    if isinstance(alpha_rad, bool) or not isinstance(alpha_rad, (Real, np.floating, np.integer)):
+        raise InputError(f"{name} is a {type(alpha_rad).__name__}; expected a number of rad in [-pi/2, pi/2]")
+    try:
+        value = float(alpha_rad)
+    except OverflowError:
+        value = math.inf
+    if not math.isfinite(value):
+        raise NonFiniteError(f"{name} is {alpha_rad!r}; expected a finite angle in [-pi/2, pi/2] rad")
+    if not -math.pi / 2 <= value <= math.pi / 2:
+        raise InputError(f"{name} = {value:.6g} rad; expected an in-hand yaw correction in [-pi/2, pi/2] rad "
+                         "(the range of the double-angle estimate)")
+    return value
 
 
 class TactileCorrector:
@@ -76,28 +141,35 @@ class TactileCorrector:
 
     reconstructor / estimator: any objects with the NormalReconstructor /
     YawEstimator methods (the ONNX stages, or your own). residual_policy:
-    defaults to the paper's proportional update bounded by config's limits.
-    clock: monotonic seconds, the clock TactileFrame timestamps use.
-    Not thread-safe: call correct() from one thread (the sensor loop).
+    defaults to the paper's proportional update; whatever it returns is bounded
+    again by config's max_step_rad / max_rate_rad_s. clock: monotonic seconds,
+    the clock TactileFrame timestamps use. Thread-safe: correct() serialises
+    its callers with `lock` (an RLock; hold it to make a sequence of calls atomic).
     """
 
     def __init__(self, reconstructor: NormalReconstructor, estimator: YawEstimator,
                  config: CorrectorConfig | None = None, residual_policy: ResidualPolicy | None = None,
-                 clock=time.monotonic, provenance=None):
-        self.config = config if config is not None else CorrectorConfig()
-        if not isinstance(self.config, CorrectorConfig):
-            raise ConfigError(f"config is a {type(self.config).__name__}; expected a CorrectorConfig")
+                 clock: Callable[[], float] = time.monotonic, provenance: Any = None):
+        config = config if config is not None else CorrectorConfig()
+        if not isinstance(config, CorrectorConfig):
+            raise ConfigError(f"config is a {type(config).__name__}; expected a CorrectorConfig")
         for name, stage, proto in (("reconstructor", reconstructor, NormalReconstructor),
                                    ("estimator", estimator, YawEstimator)):
             if not isinstance(stage, proto):
                 raise ConfigError(f"{name} {type(stage).__name__} lacks the {proto.__name__} methods")
+        if residual_policy is not None and not callable(getattr(residual_policy, "increment", None)):
+            raise ConfigError(f"residual_policy {type(residual_policy).__name__} lacks increment(alpha_t, alpha, dt)")
+        if not callable(clock):
+            raise ConfigError(f"clock is a {type(clock).__name__}; expected a callable returning monotonic seconds")
+        self._config = config
         self.reconstructor = reconstructor
         self.estimator = estimator
         self.residual_policy = residual_policy or ProportionalResidual(
-            self.config.k_p, self.config.max_step_rad, self.config.max_rate_rad_s)
+            config.k_p, config.max_step_rad, config.max_rate_rad_s)
         self._clock = clock
         self.provenance = provenance  # e.g. the BundleManifest it was loaded from
-        self.reset()
+        self.lock = threading.RLock()
+        self._state = CorrectorState()
 
     @classmethod
     def from_bundle(cls, path=None, clock=None, **overrides) -> "TactileCorrector":
@@ -111,96 +183,172 @@ class TactileCorrector:
 
     # -- state ---------------------------------------------------------------------
     @property
+    def config(self) -> CorrectorConfig:
+        """The configuration (read-only: build a new corrector to change it)."""
+        return self._config
+
+    @property
     def alpha_rad(self) -> float:
         """Correction about TCP z currently applied on top of the base chunk (rad)."""
-        return self._alpha
+        return self._state.alpha_rad
+
+    @property
+    def state(self) -> CorrectorState:
+        """The whole state as a value (alpha, rate and hold timers, version)."""
+        return self._state
 
     def reset(self, alpha_rad: float = 0.0) -> None:
-        """Start over (new grasp): no correction applied, no rate history."""
-        self._alpha = float(alpha_rad)
-        self._last_applied_s = None
+        """Start over (new grasp): correction alpha_rad (default 0, in [-pi/2, pi/2] rad), no rate history.
+
+        A non-zero alpha counts as trusted now (hold_s starts); a disabled corrector only takes 0.
+        """
+        alpha = check_alpha_rad(alpha_rad)
+        if alpha != 0.0 and not self._config.enabled:
+            raise ConfigError("this corrector is disabled (enabled=False): it applies no correction, so reset() "
+                              f"takes only 0; got {alpha!r} rad")
+        with self.lock:
+            trusted = self._clock() if alpha != 0.0 else None
+            self._state = CorrectorState(alpha, None, trusted, self._state.version + 1)
 
     def commit(self, result: CorrectionResult) -> None:
-        """Adopt the state of a result computed with correct(..., commit=False)."""
-        if result.applied:
-            self._alpha = result.alpha_rad
-            self._last_applied_s = result.computed_at_s
+        """Adopt the state of a result computed with correct(..., commit=False).
+
+        Raises ConcurrencyError if another call changed the state since that result was computed.
+        """
+        if not isinstance(result, CorrectionResult) or result.state is None:
+            raise InputError(f"commit() takes a CorrectionResult from this corrector's correct(); "
+                             f"got a {type(result).__name__}")
+        with self.lock:
+            if result.state.version != self._state.version + 1:
+                raise ConcurrencyError(
+                    f"the result was computed on state version {result.state.version - 1}, the corrector is at "
+                    f"{self._state.version}: another call changed it in between; compute the result again")
+            self._state = result.state
 
     # -- the call ------------------------------------------------------------------
-    def correct(self, chunk: ActionChunk, tactile_frame, *, commit: bool = True) -> CorrectionResult:
+    def correct(self, chunk: ActionChunk, tactile_frame: TactileFrame | np.ndarray, *,
+                commit: bool = True) -> CorrectionResult:
         """Correct `chunk` with one tactile frame.
 
-        chunk: ActionChunk from the base policy (uncorrected). tactile_frame:
-        TactileFrame (timestamped, RGB) or an (H, W, 3) uint8 RGB array taken
-        as captured now. commit=False computes the result without changing the
-        corrector's state (see commit()); the joint-space path uses it to keep
-        state unchanged when IK refuses the corrected chunk.
+        chunk: ActionChunk from the base policy, uncorrected (T_world_tcp, m).
+        tactile_frame: TactileFrame ((H, W, 3) uint8 RGB + capture time in
+        monotonic s on this corrector's clock) or an (H, W, 3) uint8 RGB array
+        taken as captured now. commit=False computes the result without
+        changing the corrector's state (see commit()); the joint-space path
+        uses it to keep the state when IK refuses the corrected chunk.
+        Returns a CorrectionResult; its chunk is always the one to send (see
+        the module docstring for the refusal contract). Raises InputError
+        subclasses for malformed input; nothing passed in is modified.
         """
+        with self.lock:
+            return self._correct(chunk, tactile_frame, commit)
+
+    def _correct(self, chunk, tactile_frame, commit: bool) -> CorrectionResult:
         t0 = time.perf_counter()
         if not isinstance(chunk, ActionChunk):
             raise ChunkError(f"chunk is a {type(chunk).__name__}; expected an ActionChunk "
                              "(see ActionChunk.from_array for the supported formats)")
-        now = self._clock()
+        now = float(self._clock())
         if isinstance(tactile_frame, TactileFrame):
             image, stamp = tactile_frame.image, tactile_frame.timestamp_s
         else:
             image, stamp = check_rgb_image(tactile_frame), now
-        cfg = self.config
-        timings = {}
+        cfg, state = self._config, self._state
+        timings: dict = {}
 
-        def refuse(status, message, **extra):
+        def finish(status, chunk_out, alpha_new, message, *, residual=0.0, limited=False, fallback=None,
+                   last_update=None, last_trusted=None, **extra):
             timings["total"] = (time.perf_counter() - t0) * 1e3
             values = dict(alpha_t_rad=None, confidence=None, contact=None, contact_fraction=None, estimate=None)
             values.update(extra)
-            return CorrectionResult(chunk=chunk, status=status, residual_rad=0.0, alpha_rad=self._alpha,
-                                    limited=False, message=message, timings_ms=timings, computed_at_s=now,
-                                    **values)
+            new_state = CorrectorState(alpha_new, last_update, last_trusted, state.version + 1)
+            result = CorrectionResult(chunk=chunk_out, status=status, residual_rad=residual, alpha_rad=alpha_new,
+                                      limited=limited, message=message, timings_ms=timings, computed_at_s=now,
+                                      fallback=fallback, state=new_state, **values)
+            if commit:
+                self._state = new_state
+            return result
+
+        def refuse(status, message, **extra):
+            alpha_new, fallback, note = self._fallback(now)
+            changed = alpha_new != state.alpha_rad
+            out = chunk if alpha_new == 0.0 else chunk.with_poses(apply_yaw_in_tcp_frame(chunk.T_world_tcp, alpha_new))
+            return finish(status, out, alpha_new, f"{message}; {note}", residual=alpha_new - state.alpha_rad,
+                          fallback=fallback, last_update=now if changed else state.last_update_s,
+                          last_trusted=state.last_trusted_s, **extra)
 
         if not cfg.enabled:
-            return refuse(CorrectionStatus.DISABLED, "corrector disabled; chunk passed through unchanged")
+            return finish(CorrectionStatus.DISABLED, chunk, 0.0, "corrector disabled; chunk passed through unchanged",
+                          fallback=Fallback.HOLD, last_update=state.last_update_s, last_trusted=state.last_trusted_s)
         age = now - stamp
         if age < -1e-3:
             raise InputError(f"tactile frame timestamp is {-age:.3f} s in the future; expected a "
                              "time.monotonic() capture time on the corrector's clock")
         if age > cfg.max_frame_age_s:
             return refuse(CorrectionStatus.STALE_FRAME,
-                          f"frame is {age * 1e3:.1f} ms old > max_frame_age_s = {cfg.max_frame_age_s * 1e3:.1f} ms; "
-                          "chunk unchanged")
+                          f"frame is {age * 1e3:.1f} ms old > max_frame_age_s = {cfg.max_frame_age_s * 1e3:.1f} ms")
 
         t = time.perf_counter()
         normal_map = self.reconstructor.reconstruct(image)
         timings["reconstruct"] = (time.perf_counter() - t) * 1e3
+        if not isinstance(normal_map, NormalMap):
+            raise ConfigError(f"reconstructor returned a {type(normal_map).__name__}; expected a NormalMap")
         fraction = normal_map.contact_fraction
         if fraction < cfg.min_contact_fraction:
             return refuse(CorrectionStatus.NO_CONTACT,
-                          f"contact on {fraction:.2%} of the pad < min_contact_fraction {cfg.min_contact_fraction:.2%}; "
-                          "chunk unchanged", contact=False, contact_fraction=fraction)
+                          f"contact on {fraction:.2%} of the pad < min_contact_fraction {cfg.min_contact_fraction:.2%}",
+                          contact=False, contact_fraction=fraction)
+        if fraction > cfg.max_contact_fraction:
+            return refuse(CorrectionStatus.CONTACT_IMPLAUSIBLE,
+                          f"contact on {fraction:.2%} of the pad > max_contact_fraction {cfg.max_contact_fraction:.2%}: "
+                          "not a grasp (a background of another sensor or lighting, a wrong colour order, a flooded "
+                          "gel?); capture a background on this sensor (set_background)",
+                          contact=True, contact_fraction=fraction)
 
         t = time.perf_counter()
         estimate = self.estimator.estimate(normal_map)
         timings["estimate"] = (time.perf_counter() - t) * 1e3
         seen = dict(contact=True, contact_fraction=fraction, estimate=estimate)
         if not (np.isfinite(estimate.alpha_t_rad) and np.isfinite(estimate.confidence)):
-            return refuse(CorrectionStatus.LOW_CONFIDENCE, "estimator returned a non-finite estimate; chunk unchanged",
+            return refuse(CorrectionStatus.LOW_CONFIDENCE, "estimator returned a non-finite estimate",
                           confidence=float("nan"), **seen)
         if estimate.confidence < cfg.min_confidence:
             return refuse(CorrectionStatus.LOW_CONFIDENCE,
-                          f"confidence {estimate.confidence:.2f} < min_confidence {cfg.min_confidence:.2f}; chunk unchanged",
+                          f"confidence {estimate.confidence:.2f} < min_confidence {cfg.min_confidence:.2f}",
                           confidence=float(estimate.confidence), **seen)
 
         t = time.perf_counter()
         alpha_t = float(cfg.yaw_sign * wrap_to_half_pi(estimate.alpha_t_rad - cfg.reference_yaw_rad))
-        dt = None if self._last_applied_s is None else now - self._last_applied_s
-        residual, limited = self.residual_policy.increment(alpha_t, self._alpha, dt)
-        alpha_new = self._alpha + residual
+        dt = None if state.last_update_s is None else now - state.last_update_s
+        raw, limited = self.residual_policy.increment(alpha_t, state.alpha_rad, dt)
+        if not np.isfinite(raw):
+            raise ConfigError(f"residual_policy returned {raw!r}; expected a finite increment in rad")
+        residual, clipped = clamp_increment(float(raw), cfg.max_step_rad, cfg.max_rate_rad_s, dt)
+        limited = bool(limited or clipped)
+        alpha_new = state.alpha_rad + residual
         corrected = chunk.with_poses(apply_yaw_in_tcp_frame(chunk.T_world_tcp, alpha_new))
         timings["correct"] = (time.perf_counter() - t) * 1e3
-        timings["total"] = (time.perf_counter() - t0) * 1e3
-        result = CorrectionResult(
-            chunk=corrected, status=CorrectionStatus.APPLIED, alpha_t_rad=alpha_t, residual_rad=residual,
-            alpha_rad=alpha_new, confidence=float(estimate.confidence), limited=limited,
-            message="applied" + (" (bounded by max_step_rad / max_rate_rad_s)" if limited else ""),
-            timings_ms=timings, computed_at_s=now, **seen)
-        if commit:
-            self.commit(result)
-        return result
+        return finish(CorrectionStatus.APPLIED, corrected, alpha_new,
+                      "applied" + (" (bounded by max_step_rad / max_rate_rad_s)" if limited else ""),
+                      residual=residual, limited=limited, alpha_t_rad=alpha_t, confidence=float(estimate.confidence),
+                      last_update=now, last_trusted=now, **seen)
+
+    def _fallback(self, now: float) -> tuple[float, Fallback, str]:
+        """(alpha after a refused frame, what was done, a note for the message)."""
+        cfg, state = self._config, self._state
+        alpha = state.alpha_rad
+        if alpha == 0.0:
+            return 0.0, Fallback.HOLD, "no correction applied, chunk unchanged"
+        held_for = math.inf if state.last_trusted_s is None else now - state.last_trusted_s
+        if held_for <= cfg.hold_s or cfg.on_hold_expired == "hold":
+            return alpha, Fallback.HOLD, (f"correction held at {math.degrees(alpha):+.2f} deg "
+                                          f"({held_for:.2f} s since the last trusted frame, hold_s {cfg.hold_s:g} s)")
+        if cfg.on_hold_expired == "reset":
+            return 0.0, Fallback.RESET, (f"no trusted frame for {held_for:.2f} s > hold_s {cfg.hold_s:g} s: "
+                                         "correction reset to 0 (on_hold_expired='reset')")
+        dt = None if state.last_update_s is None else now - state.last_update_s
+        step, _ = clamp_increment(-alpha, cfg.max_step_rad, cfg.max_rate_rad_s, dt)
+        new = alpha + step
+        new = 0.0 if abs(new) < 1e-12 else new
+        return new, Fallback.DECAY, (f"no trusted frame for {held_for:.2f} s > hold_s {cfg.hold_s:g} s: correction "
+                                     f"decaying, {math.degrees(alpha):+.2f} -> {math.degrees(new):+.2f} deg")

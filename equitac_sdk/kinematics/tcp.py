@@ -16,7 +16,8 @@ import math
 
 import numpy as np
 import pinocchio as pin
-from pydantic import BaseModel, ConfigDict, Field, FiniteFloat
+from pydantic import ConfigDict, Field, FiniteFloat
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.geometry import se3
@@ -26,7 +27,7 @@ _DEFAULT_TRANSLATION_M = (0.0, 0.0, 0.15)
 _DEFAULT_RPY_RAD = (math.pi / 2, 0.0, 0.0)
 
 
-class TcpConfig(BaseModel):
+class TcpConfig(EquitacConfig):
     """Where the TCP (sensor centre, z = finger normal) sits relative to a model frame.
 
     parent_frame: name of a frame of the robot model (URDF link or joint name).

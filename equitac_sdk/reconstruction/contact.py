@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
+from equitac_sdk.configuration import EquitacConfig
 
 
-class ContactMaskConfig(BaseModel):
+class ContactMaskConfig(EquitacConfig):
     """Parameters of the contact mask (see module docstring)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)

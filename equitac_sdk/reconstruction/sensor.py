@@ -10,13 +10,14 @@ from __future__ import annotations
 from typing import Literal, Optional
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.errors import ConfigError, FrameShapeError
 from equitac_sdk.tactile import check_rgb_image
 
 
-class CropPx(BaseModel):
+class CropPx(EquitacConfig):
     """A rectangle of the camera image, in px (top-left corner and size)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -27,7 +28,7 @@ class CropPx(BaseModel):
     width_px: int = Field(gt=0)
 
 
-class SensorModel(BaseModel):
+class SensorModel(EquitacConfig):
     """A vision-based tactile sensor as the camera delivers it.
 
     resolution_hw_px: (H, W) of the camera image before cropping.

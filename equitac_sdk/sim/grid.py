@@ -14,12 +14,13 @@ vector-field checks rely on.
 from __future__ import annotations
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import ConfigDict, Field, ValidationError, field_validator
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.errors import ConfigError
 
 
-class SensorGrid(BaseModel):
+class SensorGrid(EquitacConfig):
     """A regular pixel grid on the gel: shape_hw_px (H, W) and pixel pitch in mm.
 
     Immutable description; `coords_mm` builds the coordinates on demand.

@@ -33,7 +33,8 @@ import math
 from typing import ClassVar, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.errors import ConfigError, InputError, NonFiniteError
 from equitac_sdk.sim.grid import SensorGrid
@@ -53,7 +54,7 @@ MAX_OBJECT_RADIUS_MM = 6.3
 MIN_FLOOR_CLEARANCE_MM = 0.2
 
 
-class ObjectSpec(BaseModel):
+class ObjectSpec(EquitacConfig):
     """Base of every object: frozen parameters plus an analytic height map.
 
     press_depth_mm: the reference press (how far the highest point of the

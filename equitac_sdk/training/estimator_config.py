@@ -20,7 +20,8 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
+from equitac_sdk.configuration import EquitacConfig
 
 from equitac_sdk.errors import ConfigError
 
@@ -28,7 +29,7 @@ Variant = Literal["equivariant", "plain"]
 InputKind = Literal["normals", "rgb"]
 
 
-class EstimatorArchitecture(BaseModel):
+class EstimatorArchitecture(EquitacConfig):
     """Shape of the backbone shared by every variant.
 
     widths: number of C8 regular fields per block (each is group_order channels);
@@ -86,7 +87,7 @@ def architecture_for(preset: str) -> EstimatorArchitecture:
         raise ConfigError(f"unknown estimator preset {preset!r}; expected one of {sorted(ESTIMATOR_PRESETS)}") from None
 
 
-class EstimatorTrainConfig(BaseModel):
+class EstimatorTrainConfig(EquitacConfig):
     """Everything that determines a training run (same config + seed -> same weights).
 
     preset: architecture name in ESTIMATOR_PRESETS, or `architecture` to override.
