@@ -25,12 +25,14 @@ from equitac_sdk.errors import ChunkError, ConfigError
 class ActionCorrectionReport:
     """What happened to one batch element's actions.
 
-    applied: the corrected pose / joint dims were written into the output.
-    status: a CorrectionStatus value ("applied", "disabled", "stale_frame",
-        "no_contact", "low_confidence"), "ik_refused" (joint space: a step's IK
-        failed or left the limits, chunk unchanged) or "no_frame" (the frame
-        source had no frame yet).
-    correction: the corrector's CorrectionResult (None for "no_frame").
+    applied: a new estimate was applied. The output carries the correction
+        (correction.alpha_rad) whenever it is not 0, applied or held: a
+        refused frame keeps the correction already applied (docs/frames.md).
+    status: a CorrectionStatus value ("applied", "disabled", "no_frame",
+        "stale_frame", "no_contact", "contact_implausible", "low_confidence")
+        or "ik_refused" (joint space: the new correction failed the IK checks;
+        the previous one is held).
+    correction: the corrector's CorrectionResult.
     failed_steps: joint space only, chunk steps whose IK was refused.
     message: one line for a log.
     """
@@ -131,28 +133,26 @@ class ActionLayout:
 
     # -- correcting ----------------------------------------------------------------------------
     def correct_one(self, corrector: TactileCorrector, actions_2d: np.ndarray, frame):
-        """Correct one element's (m, D) float64 actions.
+        """Correct one element's (m, D) float64 actions (frame None: no frame, the correction is held).
 
         Returns (values (m, width) float64 for the corrected dims, or None if
-        nothing is to be written, ActionCorrectionReport).
+        nothing is to be written -- no correction applied so far and none now --,
+        ActionCorrectionReport).
         """
         s = self.config.corrected_slice
         base = actions_2d[:, s]
-        if frame is None:
-            return None, ActionCorrectionReport(False, "no_frame", None, (),
-                                                "no tactile frame yet; actions passed through unchanged")
         if self.config.action_space == "joint_positions":
             res = correct_joint_chunk(corrector, self.kinematics, base, frame, q_current=base[0],
                                       gripper=self._gripper(actions_2d))
-            if res.applied:
-                return np.asarray(res.q, dtype=np.float64), ActionCorrectionReport(
-                    True, "applied", res.correction, (), res.message)
-            status = "ik_refused" if res.failed_steps else res.correction.status.value
-            return None, ActionCorrectionReport(False, status, res.correction, tuple(res.failed_steps), res.message)
-        result = corrector.correct(self.to_chunk(actions_2d), frame)
-        if not result.applied:
-            return None, ActionCorrectionReport(False, result.status.value, result, (), result.message)
-        return self._pose_values(result.chunk, base), ActionCorrectionReport(True, "applied", result, (), result.message)
+            report = ActionCorrectionReport(res.applied, res.status, res.correction, tuple(res.failed_steps),
+                                            res.message)
+            return (None if res.q is base else np.asarray(res.q, dtype=np.float64)), report
+        chunk = self.to_chunk(actions_2d)
+        result = corrector.correct(chunk, frame)
+        report = ActionCorrectionReport(result.applied, result.status.value, result, (), result.message)
+        if result.chunk is chunk:
+            return None, report
+        return self._pose_values(result.chunk, base), report
 
     def correct(self, actions, correctors, frames, *, per_step: bool = False):
         """Correct a base policy's output; returns (output, [ActionCorrectionReport per element]).

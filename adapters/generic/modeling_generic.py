@@ -13,6 +13,7 @@ from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionCorr
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.generic.configuration_generic import GenericAdapterConfig
 from equitac_sdk.adapters.lerobot.modeling_lerobot import as_corrector_list
+from equitac_sdk.adapters.reports import ThreadReports
 from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.errors import ChunkError, ConfigError
 from equitac_sdk.configuration import coerce_config
@@ -31,7 +32,8 @@ class EquitacCallablePolicy:
     batch element). config: GenericAdapterConfig (or dict). frame_source:
     sensor adapter(s) / callable(s) with the newest TactileFrame, one per
     batch element. kinematics: RobotKinematics for joint-space actions.
-    `last_reports`: one ActionCorrectionReport per batch element of the last call.
+    `last_reports`: one ActionCorrectionReport per batch element of the
+    calling thread's last call (thread-local: threads never see each other's).
     """
 
     def __init__(self, fn, corrector, config: GenericAdapterConfig | dict | None = None, frame_source=None,
@@ -43,13 +45,17 @@ class EquitacCallablePolicy:
         self.config = _as_config(config)
         self.layout = ActionLayout(self.config.layout, kinematics)
         self.feed = FrameFeed(frame_source)
-        self.last_reports: list[ActionCorrectionReport] = []
+        self._reports = ThreadReports()
+
+    @property
+    def last_reports(self) -> list[ActionCorrectionReport]:
+        return self._reports.get()
 
     def reset(self) -> None:
         """New grasp: every corrector starts with no correction."""
         for c in self.correctors:
             c.reset()
-        self.last_reports = []
+        self._reports.set([])
 
     def __call__(self, *args, **kwargs):
         out = self.fn(*args, **kwargs)
@@ -84,7 +90,7 @@ class EquitacCallablePolicy:
         frames = self.feed.frames(b)
         result, reports = self.layout.correct(actions, self.correctors if batched else self.correctors[0],
                                               frames if batched else frames[0], per_step=per_step)
-        self.last_reports = reports
+        self._reports.set(reports)
         return result
 
     def _correct_chunk(self, chunk: ActionChunk) -> ActionChunk:
@@ -96,13 +102,8 @@ class EquitacCallablePolicy:
             raise ConfigError(f"{len(chunks)} chunks need {len(chunks)} correctors; got {len(self.correctors)}")
         out, reports = [], []
         for chunk, corrector, frame in zip(chunks, self.correctors, frames):
-            if frame is None:
-                out.append(chunk)
-                reports.append(ActionCorrectionReport(False, "no_frame", None, (),
-                                                      "no tactile frame yet; chunk passed through unchanged"))
-                continue
-            result = corrector.correct(chunk, frame)
+            result = corrector.correct(chunk, frame)  # frame None: NO_FRAME, the correction is held
             out.append(result.chunk)
             reports.append(ActionCorrectionReport(result.applied, result.status.value, result, (), result.message))
-        self.last_reports = reports
+        self._reports.set(reports)
         return out

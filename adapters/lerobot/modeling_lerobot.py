@@ -28,6 +28,7 @@ from equitac_sdk.adapters.action_layout.configuration_action_layout import Actio
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
+from equitac_sdk.adapters.reports import ThreadReports
 from equitac_sdk.correction.corrector import TactileCorrector
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.configuration import coerce_config
@@ -80,11 +81,16 @@ class EquitacLeRobotPolicy:
         # Set through __dict__: __setattr__ forwards unknown names to the base policy.
         self.__dict__.update(
             base_policy=policy, correctors=as_corrector_list(corrector), adapter_config=_as_config(config),
-            postprocessor=postprocessor, last_reports=[],
+            postprocessor=postprocessor, _reports=ThreadReports(),
         )
         self.__dict__["layout"] = ActionLayout(self.adapter_config.layout, kinematics)
         cfg = self.adapter_config
         self.__dict__["feed"] = FrameFeed(frame_source, cfg.tactile_key, cfg.tactile_timestamp_key)
+
+    @property
+    def last_reports(self) -> list:
+        """One ActionCorrectionReport per batch element of the calling thread's last call."""
+        return self._reports.get()
 
     # -- the LeRobot interface ---------------------------------------------------------------
     def select_action(self, batch, *args, **kwargs):
@@ -102,7 +108,7 @@ class EquitacLeRobotPolicy:
         out = self.base_policy.reset()
         for c in self.correctors:
             c.reset()
-        self.__dict__["last_reports"] = []
+        self._reports.set([])
         return out
 
     # -- internals ------------------------------------------------------------------------------
@@ -110,7 +116,7 @@ class EquitacLeRobotPolicy:
         if self.postprocessor is not None:
             actions = self.postprocessor(actions)
         if not enabled:
-            self.__dict__["last_reports"] = []
+            self._reports.set([])
             return actions
         shape = tuple(actions.shape)
         batched = len(shape) == (2 if per_step else 3)
@@ -118,7 +124,7 @@ class EquitacLeRobotPolicy:
         frames = self.feed.frames(b, batch)
         out, reports = self.layout.correct(actions, self.correctors if batched else self.correctors[0],
                                            frames if batched else frames[0], per_step=per_step)
-        self.__dict__["last_reports"] = reports
+        self._reports.set(reports)
         return out
 
     def __getattr__(self, name):

@@ -47,6 +47,7 @@ class CorrectionStatus(str, enum.Enum):
 
     APPLIED = "applied"
     DISABLED = "disabled"
+    NO_FRAME = "no_frame"
     STALE_FRAME = "stale_frame"
     NO_CONTACT = "no_contact"
     CONTACT_IMPLAUSIBLE = "contact_implausible"
@@ -226,14 +227,15 @@ class TactileCorrector:
             self._state = result.state
 
     # -- the call ------------------------------------------------------------------
-    def correct(self, chunk: ActionChunk, tactile_frame: TactileFrame | np.ndarray, *,
+    def correct(self, chunk: ActionChunk, tactile_frame: TactileFrame | np.ndarray | None, *,
                 commit: bool = True) -> CorrectionResult:
         """Correct `chunk` with one tactile frame.
 
         chunk: ActionChunk from the base policy, uncorrected (T_world_tcp, m).
         tactile_frame: TactileFrame ((H, W, 3) uint8 RGB + capture time in
-        monotonic s on this corrector's clock) or an (H, W, 3) uint8 RGB array
-        taken as captured now. commit=False computes the result without
+        monotonic s on this corrector's clock), an (H, W, 3) uint8 RGB array
+        taken as captured now, or None when no frame is available (status
+        NO_FRAME: the correction is held like for any refused frame). commit=False computes the result without
         changing the corrector's state (see commit()); the joint-space path
         uses it to keep the state when IK refuses the corrected chunk.
         Returns a CorrectionResult; its chunk is always the one to send (see
@@ -249,7 +251,9 @@ class TactileCorrector:
             raise ChunkError(f"chunk is a {type(chunk).__name__}; expected an ActionChunk "
                              "(see ActionChunk.from_array for the supported formats)")
         now = float(self._clock())
-        if isinstance(tactile_frame, TactileFrame):
+        if tactile_frame is None:
+            image = stamp = None
+        elif isinstance(tactile_frame, TactileFrame):
             image, stamp = tactile_frame.image, tactile_frame.timestamp_s
         else:
             image, stamp = check_rgb_image(tactile_frame), now
@@ -280,6 +284,8 @@ class TactileCorrector:
         if not cfg.enabled:
             return finish(CorrectionStatus.DISABLED, chunk, 0.0, "corrector disabled; chunk passed through unchanged",
                           fallback=Fallback.HOLD, last_update=state.last_update_s, last_trusted=state.last_trusted_s)
+        if image is None:
+            return refuse(CorrectionStatus.NO_FRAME, "no tactile frame available (none yet, or the source has none)")
         age = now - stamp
         if age < -1e-3:
             raise InputError(f"tactile frame timestamp is {-age:.3f} s in the future; expected a "

@@ -14,20 +14,24 @@ Per frame (numpy + OpenCV around one onnxruntime call; no torch):
 
 The background defaults to the calibration background stored in the model and
 is replaced by `set_background` with a frame captured on the user's sensor.
-An instance keeps scratch buffers: use one per thread.
+Thread-safe: per-size constants sit in a size-bounded LRU cache shared by all
+threads, the feature buffer each call writes is per thread.
 """
 from __future__ import annotations
 
 import copy
+import threading
 from importlib import resources
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from equitac_sdk.errors import BackgroundMissingError, FrameShapeError, ModelFileError, ModelMetadataError
+from equitac_sdk.errors import BackgroundMissingError, ConfigError, FrameShapeError, ModelFileError, ModelMetadataError
+from equitac_sdk.lru import SizeBoundedLRU
 from equitac_sdk.onnx_model import load_onnx_model
 from equitac_sdk.reconstruction.background import decode_background_png
+from equitac_sdk.reconstruction.colour_order import check_colour_order
 from equitac_sdk.reconstruction.contact import ContactMaskConfig, contact_mask, difference_magnitude
 from equitac_sdk.reconstruction.resolution import (check_same_aspect, mm_per_px_at, normalised_pixel_coordinates,
                                                    resize_image)
@@ -39,6 +43,8 @@ FEATURES = "dR,dG,dB,U,V"  # colour difference in uint8 levels (RGB), pixel cent
 REQUIRED_KEYS = ("reconstructor_version", "input_hw_px", "mm_per_px", "features", "calibration_id", "contact_mask")
 DEFAULT_MODEL_FILE = "reconstructor_gelsight.onnx"
 FLAT_NORMAL = np.array([0.0, 0.0, 1.0], dtype=np.float32)
+MM_PER_PX_RANGE = (1e-3, 1.0)  # GelSight 0.03, Mini 0.063, DIGIT ~0.05 mm/px
+CACHE_MAX_BYTES = 64 * 2**20    # per-size constants kept at most (LRU)
 
 
 def default_reconstructor_path() -> Path:
@@ -57,8 +63,10 @@ def _validate_metadata(meta: dict, path: str) -> None:
     if not (isinstance(hw, list) and len(hw) == 2 and all(isinstance(v, int) and v > 0 for v in hw)):
         raise ModelMetadataError(f"{path}: input_hw_px is {hw!r}; expected [H, W] positive integers")
     mm = meta["mm_per_px"]
-    if not (isinstance(mm, (int, float)) and 0 < mm < 10):
-        raise ModelMetadataError(f"{path}: mm_per_px is {mm!r}; expected a pitch in (0, 10) mm/px")
+    lo, hi = MM_PER_PX_RANGE
+    if isinstance(mm, bool) or not (isinstance(mm, (int, float)) and lo <= mm <= hi):
+        raise ModelMetadataError(f"{path}: mm_per_px is {mm!r}; expected a tactile sensor's pitch in "
+                                 f"[{lo:g}, {hi:g}] mm/px")
 
 
 class OnnxNormalReconstructor:
@@ -72,10 +80,17 @@ class OnnxNormalReconstructor:
     None: the size of each frame.
     intra_op_threads: onnxruntime threads (1 for predictable latency).
     contact_config: overrides the contact-mask settings stored in the model.
+    check_colour_order: refuse frames that look BGR against the background
+    (ColourOrderError, see reconstruction.colour_order).
     """
 
     def __init__(self, model_path, *, background=None, output_hw_px=None, intra_op_threads: int = 1,
-                 contact_config: ContactMaskConfig | None = None):
+                 contact_config: ContactMaskConfig | None = None, check_colour_order: bool = True):
+        if not isinstance(check_colour_order, bool):
+            raise ConfigError(f"check_colour_order is a {type(check_colour_order).__name__}; expected True or False")
+        if isinstance(intra_op_threads, bool) or not isinstance(intra_op_threads, int) or not 1 <= intra_op_threads <= 256:
+            raise ConfigError(f"intra_op_threads = {intra_op_threads!r}; expected an int in [1, 256]")
+        self._check_colour = check_colour_order
         self._model = load_onnx_model(model_path, MODEL_KIND, REQUIRED_KEYS, intra_op_threads=intra_op_threads)
         meta = self._model.metadata
         _validate_metadata(meta, self._model.path)
@@ -89,7 +104,8 @@ class OnnxNormalReconstructor:
         self._output_hw = None if output_hw_px is None else check_same_aspect(output_hw_px, self._input_hw,
                                                                                "output_hw_px")
         self._background = None
-        self._cache = {}
+        self._cache = SizeBoundedLRU(CACHE_MAX_BYTES)
+        self._scratch = threading.local()
         if background is not None:
             self.set_background(background)
         elif "background_png" in meta:
@@ -162,21 +178,34 @@ class OnnxNormalReconstructor:
         self._background = np.array(img, copy=True)
         self._cache.clear()
 
-    def _buffers(self, hw):
-        entry = self._cache.get(hw)
-        if entry is None:
-            if self._background is None:
-                raise BackgroundMissingError(
-                    "no background frame: the model stores none and none was set; expected "
-                    "set_background(frame) with a no-contact (H, W, 3) uint8 RGB frame")
-            feats = np.empty((1, 5, hw[0], hw[1]), dtype=np.float32)
-            feats[0, 3], feats[0, 4] = normalised_pixel_coordinates(hw)
-            bg = resize_image(self._background, hw).astype(np.float32).transpose(2, 0, 1).copy()
+    def _constants(self, hw):
+        """(U V (2, h, w), background (3, h, w), flat normals (h, w, 3)) float32 at size hw, shared, read-only."""
+        background = self._background
+        if background is None:
+            raise BackgroundMissingError(
+                "no background frame: the model stores none and none was set; expected "
+                "set_background(frame) with a no-contact (H, W, 3) uint8 RGB frame")
+
+        def build():
+            uv = np.stack(normalised_pixel_coordinates(hw))
+            bg = resize_image(background, hw).astype(np.float32).transpose(2, 0, 1).copy()
             flat = np.empty((hw[0], hw[1], 3), dtype=np.float32)
             flat[:] = FLAT_NORMAL
-            entry = (feats, bg, flat)
-            self._cache[hw] = entry
-        return entry
+            for a in (uv, bg, flat):
+                a.setflags(write=False)
+            return uv, bg, flat
+
+        return self._cache.get_or_create((hw, id(background)), build)
+
+    def _buffers(self, hw):
+        """(this thread's feature buffer (1, 5, h, w), background, flat normals) at size hw."""
+        uv, bg, flat = self._constants(hw)
+        scratch = getattr(self._scratch, "feats", None)
+        if scratch is None or scratch[0] is not uv:
+            feats = np.empty((1, 5, hw[0], hw[1]), dtype=np.float32)
+            feats[0, 3:] = uv
+            self._scratch.feats = scratch = (uv, feats)
+        return scratch[1], bg, flat
 
     # -- inference --------------------------------------------------------------------------
     def reconstruct(self, image) -> NormalMap:
@@ -192,6 +221,8 @@ class OnnxNormalReconstructor:
             raise FrameShapeError(f"this model's graph runs only at {self._fixed_hw} px; asked for {hw} px")
         feats, bg, flat = self._buffers(hw)
         small = resize_image(img, hw)
+        if self._check_colour:
+            check_colour_order(small, bg)
         np.subtract(small.transpose(2, 0, 1), bg, out=feats[0, :3])
         mm = mm_per_px_at(hw, self._input_hw, self._mm_per_px)
         mask = contact_mask(difference_magnitude(feats[0, :3]), self._contact, mm)
