@@ -5,10 +5,20 @@ reconstructor ONNX and the yaw estimator ONNX. One call loads it:
 `TactileCorrector.from_bundle(path)`; without a path, the default bundle that
 ships with the package (trained on Taxim frames of the demo object rendered
 from the real GelSight calibration; regenerate with `equitac make-bundle`).
+
+A bundle is data from outside: loading it trusts nothing. File names in the
+manifest must be plain names of files inside the folder (no separators, no
+'..', no absolute paths; a symlink must resolve inside the folder), and every
+file's size and sha256 recorded at write time are checked before a model is
+opened, so a truncated, bit-flipped or swapped model fails with a
+ModelFileError naming the file instead of being run. Any malformed manifest
+raises ModelMetadataError.
 """
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -17,18 +27,28 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from equitac_sdk.correction.config import CorrectorConfig
-from equitac_sdk.errors import ConfigError, ModelFileError, ModelMetadataError
+from equitac_sdk.errors import ModelFileError, ModelMetadataError
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
 
-BUNDLE_FORMAT_VERSION = 1
+BUNDLE_FORMAT_VERSION = 2
 MANIFEST_NAME = "bundle.json"
+MAX_MANIFEST_BYTES = 1 << 20
 DEFAULT_BUNDLE = Path(__file__).resolve().parent / "assets" / "default_bundle"
+
+
+class FileRecord(BaseModel):
+    """Size and sha256 of one bundle file, recorded at write time and checked at load."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    size_bytes: int = Field(ge=0)
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
 
 
 class BundleManifest(BaseModel):
     """Contents of bundle.json."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     format_version: int = Field(BUNDLE_FORMAT_VERSION, description="Layout version of this manifest.")
     name: str
@@ -46,25 +66,120 @@ class BundleManifest(BaseModel):
         None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
     corrector: CorrectorConfig = Field(default_factory=CorrectorConfig)
     training: dict = Field(default_factory=dict, description="Provenance: object, preset, seed, frames, command.")
+    files: dict[str, FileRecord] = Field(
+        default_factory=dict, description="Size and sha256 of every file named above, checked at load.")
+
+    def file_names(self) -> list[str]:
+        """The bundle's own files (reconstructor, estimator, background if any)."""
+        names = [self.reconstructor_file, self.estimator_file]
+        return names + ([self.background_file] if self.background_file is not None else [])
+
+
+def check_file_name(name, field: str) -> str:
+    """A manifest file name must be a plain file name: no folders, no '..', not absolute."""
+    if not isinstance(name, str) or not name or name in (".", "..") or "\x00" in name:
+        raise ModelMetadataError(f"bundle {field} is {name!r}; expected a plain file name such as 'estimator.onnx'")
+    if "/" in name or "\\" in name or os.sep in name or (os.altsep and os.altsep in name) or Path(name).is_absolute():
+        raise ModelMetadataError(f"bundle {field} {name!r} names a path; expected a plain file name inside the "
+                                 "bundle folder (no separators, no '..', no absolute path)")
+    if len(name.encode("utf-8", "surrogatepass")) > 255:
+        raise ModelMetadataError(f"bundle {field} is {len(name)} characters long; expected a file name of at most 255 bytes")
+    return name
+
+
+def bundle_file(folder: Path, name: str, field: str) -> Path:
+    """folder / name, checked to be a regular file that (after symlinks) lies inside the folder."""
+    check_file_name(name, field)
+    try:
+        root = folder.resolve(strict=True)
+        path = (folder / name).resolve(strict=True)
+    except (OSError, RuntimeError) as exc:
+        raise ModelFileError(f"bundle {field} {name!r} is missing from {folder} ({exc.__class__.__name__}); "
+                             "expected the file written with the bundle") from exc
+    if path.parent != root:
+        raise ModelFileError(f"bundle {field} {name!r} resolves to {path}, outside the bundle folder {root}; "
+                             "expected a file inside the bundle")
+    if not path.is_file():
+        raise ModelFileError(f"bundle {field} {name!r} is not a regular file; expected the file written with the bundle")
+    return path
+
+
+def file_record(path: Path) -> FileRecord:
+    """Size and sha256 of a file (read in 1 MiB blocks)."""
+    digest = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+            size += len(block)
+    return FileRecord(size_bytes=size, sha256=digest.hexdigest())
+
+
+def verify_bundle_files(folder: Path, manifest: BundleManifest) -> dict[str, Path]:
+    """Check every file of the manifest against its record; return field name -> path."""
+    fields = {"reconstructor_file": manifest.reconstructor_file, "estimator_file": manifest.estimator_file}
+    if manifest.background_file is not None:
+        fields["background_file"] = manifest.background_file
+    paths = {}
+    for field, name in fields.items():
+        path = bundle_file(folder, name, field)
+        record = manifest.files.get(name)
+        if record is None:
+            raise ModelMetadataError(f"bundle manifest has no size/sha256 record for {name!r}; expected one per file "
+                                     "(write bundles with equitac_sdk.bundle.write_bundle)")
+        actual = file_record(path)
+        if actual.size_bytes != record.size_bytes or actual.sha256 != record.sha256:
+            raise ModelFileError(
+                f"bundle file {name!r} does not match its manifest record (size {actual.size_bytes} vs "
+                f"{record.size_bytes} bytes, sha256 {actual.sha256[:12]}... vs {record.sha256[:12]}...): it was "
+                "changed, truncated or replaced after the bundle was written; expected the original file")
+        paths[field] = path
+    return paths
+
+
+def _bundle_folder(path) -> Path:
+    if not isinstance(path, (str, os.PathLike)):
+        raise ModelFileError(f"bundle path is a {type(path).__name__}; expected a folder path (str or Path)")
+    return Path(path)
 
 
 def read_manifest(path) -> tuple[Path, BundleManifest]:
-    folder = Path(path)
+    """(folder, validated manifest) of a bundle folder; file names checked, file contents not yet."""
+    folder = _bundle_folder(path)
     manifest_path = folder / MANIFEST_NAME
-    if not manifest_path.is_file():
-        raise ModelFileError(f"{folder} is not a bundle: {MANIFEST_NAME} missing; expected a folder written by "
-                             "`equitac make-bundle` or equitac_sdk.bundle.write_bundle")
     try:
-        raw = json.loads(manifest_path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ModelFileError(f"{manifest_path} is not valid JSON: {exc}") from exc
+        if not manifest_path.is_file():
+            raise ModelFileError(f"{folder} is not a bundle: {MANIFEST_NAME} missing; expected a folder written by "
+                                 "`equitac make-bundle` or equitac_sdk.bundle.write_bundle")
+        if manifest_path.stat().st_size > MAX_MANIFEST_BYTES:
+            raise ModelMetadataError(f"{manifest_path} is {manifest_path.stat().st_size} bytes; expected a manifest "
+                                     f"of at most {MAX_MANIFEST_BYTES} bytes")
+        raw = json.loads(manifest_path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ModelMetadataError(f"{manifest_path} is not valid UTF-8 JSON ({exc.__class__.__name__}: {exc}); "
+                                 "expected the bundle manifest") from None
+    except OSError as exc:
+        raise ModelFileError(f"bundle {folder} cannot be read ({exc.__class__.__name__}: {exc}); expected a bundle "
+                             "folder") from exc
+    if not isinstance(raw, dict):
+        raise ModelMetadataError(f"{manifest_path} holds a JSON {type(raw).__name__}; expected an object with the "
+                                 "bundle manifest fields")
     if raw.get("format_version") != BUNDLE_FORMAT_VERSION:
-        raise ModelMetadataError(f"{manifest_path} has format_version {raw.get('format_version')!r}; "
-                                 f"this SDK reads {BUNDLE_FORMAT_VERSION}")
+        hint = (" (a version-1 bundle has no file hashes: re-create it, or run "
+                "equitac_sdk.bundle.rehash_bundle(folder) if you trust its files)") if raw.get("format_version") == 1 else ""
+        raise ModelMetadataError(f"{manifest_path} has format_version {raw.get('format_version')!r:.40}; "
+                                 f"this SDK reads {BUNDLE_FORMAT_VERSION}{hint}")
     try:
-        return folder, BundleManifest.model_validate(raw)
-    except ValidationError as exc:
-        raise ModelMetadataError(f"{manifest_path} does not match the bundle manifest: {exc}") from exc
+        manifest = BundleManifest.model_validate(raw)
+    except (ValidationError, RecursionError, ValueError, TypeError) as exc:
+        raise ModelMetadataError(f"{manifest_path} does not match the bundle manifest: {exc}") from None
+    for field in ("reconstructor_file", "estimator_file", "background_file"):
+        name = getattr(manifest, field)
+        if name is not None:
+            check_file_name(name, field)
+    for name in manifest.files:
+        check_file_name(name, "files")
+    return folder, manifest
 
 
 def load_bundle(path=None, clock=None, **corrector_overrides):
@@ -78,21 +193,19 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
     from equitac_sdk.reconstruction import OnnxNormalReconstructor
 
     folder, manifest = read_manifest(DEFAULT_BUNDLE if path is None else path)
-    try:
-        config = CorrectorConfig.model_validate({**manifest.corrector.model_dump(), **corrector_overrides})
-    except ValidationError as exc:
-        raise ConfigError(f"invalid corrector override {corrector_overrides}: {exc}") from exc
+    config = CorrectorConfig.model_validate({**manifest.corrector.model_dump(), **corrector_overrides})
+    paths = verify_bundle_files(folder, manifest)
     background = None
     if manifest.background_file is not None:
-        background = read_png_rgb(folder / manifest.background_file)
-    reconstructor = OnnxNormalReconstructor(folder / manifest.reconstructor_file, background=background,
+        background = read_png_rgb(paths["background_file"])
+    reconstructor = OnnxNormalReconstructor(paths["reconstructor_file"], background=background,
                                             output_hw_px=manifest.reconstruct_hw_px,
                                             contact_config=manifest.contact_mask)
     expected = tuple(manifest.frame_hw_px)
     if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
         raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "
                                  f"{tuple(reconstructor.input_hw_px)} px")
-    estimator = OnnxYawEstimator(folder / manifest.estimator_file)
+    estimator = OnnxYawEstimator(paths["estimator_file"])
     extra = {} if clock is None else {"clock": clock}
     return TactileCorrector(reconstructor, estimator, config, provenance=manifest, **extra)
 
@@ -112,7 +225,7 @@ def read_png_rgb(path) -> np.ndarray:
 
 
 def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None) -> Path:
-    """Write a bundle folder: copies both ONNX files next to bundle.json.
+    """Write a bundle folder: copies both ONNX files next to bundle.json and records their sha256.
 
     background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
     manifest.background_file (default name background.png).
@@ -120,12 +233,32 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
     import cv2
 
     folder = Path(folder)
+    for name in manifest.file_names():
+        check_file_name(name, "file")
     folder.mkdir(parents=True, exist_ok=True)
     if background is not None:
         if manifest.background_file is None:
             manifest = manifest.model_copy(update={"background_file": "background.png"})
         cv2.imwrite(str(folder / manifest.background_file), np.ascontiguousarray(background[..., ::-1]))
-    shutil.copyfile(reconstructor_path, folder / manifest.reconstructor_file)
-    shutil.copyfile(estimator_path, folder / manifest.estimator_file)
+    for source, name in ((reconstructor_path, manifest.reconstructor_file), (estimator_path, manifest.estimator_file)):
+        if Path(source).resolve() != (folder / name).resolve():
+            shutil.copyfile(source, folder / name)
+    return rehash_bundle(folder, manifest)
+
+
+def rehash_bundle(folder, manifest: BundleManifest | None = None) -> Path:
+    """Record the current size and sha256 of every bundle file in bundle.json (format version 2).
+
+    For bundles you made or trust: it declares the files as they are now the
+    bundle's files. manifest: the manifest to write (default: read bundle.json,
+    accepting format version 1).
+    """
+    folder = Path(folder)
+    if manifest is None:
+        raw = json.loads((folder / MANIFEST_NAME).read_text())
+        raw["format_version"] = BUNDLE_FORMAT_VERSION
+        manifest = BundleManifest.model_validate(raw)
+    records = {name: file_record(bundle_file(folder, name, "file")) for name in manifest.file_names()}
+    manifest = manifest.model_copy(update={"format_version": BUNDLE_FORMAT_VERSION, "files": records})
     (folder / MANIFEST_NAME).write_text(manifest.model_dump_json(indent=2) + "\n")
     return folder
