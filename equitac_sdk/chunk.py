@@ -35,6 +35,25 @@ POSE_FORMATS = {
 }
 
 
+def as_float64_array(values, name: str) -> np.ndarray:
+    """values as a float64 array, or ChunkError (strings, ragged lists, objects, overflowing ints)."""
+    try:
+        a = np.asarray(values)
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting
+        raise ChunkError(f"{name} cannot be read as an array ({exc}); expected a rectangular numeric array") from None
+    if a.dtype.kind not in "biuf":
+        try:
+            a = np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise ChunkError(f"{name} cannot be read as numbers ({exc}); expected a numeric array") from None
+        if a.dtype.kind not in "biuf":
+            raise ChunkError(f"{name} has dtype {a.dtype}; expected numbers")
+    try:
+        return np.asarray(a, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise ChunkError(f"{name} cannot be read as numbers ({exc}); expected a numeric array") from None
+
+
 def _readonly(a):
     a = np.array(a, dtype=np.float64, copy=True)
     a.setflags(write=False)
@@ -50,7 +69,7 @@ def _check_format(fmt):
 def poses_from_array(array, fmt: str) -> np.ndarray:
     """(m, *width) array in `fmt` -> (m, 4, 4) float64 T_world_tcp (validated)."""
     width = _check_format(fmt)
-    a = np.asarray(array, dtype=np.float64)
+    a = as_float64_array(array, f"{fmt} poses")
     if a.ndim != 1 + len(width) or a.shape[1:] != width or a.shape[0] == 0:
         raise ChunkError(f"{fmt} poses have shape {a.shape}; expected (m, {', '.join(map(str, width))}) with m >= 1")
     se3.check_finite(f"{fmt} poses", a)
@@ -101,11 +120,11 @@ class ActionChunk:
     gripper: np.ndarray
 
     def __post_init__(self):
-        T = np.asarray(self.T_world_tcp)
+        T = as_float64_array(self.T_world_tcp, "T_world_tcp")
         if T.ndim != 3 or T.shape[1:] != (4, 4) or T.shape[0] == 0:
             raise ChunkError(f"T_world_tcp has shape {T.shape}; expected (m, 4, 4) with m >= 1")
         se3.check_transforms("T_world_tcp", T)
-        g = np.asarray(self.gripper, dtype=np.float64)
+        g = as_float64_array(self.gripper, "gripper")
         if g.shape != (T.shape[0],):
             raise ChunkError(f"gripper has shape {g.shape}; expected ({T.shape[0]},), one command per step")
         se3.check_finite("gripper", g)
@@ -144,7 +163,7 @@ class ActionChunk:
     @classmethod
     def from_joint_positions(cls, q, kinematics, gripper=None) -> "ActionChunk":
         """Joint positions (m, nq) rad -> TCP poses by forward kinematics."""
-        q = np.asarray(q, dtype=np.float64)
+        q = as_float64_array(q, "joint chunk")
         if q.ndim != 2 or q.shape[0] == 0:
             raise ChunkError(f"joint chunk has shape {q.shape}; expected (m, nq) with m >= 1")
         return cls(kinematics.forward_kinematics_batch(q), np.zeros(len(q)) if gripper is None else gripper)

@@ -61,7 +61,7 @@ class TactileFrame:
         except OverflowError:
             stamp = float("inf")
         if not np.isfinite(stamp):
-            raise NonFiniteError(f"timestamp_s is {self.timestamp_s:.6g}; expected a finite time.monotonic() value")
+            raise NonFiniteError(f"timestamp_s is {str(self.timestamp_s)[:20]}; expected a finite time.monotonic() value")
         object.__setattr__(self, "timestamp_s", stamp)
 
     @classmethod

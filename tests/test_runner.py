@@ -55,7 +55,8 @@ def test_runs_both_rates_and_reports_deadlines_and_stops_by_itself(sim):
     sent = []
     chunk = base_chunk()
     runner = TwoRateRunner(lambda: chunk, sim, corrector, sink=sent.append,
-                           config=RunnerConfig(chunk_rate_hz=5.0, sensor_rate_hz=60.0, duration_s=1.5))
+                           config=RunnerConfig(chunk_rate_hz=5.0, sensor_rate_hz=60.0, duration_s=1.5,
+                                               sensor_timeout_s=5.0))  # the first Taxim frame compiles
     t0 = time.monotonic()
     report = runner.run()
     wall = time.monotonic() - t0
@@ -165,3 +166,64 @@ def test_stop_from_another_thread_ends_the_run_early(sim):
     report = runner.run()
     assert time.monotonic() - t0 < 3.0 and report.stop_reason == "stop() called" and report.stopped_cleanly
     assert report.errors == ()
+
+
+# -- faults (issue 11): blocked callbacks, bad frames, the sink told on stop ---------------------------
+class ReplayFrames:
+    """Real frames (the bundle's demo renderings) at 60 Hz; optionally blocks like a hung camera."""
+
+    frames_dropped = 0
+
+    def __init__(self, block_after=None, raw=False):
+        self.n, self.block_after, self.raw = 0, block_after, raw
+        self.frames = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"]
+
+    def read(self, timeout_s):
+        self.n += 1
+        if self.block_after is not None and self.n > self.block_after:
+            time.sleep(20)
+        time.sleep(1 / 60)
+        img = self.frames[self.n % len(self.frames)]
+        if self.raw:
+            return img
+        from equitac_sdk import TactileFrame
+
+        return TactileFrame(img)
+
+
+FAST_STOP = {"duration_s": 10.0, "watchdog_timeout_s": 0.5, "join_timeout_s": 0.5, "sensor_timeout_s": 0.5}
+
+
+def test_a_blocking_read_stops_the_run_in_bounded_time_and_never_reaches_the_sink_afterwards():
+    sent, stops = [], []
+    runner = TwoRateRunner(base_chunk, ReplayFrames(block_after=10), TactileCorrector.from_bundle(),
+                           sink=sent.append, on_stop=stops.append, config=FAST_STOP)
+    t0 = time.monotonic()
+    report = runner.run()
+    assert time.monotonic() - t0 < 6.0
+    assert report.stop_reason.startswith("watchdog") and not report.stopped_cleanly
+    assert report.blocked_threads == ("equitac-sensor still in sensor.read()",)
+    assert stops == [report]
+    n = len(sent)
+    time.sleep(0.2)
+    assert len(sent) == n  # closed
+
+
+def test_a_blocking_chunk_fn_is_caught_by_the_watchdog():
+    def hung():
+        time.sleep(20)
+        return base_chunk()
+
+    stops = []
+    report = TwoRateRunner(hung, ReplayFrames(), TactileCorrector.from_bundle(), on_stop=stops.append,
+                           config=FAST_STOP).run()
+    assert "chunk_fn() blocked" in report.stop_reason and report.blocked_threads
+    assert any("watchdog: policy thread blocked in chunk_fn()" in e for e in report.errors) and len(stops) == 1
+
+
+def test_a_read_that_returns_a_raw_array_stops_the_run_before_the_sink_sees_anything():
+    sent = []
+    report = TwoRateRunner(base_chunk, ReplayFrames(raw=True), TactileCorrector.from_bundle(), sink=sent.append,
+                           config=FAST_STOP).run()
+    assert sent == [] and report.stop_reason == "sensor thread error"
+    assert any("expected a TactileFrame" in e for e in report.errors)

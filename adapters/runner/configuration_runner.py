@@ -19,6 +19,9 @@ class RunnerConfig(EquitacConfig):
     duration_s: the run stops by itself after this long (bounded examples/tests).
     sensor_timeout_s: a read() waiting longer than this is a sensor stall.
     join_timeout_s: how long shutdown waits for each thread.
+    watchdog_timeout_s: a callback (chunk_fn, sensor.read, sink) busy longer
+        than this stops the run ("watchdog"); the thread stuck in it is
+        reported and can never reach the sink afterwards.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -28,9 +31,10 @@ class RunnerConfig(EquitacConfig):
     chunk_deadline_s: float | None = Field(None, gt=0.0)
     correction_deadline_s: float | None = Field(None, gt=0.0)
     step_period_s: float | None = Field(None, gt=0.0)
-    duration_s: float = Field(3.0, gt=0.0)
+    duration_s: float = Field(3.0, gt=0.0, le=7 * 24 * 3600.0)
     sensor_timeout_s: float = Field(0.5, gt=0.0)
-    join_timeout_s: float = Field(2.0, gt=0.0)
+    join_timeout_s: float = Field(2.0, gt=0.0, le=60.0)
+    watchdog_timeout_s: float = Field(2.0, gt=0.0, le=600.0)
 
     @property
     def chunk_period_s(self) -> float:

@@ -11,9 +11,18 @@ a chunk is late if chunk_fn takes longer than chunk_deadline_s; a correction
 is late if more than correction_deadline_s passes from the frame's capture
 to the corrected chunk being handed to the sink. The run stops by itself
 after duration_s, on the first error of either thread (a SensorError from a
-disconnected or stalled sensor, an exception from chunk_fn or the sink), or
-on stop(); threads are joined with a bounded timeout, and the report says if
-one did not stop.
+disconnected or stalled sensor or a read() that returned no TactileFrame, an
+exception from chunk_fn or the sink), when the watchdog finds a callback
+blocked for longer than watchdog_timeout_s, or on stop().
+
+Stopping is bounded: run() returns within duration_s + watchdog_timeout_s +
+join_timeout_s whatever the callbacks do. A thread still stuck in a callback
+is named in the report (blocked_threads) and can never reach the sink
+afterwards: once the run stops, the sink is closed and `on_stop(report)` is
+called exactly once. The robot still holds the last chunk it was sent (base
+chunk turned by the held correction, see the corrector's refusal contract);
+on_stop is where the robot side decides what to do next (stop, hold, hand
+over to the bare policy).
 """
 from __future__ import annotations
 
@@ -26,7 +35,8 @@ from equitac_sdk.adapters.runner.configuration_runner import RunnerConfig
 from equitac_sdk.adapters.runner.deadline_stats import DeadlineStats, DeadlineSummary
 from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.configuration import coerce_config
-from equitac_sdk.errors import ChunkError, ConfigError
+from equitac_sdk.errors import ChunkError, ConfigError, SensorError
+from equitac_sdk.tactile import TactileFrame
 
 
 @dataclass(frozen=True)
@@ -50,6 +60,7 @@ class RunReport:
     stopped_cleanly: bool
     final_alpha_rad: float
     stop_reason: str = ""
+    blocked_threads: tuple = ()
     extra: dict = field(default_factory=dict)
 
     def format(self) -> str:
@@ -65,6 +76,7 @@ class RunReport:
             f"  final correction alpha: {self.final_alpha_rad:+.4f} rad",
         ]
         lines += [f"  error: {e}" for e in self.errors]
+        lines += [f"  blocked: {b}" for b in self.blocked_threads]
         return "\n".join(lines)
 
 
@@ -78,17 +90,23 @@ class TwoRateRunner:
     corrector: TactileCorrector; used only from the sensor thread.
     sink: (CorrectionResult) -> None, sends the corrected chunk to the robot;
         called from the sensor thread, must be quick. Default: keep the last.
+    on_stop: (RunReport) -> None, called once when the run has stopped (from
+        the thread that called run()), after which the sink is never called.
     clock: monotonic seconds, the clock of the frame timestamps.
     """
 
     def __init__(self, chunk_fn, sensor, corrector, sink=None, config: RunnerConfig | dict | None = None,
-                 clock=time.monotonic):
+                 clock=time.monotonic, on_stop=None):
         if not callable(chunk_fn):
             raise ConfigError(f"chunk_fn is a {type(chunk_fn).__name__}; expected a callable returning an ActionChunk")
-        if not hasattr(sensor, "read"):
+        if not callable(getattr(sensor, "read", None)):
             raise ConfigError(f"sensor is a {type(sensor).__name__}; expected a TactileSensor with read()")
+        for name, fn in (("sink", sink), ("on_stop", on_stop)):
+            if fn is not None and not callable(fn):
+                raise ConfigError(f"{name} is a {type(fn).__name__}; expected a callable or None")
         self.chunk_fn, self.sensor, self.corrector = chunk_fn, sensor, corrector
         self.sink = sink
+        self.on_stop = on_stop
         self.config = coerce_config(config, RunnerConfig)
         self._clock = clock
         self._lock = threading.Lock()
@@ -97,6 +115,9 @@ class TwoRateRunner:
         self.last_result = None
         self._errors: list = []
         self._stop_reason = ""
+        self._sink_lock = threading.Lock()
+        self._sink_open = False
+        self._busy: dict = {}  # thread name -> (what, since monotonic s)
 
     def stop(self, reason: str = "stop() called") -> None:
         """Ask both threads to stop (returns at once; run() joins them)."""
@@ -118,7 +139,8 @@ class TwoRateRunner:
         try:
             while not self._stop.is_set():
                 t0 = self._clock()
-                chunk = self.chunk_fn()
+                with self._busy_in("policy thread", "chunk_fn()"):
+                    chunk = self.chunk_fn()
                 t1 = self._clock()
                 if not isinstance(chunk, ActionChunk):
                     raise ChunkError(f"chunk_fn returned a {type(chunk).__name__}; expected an ActionChunk")
@@ -138,7 +160,11 @@ class TwoRateRunner:
         deadline = cfg.effective_correction_deadline_s
         try:
             while not self._stop.is_set():
-                frame = self.sensor.read(cfg.sensor_timeout_s)
+                with self._busy_in("sensor thread", "sensor.read()"):
+                    frame = self.sensor.read(cfg.sensor_timeout_s)
+                if not isinstance(frame, TactileFrame):
+                    raise SensorError(f"sensor.read() returned a {type(frame).__name__}; expected a TactileFrame "
+                                      "(RGB image + monotonic capture time)")
                 t_recv = self._clock()
                 with self._lock:
                     base = self._base
@@ -150,8 +176,12 @@ class TwoRateRunner:
                 k = min(int(max(t_recv - t_chunk, 0.0) / step), len(chunk) - 1)
                 remaining = chunk if k == 0 else chunk[k:]
                 result = self.corrector.correct(remaining, frame)
-                if self.sink is not None:
-                    self.sink(result)
+                with self._sink_lock:
+                    if not self._sink_open:
+                        return  # the run stopped while this frame was corrected: never send after the stop
+                    if self.sink is not None:
+                        with self._busy_in("sensor thread", "sink()"):
+                            self.sink(result)
                 self.last_result = result
                 t_done = self._clock()
                 self.correction_stats.record(t_done - frame.timestamp_s, deadline)
@@ -161,6 +191,36 @@ class TwoRateRunner:
             if not self._stop.is_set():
                 self._fail("sensor thread", exc)
 
+    class _Busy:
+        def __init__(self, runner, thread: str, what: str):
+            self.runner, self.thread, self.what = runner, thread, what
+
+        def __enter__(self):
+            self.runner._busy[self.thread] = (self.what, time.monotonic())
+
+        def __exit__(self, *exc):
+            self.runner._busy.pop(self.thread, None)
+
+    def _busy_in(self, thread: str, what: str) -> "_Busy":
+        return TwoRateRunner._Busy(self, thread, what)
+
+    def _watch(self, duration: float) -> None:
+        """Wait for the stop, the end of the duration, or a callback blocked past the watchdog timeout."""
+        t_end = time.monotonic() + duration
+        limit = self.config.watchdog_timeout_s
+        while not self._stop.wait(min(0.05, max(t_end - time.monotonic(), 0.0))):
+            now = time.monotonic()
+            if now >= t_end:
+                self.stop(f"duration {duration:.2f} s reached")
+                return
+            for thread, (what, since) in list(self._busy.items()):
+                if now - since > limit:
+                    with self._lock:
+                        self._errors.append(f"watchdog: {thread} blocked in {what} for {now - since:.2f} s "
+                                            f"> watchdog_timeout_s {limit:.2f} s")
+                    self.stop(f"watchdog: {what} blocked")
+                    return
+
     # -- run -------------------------------------------------------------------------------
     def run(self, duration_s: float | None = None) -> RunReport:
         """Run both loops for duration_s (default config.duration_s), then stop and report."""
@@ -169,6 +229,8 @@ class TwoRateRunner:
             raise ConfigError(f"duration_s = {duration}; expected > 0 s (the run must stop by itself)")
         self._stop.clear()
         self._errors, self._stop_reason, self._base = [], "", None
+        self._busy = {}
+        self._sink_open = True
         self.chunk_stats = DeadlineStats("base policy (chunks)")
         self.correction_stats = DeadlineStats("correction (frame capture -> corrected chunk sent)")
         self.compute_stats = DeadlineStats("of which correct() + sink (frame received -> sent)")
@@ -180,16 +242,28 @@ class TwoRateRunner:
         t0 = time.monotonic()
         for t in threads:
             t.start()
-        if not self._stop.wait(duration):
-            self.stop(f"duration {duration:.2f} s reached")
+        self._watch(duration)
+        t_join = time.monotonic() + self.config.join_timeout_s
         for t in threads:
-            t.join(self.config.join_timeout_s)
+            t.join(max(t_join - time.monotonic(), 0.0))
+        # Close the sink: a late thread checks this flag under the lock before sending. If the
+        # sink itself is blocked (watchdog), the lock cannot be had; the flag is set anyway.
+        acquired = self._sink_lock.acquire(timeout=self.config.join_timeout_s)
+        self._sink_open = False
+        if acquired:
+            self._sink_lock.release()
         wall = time.monotonic() - t0
         alpha = getattr(self.corrector, "alpha_rad", float("nan"))
-        return RunReport(
+        busy = dict(self._busy)
+        blocked = tuple(f"{t.name} still in {busy.get(name, ('its loop',))[0]}"
+                        for t, name in zip(threads, ("policy thread", "sensor thread")) if t.is_alive())
+        report = RunReport(
             wall_s=wall, chunks=self.chunk_stats.summary(), corrections=self.correction_stats.summary(),
             correction_compute=self.compute_stats.summary(),
             statuses=dict(self.statuses), frames_without_chunk=self.frames_without_chunk,
             frames_dropped=getattr(self.sensor, "frames_dropped", 0) - dropped0, errors=tuple(self._errors),
-            stopped_cleanly=not any(t.is_alive() for t in threads), final_alpha_rad=float(alpha),
-            stop_reason=self._stop_reason)
+            stopped_cleanly=not blocked, final_alpha_rad=float(alpha),
+            stop_reason=self._stop_reason, blocked_threads=blocked)
+        if self.on_stop is not None:
+            self.on_stop(report)
+        return report

@@ -74,12 +74,14 @@ class CorrectorState:
     last_update_s: corrector clock (monotonic s) when alpha last changed; the rate limit counts from it.
     last_trusted_s: when a frame was last applied (or reset() set a non-zero alpha); hold_s counts from it.
     version: number of state changes so far; a result can only be committed onto the state it was computed from.
+    last_call_s: when correct() last ran; a decay moves at most max_rate_rad_s times the time since then.
     """
 
     alpha_rad: float = 0.0
     last_update_s: float | None = None
     last_trusted_s: float | None = None
     version: int = 0
+    last_call_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -265,7 +267,7 @@ class TactileCorrector:
             timings["total"] = (time.perf_counter() - t0) * 1e3
             values = dict(alpha_t_rad=None, confidence=None, contact=None, contact_fraction=None, estimate=None)
             values.update(extra)
-            new_state = CorrectorState(alpha_new, last_update, last_trusted, state.version + 1)
+            new_state = CorrectorState(alpha_new, last_update, last_trusted, state.version + 1, now)
             result = CorrectionResult(chunk=chunk_out, status=status, residual_rad=residual, alpha_rad=alpha_new,
                                       limited=limited, message=message, timings_ms=timings, computed_at_s=now,
                                       fallback=fallback, state=new_state, **values)
@@ -352,7 +354,10 @@ class TactileCorrector:
         if cfg.on_hold_expired == "reset":
             return 0.0, Fallback.RESET, (f"no trusted frame for {held_for:.2f} s > hold_s {cfg.hold_s:g} s: "
                                          "correction reset to 0 (on_hold_expired='reset')")
-        dt = None if state.last_update_s is None else now - state.last_update_s
+        # A decay is a continuous motion: bounded by the time since the previous call, not since the last
+        # change, so it never jumps after the hold.
+        since = state.last_call_s if state.last_call_s is not None else state.last_update_s
+        dt = None if since is None else now - since
         step, _ = clamp_increment(-alpha, cfg.max_step_rad, cfg.max_rate_rad_s, dt)
         new = alpha + step
         new = 0.0 if abs(new) < 1e-12 else new

@@ -82,10 +82,12 @@ class OnnxNormalReconstructor:
     contact_config: overrides the contact-mask settings stored in the model.
     check_colour_order: refuse frames that look BGR against the background
     (ColourOrderError, see reconstruction.colour_order).
+    cache_max_bytes: bound of the per-size constants cache (LRU), bytes.
     """
 
     def __init__(self, model_path, *, background=None, output_hw_px=None, intra_op_threads: int = 1,
-                 contact_config: ContactMaskConfig | None = None, check_colour_order: bool = True):
+                 contact_config: ContactMaskConfig | None = None, check_colour_order: bool = True,
+                 cache_max_bytes: int = CACHE_MAX_BYTES):
         if not isinstance(check_colour_order, bool):
             raise ConfigError(f"check_colour_order is a {type(check_colour_order).__name__}; expected True or False")
         if isinstance(intra_op_threads, bool) or not isinstance(intra_op_threads, int) or not 1 <= intra_op_threads <= 256:
@@ -104,7 +106,9 @@ class OnnxNormalReconstructor:
         self._output_hw = None if output_hw_px is None else check_same_aspect(output_hw_px, self._input_hw,
                                                                                "output_hw_px")
         self._background = None
-        self._cache = SizeBoundedLRU(CACHE_MAX_BYTES)
+        if isinstance(cache_max_bytes, bool) or not isinstance(cache_max_bytes, int) or cache_max_bytes < 1:
+            raise ConfigError(f"cache_max_bytes = {cache_max_bytes!r}; expected a positive int (bytes)")
+        self._cache = SizeBoundedLRU(cache_max_bytes)
         self._scratch = threading.local()
         if background is not None:
             self.set_background(background)
@@ -160,6 +164,11 @@ class OnnxNormalReconstructor:
     @property
     def contact_config(self) -> ContactMaskConfig:
         return self._contact
+
+    @property
+    def cache_nbytes(self) -> int:
+        """Bytes held by the per-size constants cache (bounded by cache_max_bytes)."""
+        return self._cache.nbytes
 
     @property
     def has_background(self) -> bool:
