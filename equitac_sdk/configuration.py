@@ -4,14 +4,14 @@ Every config model of the SDK derives from `EquitacConfig`: building one with
 bad values raises ConfigError (an EquitacError, keeping pydantic's message),
 never pydantic's own ValidationError, so callers catch one error family
 (equitac_sdk.errors). Numbers must be finite (no NaN / Inf limits) and unknown
-fields are refused. A public call that takes a config accepts the model itself,
+fields are refused, and a bool field takes only True or False. A public call that takes a config accepts the model itself,
 a dict of its fields, or None (the defaults), see `coerce_config`.
 """
 from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from equitac_sdk.errors import ConfigError
 
@@ -26,6 +26,16 @@ class EquitacConfig(BaseModel):
     """Base of the SDK's config models: finite numbers, no unknown fields, ConfigError on bad input."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _booleans_are_booleans(cls, data: Any) -> Any:
+        """A bool field takes True or False only: "no", 0.0 or 1 are refused, not read as a truth value."""
+        if isinstance(data, dict):
+            for name, info in cls.model_fields.items():
+                if info.annotation is bool and name in data and not isinstance(data[name], bool):
+                    raise ValueError(f"{name} is {data[name]!r:.40}; expected true or false")
+        return data
 
     def __init__(self, /, **data: Any) -> None:
         try:
