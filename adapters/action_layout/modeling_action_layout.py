@@ -3,8 +3,9 @@
 The one place where raw action arrays meet the corrector. For each batch
 element b, the actions (m, D) become an ActionChunk (TCP poses) or a joint
 chunk, `TactileCorrector.correct` (or `correct_joint_chunk`) runs with that
-element's frame, and only if the correction was applied are the pose / joint
-dims rewritten, in a copy of the same type, dtype and device. Otherwise the
+element's frame, and whenever the correction is not 0 (applied now, or held
+from before under a refused frame) the pose / joint dims are rewritten, in a
+copy of the same type, dtype and device. While it is 0 for every element the
 input object itself is returned: bit for bit the base policy's output.
 """
 from __future__ import annotations

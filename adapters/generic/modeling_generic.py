@@ -3,8 +3,10 @@
 `fn(*args, **kwargs)` may return numpy arrays, torch tensors (duck-typed) or
 ActionChunk objects, alone or inside a dict / tuple (see output_key). The
 wrapper is called exactly like `fn` and returns what `fn` returned, with only
-the pose (or joint) dims corrected; when nothing is applied (no contact,
-stale frame, disabled, no frame yet) the very object `fn` returned.
+the pose (or joint) dims corrected. While no correction is applied (alpha
+0: disabled, no contact or no frame before the first trusted one) it is the
+very object `fn` returned; once one is, a refused frame keeps it (held, see
+docs/frames.md), so the wrist never snaps back.
 """
 from __future__ import annotations
 

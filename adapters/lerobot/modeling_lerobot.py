@@ -14,9 +14,10 @@ the base's chunk corrected. The correction rotates every TCP pose of a chunk
 about its own z by one angle, so correcting each action as it leaves the
 queue is the same as correcting the chunk in the queue, with a fresher frame.
 
-Without contact, with a stale frame, with the corrector disabled, or before
-the first frame, the base policy's output object is returned itself (bit for
-bit). A frame source whose sensor failed (disconnected) raises SensorError
+While no correction is applied (alpha 0: the corrector disabled, no contact
+or no frame before the first trusted one), the base policy's output object is
+returned itself (bit for bit); once a correction is applied, a refused or
+missing frame keeps it (held, docs/frames.md), never snapping the wrist back. A frame source whose sensor failed (disconnected) raises SensorError
 from the call: the robot loop hears of it instead of getting stale actions.
 With lerobot >= 0.4, actions leave the policy normalised and a
 postprocessor unnormalises them: pass `postprocessor=` so the correction
