@@ -8,8 +8,10 @@ The policy's actions are UR / RTDE TCP poses [x, y, z, rx, ry, rz] + gripper
 (ActionLayoutConfig.ur_rtde()). Tactile frames come from the Taxim-simulated
 GelSight holding the demo object at an in-hand yaw of 20 deg (no hardware
 needed). The script runs the usual LeRobot loop (`select_action` per control
-step), prints what the corrector did, then lifts the object off the gel and
-checks that the wrapped policy's actions are bit for bit the base policy's.
+step), prints what the corrector did, then lifts the object off the gel
+(the correction is held: the wrist does not snap back) and, after reset()
+(a new grasp), checks that the wrapped policy's actions without contact are
+bit for bit the base policy's.
 
 lerobot is optional and never imported by equitac_sdk. Untrained policies
 (built from default configs) are enough to show the contract: the correction
@@ -120,19 +122,34 @@ def main(argv=None) -> int:
                 print(f"step {step:2d}: {tuple(action.shape)} {action.dtype} status={r.status:<14} "
                       f"alpha={math.degrees(corrector.alpha_rad):+6.2f} deg, TCP turned about z by {d_rot:+6.2f} deg, "
                       f"position/gripper identical: {torch.equal(action[:, :3], ref[:, :3]) and torch.equal(action[:, 6], ref[:, 6])}")
-            # lift the object off the gel: no contact -> the base policy's actions, bit for bit
+            # lift the object off the gel: the correction is held (the wrist does not snap back) ...
+            alpha_held = corrector.alpha_rad
             sensor.set_contact(False)
             sensor.read_after_change()
+            torch.manual_seed(100)
+            a = policy.select_action(batch)
+            torch.manual_seed(100)
+            ref = twin.select_action(batch)
+            R_rel = (se3.axis_angle_to_matrix(ref[0, 3:6].double().numpy()).T
+                     @ se3.axis_angle_to_matrix(a[0, 3:6].double().numpy()))
+            d_rot = math.degrees(math.atan2(R_rel[1, 0], R_rel[0, 0]))
+            held = abs(d_rot - math.degrees(alpha_held)) < 0.05 and policy.last_reports[0].status == "no_contact"
+            print(f"contact lost ({policy.last_reports[0].status}): correction held at {math.degrees(alpha_held):+.2f} "
+                  f"deg, TCP still turned by {d_rot:+.2f} deg: {held}")
+            # ... and a new grasp (reset) without contact gives the base policy's actions, bit for bit
+            policy.reset()
+            twin.reset()
             same = True
             for step in range(args.steps, args.steps + 2 * getattr(base.config, "n_action_steps", 4)):
                 torch.manual_seed(step)
                 a = policy.select_action(batch)
                 torch.manual_seed(step)
                 same &= torch.equal(a, twin.select_action(batch))
-            print(f"no contact ({policy.last_reports[0].status}): actions bit for bit the base policy's: {same}")
+            print(f"after reset(), no contact ({policy.last_reports[0].status}): actions bit for bit the base "
+                  f"policy's: {same}")
             policy.reset()
             twin.reset()
-    return 0 if same else 1
+    return 0 if same and held else 1
 
 
 if __name__ == "__main__":

@@ -13,7 +13,8 @@ def test_lerobot_example_wraps_the_policy_and_is_bit_for_bit_without_contact():
     text = run_example("lerobot_policy.py", "--steps", "6")
     assert "status=applied" in text, text
     assert text.count("position/gripper identical: True") == 6, text
-    assert "actions bit for bit the base policy's: True" in text, text
+    assert "TCP still turned by" in text and "deg: True" in text, text  # contact lost: correction held
+    assert "actions bit for bit the base policy's: True" in text, text  # after reset(), no contact
 
 
 def test_generic_example_corrects_numpy_and_joint_chunks_and_refuses_at_the_limit():
