@@ -8,7 +8,7 @@ from equitac_sdk.correction.protocols import NormalReconstructor
 from equitac_sdk.errors import (BackgroundMissingError, FrameDtypeError, FrameShapeError, ModelFileError,
                                 ModelMetadataError)
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
-from equitac_sdk.reconstruction.onnx_reconstructor import (RECONSTRUCTOR_VERSION, OnnxNormalReconstructor,
+from equitac_sdk.reconstruction.onnx_reconstructor import (READABLE_VERSIONS, OnnxNormalReconstructor,
                                                            default_reconstructor_path)
 from equitac_sdk.reconstruction.resolution import resize_image
 
@@ -53,7 +53,7 @@ def test_shipped_model_metadata_and_stored_background(model_path, presses):
     meta = rec.metadata
     assert isinstance(rec, NormalReconstructor)
     assert rec.input_hw_px == (480, 640) and rec.mm_per_px == pytest.approx(0.0295)
-    assert meta["reconstructor_version"] == RECONSTRUCTOR_VERSION and "background_png" not in meta
+    assert meta["reconstructor_version"] in READABLE_VERSIONS and "background_png" not in meta
     assert meta["calibration"]["holdout_indices"] and meta["calibration"]["ball_radius_mm"] == 2.0
     assert set(meta["calibration"]["holdout_indices"]).isdisjoint(meta["calibration"]["train_indices"])
     assert len(rec.calibration_id) == 16
@@ -174,7 +174,8 @@ def test_missing_corrupted_and_truncated_files(model_path, tmp_path):
 
 
 @pytest.mark.parametrize("changes, match", [
-    ({"reconstructor_version": 2}, "version 2"),
+    ({"reconstructor_version": 3}, "version 3"),
+    ({"features": "R,G,B,U,V,bgR,bgG,bgB"}, "features"),  # an 8-channel layout on a 5-channel graph
     ({"equitac_format_version": "0"}, "format version"),
     ({"equitac_kind": "yaw_estimator"}, "kind"),
     ({"features": "R,G,B,U,V"}, "features"),

@@ -16,6 +16,7 @@ SUBCOMMANDS = {
     "calibrate": ("equitac_sdk.cli.calibrate", "train a normal reconstructor from ball presses"),
     "train-estimator": ("equitac_sdk.cli.train_estimator", "train the C8 yaw estimator from canonical frames"),
     "make-bundle": ("equitac_sdk.cli.make_bundle", "build a corrector bundle (reconstructor + estimator + config)"),
+    "import-gs-sdk": ("equitac_sdk.cli.import_gs_sdk", "import a gs_sdk calibration (nnmodel.pth) as an ONNX reconstructor"),
     "bench": ("equitac_sdk.cli.bench", "benchmarks: latency, accuracy, angle tables"),
 }
 

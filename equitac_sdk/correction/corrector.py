@@ -34,6 +34,8 @@ class CorrectionStatus(str, enum.Enum):
     STALE_FRAME = "stale_frame"
     NO_CONTACT = "no_contact"
     LOW_CONFIDENCE = "low_confidence"
+    UNKNOWN_OBJECT = "unknown_object"  # contact unlike the estimator's training object (equitac_sdk.guards)
+    BACKGROUND_MISMATCH = "background_mismatch"  # the background is not this sensor's (equitac_sdk.guards)
 
     @property
     def applied(self) -> bool:
@@ -78,12 +80,14 @@ class TactileCorrector:
     YawEstimator methods (the ONNX stages, or your own). residual_policy:
     defaults to the paper's proportional update bounded by config's limits.
     clock: monotonic seconds, the clock TactileFrame timestamps use.
+    guard: optional equitac_sdk.guards object (unknown object, background mismatch),
+    run after the no-contact check; its refusal is a status of its own.
     Not thread-safe: call correct() from one thread (the sensor loop).
     """
 
     def __init__(self, reconstructor: NormalReconstructor, estimator: YawEstimator,
                  config: CorrectorConfig | None = None, residual_policy: ResidualPolicy | None = None,
-                 clock=time.monotonic, provenance=None):
+                 clock=time.monotonic, provenance=None, guard=None):
         self.config = config if config is not None else CorrectorConfig()
         if not isinstance(self.config, CorrectorConfig):
             raise ConfigError(f"config is a {type(self.config).__name__}; expected a CorrectorConfig")
@@ -97,6 +101,8 @@ class TactileCorrector:
             self.config.k_p, self.config.max_step_rad, self.config.max_rate_rad_s)
         self._clock = clock
         self.provenance = provenance  # e.g. the BundleManifest it was loaded from
+        # optional frame guard (equitac_sdk.guards): check(normal_map) -> GuardVerdict | None
+        self.guard = guard
         self.reset()
 
     @classmethod
@@ -175,6 +181,9 @@ class TactileCorrector:
             return refuse(CorrectionStatus.NO_CONTACT,
                           f"contact on {fraction:.2%} of the pad < min_contact_fraction {cfg.min_contact_fraction:.2%}; "
                           "chunk unchanged", contact=False, contact_fraction=fraction)
+        verdict = None if self.guard is None else self.guard.check(normal_map)
+        if verdict is not None:
+            return refuse(CorrectionStatus(verdict.status), verdict.message, contact=True, contact_fraction=fraction)
 
         t = time.perf_counter()
         estimate = self.estimator.estimate(normal_map)

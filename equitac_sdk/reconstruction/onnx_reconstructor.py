@@ -3,8 +3,14 @@
 Per frame (numpy + OpenCV around one onnxruntime call; no torch):
 1. check the frame ((H, W, 3) uint8 RGB, the calibration's aspect) and resize
    it to the output size (area averaging);
-2. features = [frame - background (uint8 levels, RGB), U, V] into a buffer
-   whose U, V channels were filled once per output size;
+2. features into a buffer whose U, V (and background) channels were filled
+   once per output size, in one of two layouts (metadata key `features`):
+   * difference models (`equitac calibrate`), FEATURES_DIFFERENCE, 5 channels:
+     [frame - background (uint8 levels, RGB), U, V];
+   * absolute-colour models (gs_sdk imports), FEATURES_ABSOLUTE, 8 channels:
+     [frame RGB, U, V, background RGB] in uint8 levels; the graph runs its MLP
+     on the frame and on the background and subtracts the gradients itself,
+     so the background is an input beside the frame, never baked in;
 3. the contact mask (reconstruction.contact) from the colour difference;
 4. the ONNX graph maps every pixel to its unit normal in the sensor frame
    (x along +W, y UP, z towards the camera; see reconstruction.gradients).
@@ -29,13 +35,20 @@ from equitac_sdk.errors import BackgroundMissingError, FrameShapeError, ModelFil
 from equitac_sdk.onnx_model import load_onnx_model
 from equitac_sdk.reconstruction.background import decode_background_png
 from equitac_sdk.reconstruction.contact import ContactMaskConfig, contact_mask, difference_magnitude
+from equitac_sdk.reconstruction.sensor import check_sensor_matches_calibration
 from equitac_sdk.reconstruction.resolution import (check_same_aspect, mm_per_px_at, normalised_pixel_coordinates,
                                                    resize_image)
 from equitac_sdk.tactile import NormalMap, check_rgb_image
 
 MODEL_KIND = "normal_reconstructor"
-RECONSTRUCTOR_VERSION = 1
-FEATURES = "dR,dG,dB,U,V"  # colour difference in uint8 levels (RGB), pixel centre in (-1, 1)
+RECONSTRUCTOR_VERSION = 2
+#: Versions this runtime reads: 1 (difference features only) and 2 (either layout).
+READABLE_VERSIONS = (1, 2)
+FEATURES_DIFFERENCE = "dR,dG,dB,U,V"  # colour difference in uint8 levels (RGB), pixel centre in (-1, 1)
+FEATURES_ABSOLUTE = "R,G,B,U,V,bgR,bgG,bgB"  # frame and background colours in uint8 levels (RGB), U, V as above
+FEATURES = FEATURES_DIFFERENCE  # what `equitac calibrate` writes
+#: features layout -> channels of the graph input
+FEATURE_CHANNELS = {FEATURES_DIFFERENCE: 5, FEATURES_ABSOLUTE: 8}
 REQUIRED_KEYS = ("reconstructor_version", "input_hw_px", "mm_per_px", "features", "calibration_id", "contact_mask")
 DEFAULT_MODEL_FILE = "reconstructor_gelsight.onnx"
 FLAT_NORMAL = np.array([0.0, 0.0, 1.0], dtype=np.float32)
@@ -48,11 +61,13 @@ def default_reconstructor_path() -> Path:
 
 def _validate_metadata(meta: dict, path: str) -> None:
     version = meta["reconstructor_version"]
-    if version != RECONSTRUCTOR_VERSION:
-        raise ModelMetadataError(f"{path} is reconstructor version {version!r}; this SDK runs version "
-                                 f"{RECONSTRUCTOR_VERSION} (re-export it with `equitac calibrate`)")
-    if meta["features"] != FEATURES:
-        raise ModelMetadataError(f"{path} takes features {meta['features']!r}; expected {FEATURES!r}")
+    if version not in READABLE_VERSIONS:
+        raise ModelMetadataError(f"{path} is reconstructor version {version!r}; this SDK runs versions "
+                                 f"{READABLE_VERSIONS} (re-export it with `equitac calibrate` or `equitac import-gs-sdk`)")
+    allowed = (FEATURES_DIFFERENCE,) if version == 1 else tuple(FEATURE_CHANNELS)
+    if meta["features"] not in allowed:
+        raise ModelMetadataError(f"{path} (version {version}) takes features {meta['features']!r}; expected one of "
+                                 f"{list(allowed)}")
     hw = meta["input_hw_px"]
     if not (isinstance(hw, list) and len(hw) == 2 and all(isinstance(v, int) and v > 0 for v in hw)):
         raise ModelMetadataError(f"{path}: input_hw_px is {hw!r}; expected [H, W] positive integers")
@@ -72,16 +87,22 @@ class OnnxNormalReconstructor:
     None: the size of each frame.
     intra_op_threads: onnxruntime threads (1 for predictable latency).
     contact_config: overrides the contact-mask settings stored in the model.
+    sensor: optional SensorModel of the camera in use: its frame aspect and pitch
+    are checked against the calibration's at load time (ConfigError if they
+    differ, SensorMismatchWarning for a pitch within 1-5 %).
     """
 
     def __init__(self, model_path, *, background=None, output_hw_px=None, intra_op_threads: int = 1,
-                 contact_config: ContactMaskConfig | None = None):
+                 contact_config: ContactMaskConfig | None = None, sensor=None):
         self._model = load_onnx_model(model_path, MODEL_KIND, REQUIRED_KEYS, intra_op_threads=intra_op_threads)
         meta = self._model.metadata
         _validate_metadata(meta, self._model.path)
         self._input_hw = tuple(int(v) for v in meta["input_hw_px"])
         self._mm_per_px = float(meta["mm_per_px"])
+        self._features = meta["features"]
         self._check_graph()
+        if sensor is not None:
+            check_sensor_matches_calibration(sensor, self._input_hw, self._mm_per_px)
         try:
             self._contact = contact_config or ContactMaskConfig(**meta["contact_mask"])
         except (TypeError, ValueError) as exc:
@@ -89,6 +110,7 @@ class OnnxNormalReconstructor:
         self._output_hw = None if output_hw_px is None else check_same_aspect(output_hw_px, self._input_hw,
                                                                                "output_hw_px")
         self._background = None
+        self._background_source = None
         self._cache = {}
         if background is not None:
             self.set_background(background)
@@ -99,13 +121,15 @@ class OnnxNormalReconstructor:
             except FrameShapeError as exc:
                 raise ModelMetadataError(f"{self._model.path}: {exc}") from exc
             self._background = bg
+            self._background_source = "calibration"
 
     def _check_graph(self):
         inp = self._model.session.get_inputs()[0]
         shape = list(inp.shape)
-        if len(shape) != 4 or shape[1] != 5 or inp.type != "tensor(float)":
+        n = FEATURE_CHANNELS[self._features]
+        if len(shape) != 4 or shape[1] != n or inp.type != "tensor(float)":
             raise ModelFileError(f"{self._model.path} takes input {inp.name} {shape} {inp.type}; expected a float "
-                                 "tensor (1, 5, H, W) of [dR, dG, dB, U, V] features")
+                                 f"tensor (1, {n}, H, W) of [{self._features}] features")
         self._fixed_hw = tuple(shape[2:]) if all(isinstance(v, int) for v in shape[2:]) else None
         if self._fixed_hw is not None:
             try:
@@ -142,6 +166,26 @@ class OnnxNormalReconstructor:
         return str(self._model.metadata["calibration_id"])
 
     @property
+    def features(self) -> str:
+        """Feature layout of the graph: FEATURES_DIFFERENCE or FEATURES_ABSOLUTE."""
+        return self._features
+
+    @property
+    def calibration_background_stats(self):
+        """Per-channel mean / std (uint8 levels, RGB) of the calibration's no-contact frame, or None.
+
+        Stored at calibration (reconstruction.background.background_statistics); the
+        background guard compares a live no-contact frame with it.
+        """
+        stats = self._model.metadata.get("background_stats")
+        return copy.deepcopy(stats) if isinstance(stats, dict) else None
+
+    @property
+    def background_source(self):
+        """"calibration" (the model's stored frame), "set" (set_background / constructor), or None."""
+        return self._background_source
+
+    @property
     def contact_config(self) -> ContactMaskConfig:
         return self._contact
 
@@ -160,6 +204,7 @@ class OnnxNormalReconstructor:
         img = check_rgb_image(image, name="background")
         check_same_aspect(img.shape[:2], self._input_hw, "background")
         self._background = np.array(img, copy=True)
+        self._background_source = "set"
         self._cache.clear()
 
     def _buffers(self, hw):
@@ -169,9 +214,11 @@ class OnnxNormalReconstructor:
                 raise BackgroundMissingError(
                     "no background frame: the model stores none and none was set; expected "
                     "set_background(frame) with a no-contact (H, W, 3) uint8 RGB frame")
-            feats = np.empty((1, 5, hw[0], hw[1]), dtype=np.float32)
+            feats = np.empty((1, FEATURE_CHANNELS[self._features], hw[0], hw[1]), dtype=np.float32)
             feats[0, 3], feats[0, 4] = normalised_pixel_coordinates(hw)
             bg = resize_image(self._background, hw).astype(np.float32).transpose(2, 0, 1).copy()
+            if self._features == FEATURES_ABSOLUTE:
+                feats[0, 5:8] = bg
             flat = np.empty((hw[0], hw[1], 3), dtype=np.float32)
             flat[:] = FLAT_NORMAL
             entry = (feats, bg, flat)
@@ -192,9 +239,14 @@ class OnnxNormalReconstructor:
             raise FrameShapeError(f"this model's graph runs only at {self._fixed_hw} px; asked for {hw} px")
         feats, bg, flat = self._buffers(hw)
         small = resize_image(img, hw)
-        np.subtract(small.transpose(2, 0, 1), bg, out=feats[0, :3])
+        if self._features == FEATURES_ABSOLUTE:
+            feats[0, :3] = small.transpose(2, 0, 1)
+            diff = feats[0, :3] - bg
+        else:
+            np.subtract(small.transpose(2, 0, 1), bg, out=feats[0, :3])
+            diff = feats[0, :3]
         mm = mm_per_px_at(hw, self._input_hw, self._mm_per_px)
-        mask = contact_mask(difference_magnitude(feats[0, :3]), self._contact, mm)
+        mask = contact_mask(difference_magnitude(diff), self._contact, mm)
         if not self._contact.flatten_outside:
             return NormalMap(self._model.run(feats)[0][0], mask, mm)
         # Outside the mask the answer is the flat normal whatever the MLP says, so the

@@ -1,0 +1,57 @@
+"""Axes of a contact, read straight off a normal map (no learning).
+
+Two rotation-covariant summaries, both axes (defined modulo pi), in the sensor
+frame (x along +W, y up, angles CCW from +x, in rad, [-pi/2, pi/2)):
+
+* normal_axis_rad: the dominant direction of the in-plane normals, i.e. the
+  double-angle mean of (nx, ny) weighted by their length. A long edge or stick
+  tilts the gel across itself, so the stick's own axis is this one + pi/2.
+* mask_axis_rad: the principal axis of the contact mask (second moments).
+
+Both turn by theta when the contact turns by theta: the properties the tests check.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from equitac_sdk.geometry.so2 import wrap_to_half_pi
+
+
+def normal_axis(normals, mask) -> tuple[float, float]:
+    """(axis rad, coherence 0..1) of the in-plane normals inside mask.
+
+    normals: (H, W, 3) float sensor-frame normals; mask: (H, W) bool.
+    coherence = |sum w e^{2i phi}| / sum w (1: all parallel, 0: isotropic, e.g. a ball).
+    Returns (nan, 0.0) for an empty mask or a flat contact.
+    """
+    n = np.asarray(normals, dtype=np.float64)
+    m = np.asarray(mask, dtype=bool)
+    nx, ny = n[..., 0][m], n[..., 1][m]
+    w = np.hypot(nx, ny)
+    total = float(w.sum())
+    if total <= 1e-12:
+        return float("nan"), 0.0
+    # w e^{2i phi} = (nx + i ny)^2 / w
+    safe = np.maximum(w, 1e-12)
+    c = float(np.sum((nx * nx - ny * ny) / safe))
+    s = float(np.sum(2.0 * nx * ny / safe))
+    return float(wrap_to_half_pi(0.5 * np.arctan2(s, c))), float(np.hypot(c, s) / total)
+
+
+def mask_axis(mask) -> tuple[float, float]:
+    """(principal axis rad, elongation 0..1) of a (H, W) bool mask, sensor frame (y up).
+
+    elongation = 1 - sqrt(minor / major eigenvalue) of the pixel covariance
+    (0: round, -> 1: a thin line). (nan, 0.0) for fewer than 3 pixels.
+    """
+    rows, cols = np.nonzero(np.asarray(mask, dtype=bool))
+    if rows.size < 3:
+        return float("nan"), 0.0
+    x = cols - cols.mean()
+    y = -(rows - rows.mean())  # y up
+    sxx, syy, sxy = float(np.mean(x * x)), float(np.mean(y * y)), float(np.mean(x * y))
+    angle = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
+    spread = np.hypot(0.5 * (sxx - syy), sxy)
+    major, minor = 0.5 * (sxx + syy) + spread, max(0.5 * (sxx + syy) - spread, 0.0)
+    elongation = 1.0 - np.sqrt(minor / major) if major > 0 else 0.0
+    return float(wrap_to_half_pi(angle)), float(elongation)

@@ -1,0 +1,21 @@
+"""Guards: frames the corrector must not act on, told apart from frames it may.
+
+* background (guards.background): the no-contact frame in use is another
+  sensor's (set-up check against the calibration's stored statistics, and a
+  per-frame refusal of whole-pad "contact", status `background_mismatch`);
+* unknown object (guards.unknown_object): the contact does not match the
+  signature of the estimator's training object stored in the bundle (status
+  `unknown_object`).
+
+A guard has `check(normal_map) -> GuardVerdict | None`; TactileCorrector(guard=...)
+runs it after the no-contact check. Runtime code: numpy + OpenCV only.
+"""
+from equitac_sdk.guards.background import (BackgroundComparison, BackgroundMismatchError, BackgroundMismatchWarning,
+                                           WholeFrameContactGuard, check_reconstructor_background,
+                                           compare_background)
+from equitac_sdk.guards.unknown_object import FrameGuards, ObjectSignature, UnknownObjectGuard, fit_signature
+from equitac_sdk.guards.verdict import GuardVerdict
+
+__all__ = ["BackgroundComparison", "BackgroundMismatchError", "BackgroundMismatchWarning", "WholeFrameContactGuard",
+           "check_reconstructor_background", "compare_background", "FrameGuards", "ObjectSignature",
+           "UnknownObjectGuard", "fit_signature", "GuardVerdict"]

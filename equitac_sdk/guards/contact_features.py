@@ -1,0 +1,70 @@
+"""Rotation-invariant features of one contact: what the unknown-object signature is made of.
+
+Every feature is a pure function of a NormalMap (normals (H, W, 3) sensor
+frame, contact mask (H, W) bool, mm_per_px) that does not change when the
+contact turns about the sensor z axis or moves on the pad, and is in physical
+units (mm, deg) so that one signature serves any output resolution:
+
+  log_area_mm2     log of the contact area, mm^2
+  log_length_mm    log of the contact's length, 4 sqrt(major second moment), mm
+  elongation       1 - sqrt(minor / major second moment) (0 round, -> 1 a line)
+  compactness      log(perimeter^2 / (4 pi area)) of the mask outline (0 a disc)
+  solidity         area / convex-hull area (1 convex, less for teeth and gaps)
+  coherence        |double-angle mean| of the in-plane normals (1 parallel, 0 isotropic)
+  axis_relation    cos 2 (normal axis - mask axis) (-1: normals across the shape, a stick)
+  tilt_mean_deg    mean angle of the normals from +z inside the contact, deg
+  tilt_p90_deg     90th percentile of that angle, deg
+  flat_fraction    share of the contact tilted less than 2 deg (flat tops)
+"""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from equitac_sdk.geometry.contact_axes import mask_axis, normal_axis
+
+FEATURE_NAMES = ("log_area_mm2", "log_length_mm", "elongation", "compactness", "solidity", "coherence",
+                 "axis_relation", "tilt_mean_deg", "tilt_p90_deg", "flat_fraction")
+FLAT_TILT_DEG = 2.0
+
+
+def _outline(mask_u8):
+    contours, _ = cv2.findContours(mask_u8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    return contours
+
+
+def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
+    """(len(FEATURE_NAMES),) float64 features of one contact (see module docstring); NaN-free.
+
+    normals: (H, W, 3) float sensor-frame unit normals; mask: (H, W) bool, at least one pixel;
+    mm_per_px: pitch of this map. Inputs are not modified.
+    """
+    m = np.asarray(mask, dtype=bool)
+    n_px = int(m.sum())
+    if n_px == 0:
+        raise ValueError("contact_features needs a non-empty contact mask")
+    mm2 = float(mm_per_px) ** 2
+    rows, cols = np.nonzero(m)
+    x, y = cols - cols.mean(), rows - rows.mean()
+    sxx, syy, sxy = float(np.mean(x * x)), float(np.mean(y * y)), float(np.mean(x * y))
+    spread = math.hypot(0.5 * (sxx - syy), sxy)
+    major = 0.5 * (sxx + syy) + spread + 1.0 / 12.0  # + a pixel's own second moment
+    length_mm = 4.0 * math.sqrt(major) * float(mm_per_px)
+    m_axis, elongation = mask_axis(m)
+    mask_u8 = m.astype(np.uint8)
+    contours = _outline(mask_u8)
+    perimeter = sum(cv2.arcLength(c, True) for c in contours)
+    compactness = math.log(max(perimeter, 1.0) ** 2 / (4.0 * math.pi * n_px) + 1e-9)
+    hull = cv2.convexHull(np.concatenate(contours).reshape(-1, 2)) if contours else None
+    hull_area = cv2.contourArea(hull) if hull is not None else 0.0
+    solidity = min(1.0, n_px / hull_area) if hull_area > 0 else 1.0
+    n_axis, coherence = normal_axis(normals, m)
+    relation = math.cos(2.0 * (n_axis - m_axis)) if math.isfinite(n_axis) and math.isfinite(m_axis) else 0.0
+    nz = np.clip(np.asarray(normals, dtype=np.float64)[..., 2][m], -1.0, 1.0)
+    tilt = np.degrees(np.arccos(nz))
+    return np.array([
+        math.log(n_px * mm2), math.log(length_mm), elongation, compactness, solidity, coherence, relation,
+        float(tilt.mean()), float(np.percentile(tilt, 90)), float(np.mean(tilt < FLAT_TILT_DEG)),
+    ], dtype=np.float64)
