@@ -96,3 +96,23 @@ def test_bench_reconstructor_latency(tmp_path):
                                                                      ((480, 640), "full-frame graph"),
                                                                      ((120, 160), "graph only, full frame")}
     assert all(r["p50_ms"] > 0 for r in rows)
+
+
+def test_auto_circles_hold_out_is_scored_against_the_circles_trained_on(small_pack, tmp_path, capsys):
+    out = tmp_path / "auto.onnx"
+    rc = main(["calibrate", "--datapack", str(small_pack), "--ball-radius-mm", "2.0", "--mm-per-px", "0.0295",
+               "--out", str(out), "--auto-circles", *FAST])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "scored against the detected circles the model was trained on" in text
+    assert "per held-out press" in text and "against the data pack's own labels (not trained on)" in text
+    assert "training presses cover" in text
+    from equitac_sdk.calibration.holdout import holdout_circles
+    from equitac_sdk.calibration.presses import load_datapack
+
+    rec = OnnxNormalReconstructor(out)
+    pack = load_datapack(small_pack, ball_radius_mm=2.0, mm_per_px=0.0295)
+    idx, centres, _, source = holdout_circles(rec, pack)
+    assert source == "detected"
+    np.testing.assert_allclose(centres, rec.metadata["calibration"]["centres_xy_px"])
+    assert holdout_circles(rec, pack, circles="labels")[3] == "labels"

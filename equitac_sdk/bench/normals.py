@@ -103,7 +103,7 @@ def run(args) -> int:
         if args.figure:
             from equitac_sdk.calibration.figures import press_figure, save_rgb_png
 
-            idx_all, centres, radii = holdout_circles(probe, presses)
+            idx_all, centres, radii, _ = holdout_circles(probe, presses)
             rec = OnnxNormalReconstructor(model, background=presses.background, output_hw_px=(hw[0] // 2, hw[1] // 2))
             pick = idx_all[:: max(1, len(idx_all) // 4)][:4]
             print(f"wrote {save_rgb_png(args.figure, press_figure(rec, presses, pick, (centres, radii)))}")

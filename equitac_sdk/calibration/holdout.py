@@ -11,11 +11,16 @@ from equitac_sdk.errors import CalibrationError
 from equitac_sdk.reconstruction.onnx_reconstructor import OnnxNormalReconstructor
 
 
-def holdout_circles(reconstructor, press_set):
-    """(indices, centres (N, 2), radii (N,)) of the model's held-out presses.
+def holdout_circles(reconstructor, press_set, circles: str = "trained"):
+    """(indices, centres (N, 2), radii (N,), source) of the model's held-out presses.
 
-    Labels of the press set when it has them, else the circles stored with the
-    calibration (detected ones). CalibrationError if the model names no
+    circles="trained" (default): the circles the model was trained on, so the
+    score measures the model and not a disagreement between two circle sets:
+    the press set's labels for a model trained on labels, the circles stored
+    with the calibration for one trained on detected circles (a pack's labels
+    may be wrong; detection replaced them). circles="labels": the press set's
+    labels whatever the model was trained on (a comparison, named as such).
+    source is "labels" or "detected". CalibrationError if the model names no
     held-out presses or the press set is not the one it was calibrated on.
     """
     import numpy as np
@@ -27,17 +32,27 @@ def holdout_circles(reconstructor, press_set):
     if cal.get("presses") != len(press_set) or max(idx) >= len(press_set):
         raise CalibrationError(f"the model was calibrated on {cal.get('presses')} presses; this press set has "
                                f"{len(press_set)} (not the same recording)")
-    if press_set.has_labels:
-        return idx, press_set.centres_xy_px, press_set.radii_px
-    return idx, np.asarray(cal["centres_xy_px"], float), np.asarray(cal["radii_px"], float)
+    if circles not in ("trained", "labels"):
+        raise CalibrationError(f"circles is {circles!r}; expected 'trained' or 'labels'")
+    trained = cal.get("circle_source", "labels" if press_set.has_labels else "detected")
+    if circles == "labels" or trained == "labels":
+        if not press_set.has_labels:
+            raise CalibrationError("the press set has no labelled circles to score against; expected a data pack "
+                                   "with touch_center / touch_radius, or circles='trained'")
+        return idx, press_set.centres_xy_px, press_set.radii_px, "labels"
+    return idx, np.asarray(cal["centres_xy_px"], float), np.asarray(cal["radii_px"], float), "detected"
 
 
-def evaluate_holdout(model_path, press_set, output_hws=((480, 640), (240, 320)), indices=None):
-    """{output size "HxW": {"summary": {...}, "presses": [{...}, ...]}} for the held-out presses."""
+def evaluate_holdout(model_path, press_set, output_hws=((480, 640), (240, 320)), indices=None,
+                     circles: str = "trained"):
+    """{output size "HxW": {"summary": {...}, "presses": [{...}, ...], "circles": source}} for the held-out presses.
+
+    circles: which circles are the ground truth (holdout_circles); "trained" by default.
+    """
     out = {}
     for hw in output_hws:
         rec = OnnxNormalReconstructor(model_path, background=press_set.background, output_hw_px=hw)
-        idx, centres, radii = holdout_circles(rec, press_set)
+        idx, centres, radii, source = holdout_circles(rec, press_set, circles)
         if indices is not None:
             idx = list(indices)
         rows = []
@@ -46,7 +61,7 @@ def evaluate_holdout(model_path, press_set, output_hws=((480, 640), (240, 320)),
                                  press_set.mm_per_px, hw)
             row["press"] = int(i)
             rows.append(row)
-        out[f"{hw[0]}x{hw[1]}"] = {"summary": summarise(rows), "presses": rows}
+        out[f"{hw[0]}x{hw[1]}"] = {"summary": summarise(rows), "presses": rows, "circles": source}
     return out
 
 

@@ -77,6 +77,7 @@ class CalibrationResult:
     skipped_indices: list
     contact: ContactMaskConfig
     history: list = field(default_factory=list)
+    coverage: dict = field(default_factory=dict)  # calibration.coverage.press_coverage of the training presses
 
     def layers(self):
         """[(weight (out, in), bias (out,))] float64, input scaling folded in."""
@@ -117,6 +118,7 @@ class CalibrationResult:
                 "hidden_sizes": list(self.config.hidden_sizes),
                 "config": self.config.model_dump(mode="json"),
                 "final_train_loss": self.history[-1]["train_loss"] if self.history else None,
+                "coverage": self.coverage,
             },
         }
         if sensor is not None:
@@ -165,6 +167,13 @@ def calibrate(press_set: PressSet, config: CalibrationConfig | None = None, *, c
         raise CalibrationError(f"only {len(train)} usable training presses ({len(skipped)} skipped, {len(held)} "
                                f"held out); expected at least {MIN_TRAIN_PRESSES}")
     say(f"training on {len(train)} presses, holding out {held}, skipping {skipped}")
+    from equitac_sdk.calibration.coverage import press_coverage, warn_if_sparse
+
+    coverage = press_coverage(press_set.hw_px, centres, radii, train)
+    say(f"training presses cover {coverage['covered']:.0%} of the gel ({coverage['grid'][0]}x{coverage['grid'][1]} cells)")
+    sparse = warn_if_sparse(coverage)
+    if sparse:
+        say("WARNING: " + sparse)
     x, y = sample_presses(press_set, train, centres, radii, scales=cfg.scales,
                           contact_per_press=cfg.contact_samples_per_press, flat_per_press=cfg.flat_samples_per_press,
                           flat_margin=cfg.flat_margin, seed=cfg.seed)
@@ -177,4 +186,4 @@ def calibrate(press_set: PressSet, config: CalibrationConfig | None = None, *, c
     contact = ContactMaskConfig(threshold_rgb_levels=round(contact_threshold_levels(press_set, train, centres, radii),
                                                            2))
     return CalibrationResult(model, press_set, cfg, centres, radii, source, fits, train, held, skipped, contact,
-                             history)
+                             history, coverage)

@@ -97,9 +97,20 @@ def run(args) -> int:
                 m = s["summary"]
                 rows.append([size, m["presses"], m["disc_mean_deg"], m["inner_mean_deg"], m["flat_mean_deg"],
                              m["depth_mean_abs_err_mm"], m["radius_mean_abs_err_mm"]])
-            print_table(f"held-out presses {result.holdout_indices} ({result.circle_source} circles)",
-                        ["output", "presses", "disc mean deg", "inner 80% deg", "flat deg", "|depth err| mm",
-                         "|radius err| mm"], rows)
+            source = next(iter(scores.values()))["circles"]
+            print_table(f"held-out presses {result.holdout_indices}, scored against the {source} circles the model "
+                        f"was trained on", ["output", "presses", "disc mean deg", "inner 80% deg", "flat deg",
+                                            "|depth err| mm", "|radius err| mm"], rows)
+            size, s = next(iter(scores.items()))
+            print_table(f"per held-out press at {size} ({source} circles)",
+                        ["press", "disc mean deg", "disc p90 deg", "inner 80% deg", "mask IoU", "depth err mm"],
+                        [[r["press"], r["disc_mean_deg"], r["disc_p90_deg"], r["inner_mean_deg"], r["mask_iou"],
+                          r["depth_est_mm"] - r["depth_gt_mm"]] for r in s["presses"]])
+            if source == "detected" and presses.has_labels:
+                other = evaluate_holdout(path, presses, hws[:1], circles="labels")
+                m = next(iter(other.values()))["summary"]
+                print(f"for comparison, against the data pack's own labels (not trained on): disc mean "
+                      f"{m['disc_mean_deg']:.2f} deg; a large gap means the labels and the detected circles disagree")
     except EquitacError as exc:
         print(f"equitac calibrate: {exc}", file=sys.stderr)
         return 1
