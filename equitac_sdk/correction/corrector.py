@@ -52,6 +52,8 @@ class CorrectionStatus(str, enum.Enum):
     NO_CONTACT = "no_contact"
     CONTACT_IMPLAUSIBLE = "contact_implausible"
     LOW_CONFIDENCE = "low_confidence"
+    UNKNOWN_OBJECT = "unknown_object"  # contact unlike the estimator's training object (equitac_sdk.guards)
+    BACKGROUND_MISMATCH = "background_mismatch"  # the background is not this sensor's (equitac_sdk.guards)
 
     @property
     def applied(self) -> bool:
@@ -148,11 +150,13 @@ class TactileCorrector:
     again by config's max_step_rad / max_rate_rad_s. clock: monotonic seconds,
     the clock TactileFrame timestamps use. Thread-safe: correct() serialises
     its callers with `lock` (an RLock; hold it to make a sequence of calls atomic).
+    guard: optional equitac_sdk.guards object (unknown object, background mismatch),
+    run after the contact checks; its refusal is a status of its own (the correction held).
     """
 
     def __init__(self, reconstructor: NormalReconstructor, estimator: YawEstimator,
                  config: CorrectorConfig | None = None, residual_policy: ResidualPolicy | None = None,
-                 clock: Callable[[], float] = time.monotonic, provenance: Any = None):
+                 clock: Callable[[], float] = time.monotonic, provenance: Any = None, guard: Any = None):
         config = config if config is not None else CorrectorConfig()
         if not isinstance(config, CorrectorConfig):
             raise ConfigError(f"config is a {type(config).__name__}; expected a CorrectorConfig")
@@ -173,6 +177,8 @@ class TactileCorrector:
         self.provenance = provenance  # e.g. the BundleManifest it was loaded from
         self.lock = threading.RLock()
         self._state = CorrectorState()
+        # optional frame guard (equitac_sdk.guards): check(normal_map) -> GuardVerdict | None
+        self.guard = guard
 
     @classmethod
     def from_bundle(cls, path=None, clock=None, **overrides) -> "TactileCorrector":
@@ -312,6 +318,9 @@ class TactileCorrector:
                           "not a grasp (a background of another sensor or lighting, a wrong colour order, a flooded "
                           "gel?); capture a background on this sensor (set_background)",
                           contact=True, contact_fraction=fraction)
+        verdict = None if self.guard is None else self.guard.check(normal_map)
+        if verdict is not None:
+            return refuse(CorrectionStatus(verdict.status), verdict.message, contact=True, contact_fraction=fraction)
 
         t = time.perf_counter()
         estimate = self.estimator.estimate(normal_map)
