@@ -13,7 +13,10 @@ and saved (--json):
   without it (the same work through the unlocked internal call),
   interleaved on the same frames, plus an uncontended acquire/release;
 - the contract over the whole run: the largest change of the correction
-  between calls, against max_step_rad.
+  between calls, against max_step_rad;
+- with --size-sweep-passes K: K passes over 120 frame sizes of the bundle's
+  aspect (each a new entry of the reconstructor's size-bounded cache), RSS
+  and cache bytes after each pass: a plateau, not a climb.
 """
 from __future__ import annotations
 
@@ -33,6 +36,8 @@ def register(subparsers):
     p.add_argument("--calls", type=int, default=20_000)
     p.add_argument("--lock-repeats", type=int, default=500, help="calls per arm of the lock-cost comparison")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--size-sweep-passes", type=int, default=0,
+                   help="passes over 120 frame sizes after the soak (RSS per pass); 0 = none")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
@@ -69,6 +74,25 @@ def _scenario(rng, frames, background, k):
     return "new_size", None, 0.0
 
 
+def _size_sweep(corrector, base, frame, passes: int, clock) -> list:
+    """RSS after each pass over 120 sizes (24x32 ... 381x508 px for a 3:4 frame)."""
+    import cv2
+
+    from equitac_sdk import TactileFrame
+
+    h, w = frame.shape[:2]
+    out = [{"pass": 0, "rss_mib": rss_mib(), "cache_mib": corrector.reconstructor.cache_nbytes / 2**20}]
+    for p in range(1, passes + 1):
+        for k in range(8, 128):
+            hw = (h * k // 80, w * k // 80)
+            img = cv2.resize(frame, (hw[1], hw[0]), interpolation=cv2.INTER_AREA if hw[0] < h else cv2.INTER_LINEAR)
+            clock.t += 1 / 60
+            corrector.correct(base, TactileFrame(img, clock()))
+        out.append({"pass": p, "rss_mib": rss_mib(), "cache_mib": corrector.reconstructor.cache_nbytes / 2**20})
+        print(f"[soak] size sweep pass {p}/{passes}: RSS {out[-1]['rss_mib']:.1f} MiB", flush=True)
+    return out
+
+
 def run(args) -> int:
     import cv2
 
@@ -77,6 +101,10 @@ def run(args) -> int:
     from equitac_sdk.chunk import ActionChunk
     from equitac_sdk.geometry.se3 import homogeneous, rot_z
 
+    if args.calls < 100 or args.lock_repeats < 10:
+        from equitac_sdk.errors import ConfigError
+
+        raise ConfigError(f"--calls {args.calls} / --lock-repeats {args.lock_repeats}; expected >= 100 and >= 10")
     cv2.setNumThreads(1)
     folder = DEFAULT_BUNDLE if args.bundle is None else args.bundle
     _, manifest = read_manifest(folder)
@@ -163,7 +191,11 @@ def run(args) -> int:
                 [["correct() (with the lock)", lock["with_lock"]["p50_ms"], lock["with_lock"]["p99_ms"]],
                  ["same work without the lock", lock["without_lock"]["p50_ms"], lock["without_lock"]["p99_ms"]]])
     print(f"  uncontended acquire + release: {acquire_us:.3f} us")
-    write_json(args.json, {"bench": "soak", "calls": args.calls, "wall_s": wall, "rss": rss,
+    sweep = _size_sweep(corrector, base, frames[0], args.size_sweep_passes, clock) if args.size_sweep_passes else []
+    if sweep:
+        print_table("size sweep: 120 frame sizes per pass", ["after pass", "RSS MiB", "cache MiB"],
+                    [[p["pass"], p["rss_mib"], p["cache_mib"]] for p in sweep])
+    write_json(args.json, {"bench": "soak", "calls": args.calls, "wall_s": wall, "rss": rss, "size_sweep": sweep,
                            "latency_first_tenth": first, "latency_last_tenth": last,
                            "statuses": dict(statuses), "max_alpha_change_rad": max_jump,
                            "max_step_rad": corrector.config.max_step_rad, "lock": lock})
