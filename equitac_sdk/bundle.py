@@ -18,7 +18,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.errors import ConfigError, ModelFileError, ModelMetadataError
+from equitac_sdk.guards.unknown_object import ObjectSignature
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
+from equitac_sdk.reconstruction.sensor import SensorModel
 
 BUNDLE_FORMAT_VERSION = 1
 MANIFEST_NAME = "bundle.json"
@@ -46,6 +48,12 @@ class BundleManifest(BaseModel):
         None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
     corrector: CorrectorConfig = Field(default_factory=CorrectorConfig)
     training: dict = Field(default_factory=dict, description="Provenance: object, preset, seed, frames, command.")
+    object_signature: ObjectSignature | None = Field(
+        default=None, description="What the estimator was trained on (equitac_sdk.guards.unknown_object): frames "
+                                  "unlike it are refused as unknown_object. None = no unknown-object guard.")
+    sensor: SensorModel | None = Field(
+        default=None, description="The sensor the bundle was made for; checked against the reconstructor's "
+                                  "calibration (aspect, mm/px) at load time.")
 
 
 def read_manifest(path) -> tuple[Path, BundleManifest]:
@@ -87,14 +95,26 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
         background = read_png_rgb(folder / manifest.background_file)
     reconstructor = OnnxNormalReconstructor(folder / manifest.reconstructor_file, background=background,
                                             output_hw_px=manifest.reconstruct_hw_px,
-                                            contact_config=manifest.contact_mask)
+                                            contact_config=manifest.contact_mask, sensor=manifest.sensor)
     expected = tuple(manifest.frame_hw_px)
     if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
         raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "
                                  f"{tuple(reconstructor.input_hw_px)} px")
     estimator = OnnxYawEstimator(folder / manifest.estimator_file)
     extra = {} if clock is None else {"clock": clock}
-    return TactileCorrector(reconstructor, estimator, config, provenance=manifest, **extra)
+    return TactileCorrector(reconstructor, estimator, config, provenance=manifest, guard=bundle_guard(manifest,
+                                                                                                   reconstructor),
+                            **extra)
+
+
+def bundle_guard(manifest: BundleManifest, reconstructor):
+    """The frame guards a bundle runs: background checks always, the unknown-object guard if it has a signature."""
+    from equitac_sdk.guards import BackgroundCheckGuard, FrameGuards, UnknownObjectGuard, WholeFrameContactGuard
+
+    guards = [WholeFrameContactGuard(), BackgroundCheckGuard(reconstructor)]
+    if manifest.object_signature is not None:
+        guards.append(UnknownObjectGuard(manifest.object_signature))
+    return FrameGuards(guards)
 
 
 def _same_aspect(a, b) -> bool:

@@ -17,6 +17,9 @@ SUBCOMMANDS = {
     "train-estimator": ("equitac_sdk.cli.train_estimator", "train the C8 yaw estimator from canonical frames"),
     "make-bundle": ("equitac_sdk.cli.make_bundle", "build a corrector bundle (reconstructor + estimator + config)"),
     "import-gs-sdk": ("equitac_sdk.cli.import_gs_sdk", "import a gs_sdk calibration (nnmodel.pth) as an ONNX reconstructor"),
+    "capture": ("equitac_sdk.cli.capture", "capture a background or canonical frames from a sensor (PNG)"),
+    "bundle": ("equitac_sdk.cli.bundle", "write a bundle from your reconstructor, estimator, background, canonical frames"),
+    "live": ("equitac_sdk.cli.live", "live view of a bundle on a sensor (window, video or PNG sequence)"),
     "bench": ("equitac_sdk.cli.bench", "benchmarks: latency, accuracy, angle tables"),
 }
 

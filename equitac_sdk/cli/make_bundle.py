@@ -54,6 +54,7 @@ def run(args) -> int:
     from equitac_sdk.bundle import BundleManifest, write_bundle
     from equitac_sdk.correction.config import CorrectorConfig
     from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.guards import fit_signature
     from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
     from equitac_sdk.sim.dataset import canonical_set, random_yaw_set
     from equitac_sdk.sim.objects import DEMO_OBJECT
@@ -80,7 +81,8 @@ def run(args) -> int:
     if tuple(train.frames.shape[1:3]) != frame_hw:
         print(f"error: sim frames are {train.frames.shape[1:3]} px, expected {frame_hw}", file=sys.stderr)
         return 1
-    fields = np.stack([reconstructor.reconstruct(f).normals for f in train.frames])
+    train_maps = [reconstructor.reconstruct(f) for f in train.frames]
+    fields = np.stack([m.normals for m in train_maps])
     overrides = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch}.items()
                  if v is not None}
     cfg = EstimatorTrainConfig(preset=args.preset, seed=args.seed, threads=args.threads, training_object=name,
@@ -100,6 +102,7 @@ def run(args) -> int:
             reconstruct_hw_px=None if rec_hw == frame_hw else rec_hw,
             contact_mask=contact,
             corrector=CorrectorConfig(),
+            object_signature=fit_signature(train_maps, trained_on=name),
             training={
                 "object": name, "preset": args.preset, "seed": args.seed, "canonical_frames": args.frames,
                 "epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch, "train_seconds": log.train_seconds,

@@ -10,12 +10,12 @@
 A guard has `check(normal_map) -> GuardVerdict | None`; TactileCorrector(guard=...)
 runs it after the no-contact check. Runtime code: numpy + OpenCV only.
 """
-from equitac_sdk.guards.background import (BackgroundComparison, BackgroundMismatchError, BackgroundMismatchWarning,
+from equitac_sdk.guards.background import (BackgroundCheckGuard, BackgroundComparison, BackgroundMismatchError, BackgroundMismatchWarning,
                                            WholeFrameContactGuard, check_reconstructor_background,
                                            compare_background)
 from equitac_sdk.guards.unknown_object import FrameGuards, ObjectSignature, UnknownObjectGuard, fit_signature
 from equitac_sdk.guards.verdict import GuardVerdict
 
-__all__ = ["BackgroundComparison", "BackgroundMismatchError", "BackgroundMismatchWarning", "WholeFrameContactGuard",
+__all__ = ["BackgroundCheckGuard", "BackgroundComparison", "BackgroundMismatchError", "BackgroundMismatchWarning", "WholeFrameContactGuard",
            "check_reconstructor_background", "compare_background", "FrameGuards", "ObjectSignature",
            "UnknownObjectGuard", "fit_signature", "GuardVerdict"]

@@ -101,6 +101,26 @@ def check_reconstructor_background(reconstructor, frame_rgb=None, *, strict: boo
     return comparison
 
 
+class BackgroundCheckGuard:
+    """Refuses every frame while the reconstructor's background failed its check against the calibration.
+
+    reconstructor: an OnnxNormalReconstructor (its `background_check`, set by set_background).
+    """
+
+    status = "background_mismatch"
+
+    def __init__(self, reconstructor):
+        self.reconstructor = reconstructor
+
+    def check(self, normal_map) -> GuardVerdict | None:
+        comparison = getattr(self.reconstructor, "background_check", None)
+        if comparison is None or comparison.matches:
+            return None
+        worst = max(abs(v) for v in comparison.mean_shift_levels)
+        return GuardVerdict(self.status, f"{comparison.message}: this calibration is not this sensor's (or the "
+                                         "background was captured under other lighting)", worst)
+
+
 class WholeFrameContactGuard:
     """Refuses frames whose contact mask covers more than max_contact_fraction of the pad."""
 

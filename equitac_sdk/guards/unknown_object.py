@@ -30,10 +30,10 @@ from equitac_sdk.guards.verdict import GuardVerdict
 SIGNATURE_VERSION = 1
 #: floor_k of each feature (its unit): the press-to-press spread of one object.
 FEATURE_FLOORS = {
-    "log_area_mm2": 0.12, "log_length_mm": 0.08, "elongation": 0.04, "compactness": 0.08, "solidity": 0.03,
-    "coherence": 0.05, "axis_relation": 0.10, "tilt_mean_deg": 0.7, "tilt_p90_deg": 1.0, "flat_fraction": 0.04,
+    "log_area_mm2": 0.12, "log_length_mm": 0.08, "elongation": 0.04, "compactness": 0.12, "solidity": 0.04,
+    "coherence": 0.05, "axis_relation": 0.25, "tilt_mean_deg": 1.0, "tilt_p90_deg": 1.0, "flat_fraction": 0.04,
 }
-DEFAULT_THRESHOLD = 3.0
+DEFAULT_THRESHOLD = 4.0
 DEFAULT_ROTATIONS = 12
 
 

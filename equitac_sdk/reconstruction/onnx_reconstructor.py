@@ -111,6 +111,7 @@ class OnnxNormalReconstructor:
                                                                                "output_hw_px")
         self._background = None
         self._background_source = None
+        self._background_check = None
         self._cache = {}
         if background is not None:
             self.set_background(background)
@@ -199,13 +200,28 @@ class OnnxNormalReconstructor:
         return None if self._background is None else self._background.copy()
 
     # -- background -------------------------------------------------------------------------
-    def set_background(self, image) -> None:
-        """Use `image` ((H, W, 3) uint8 RGB, no contact, calibration aspect) as background (copied)."""
+    def set_background(self, image, *, check: bool = True) -> None:
+        """Use `image` ((H, W, 3) uint8 RGB, no contact, calibration aspect) as background (copied).
+
+        check: compare it with the calibration background's stored statistics
+        (equitac_sdk.guards.background); the result is `background_check`, and a
+        mismatch (another sensor or other lighting) warns BackgroundMismatchWarning.
+        """
         img = check_rgb_image(image, name="background")
         check_same_aspect(img.shape[:2], self._input_hw, "background")
         self._background = np.array(img, copy=True)
         self._background_source = "set"
         self._cache.clear()
+        self._background_check = None
+        if check and self.calibration_background_stats is not None:
+            from equitac_sdk.guards.background import check_reconstructor_background
+
+            self._background_check = check_reconstructor_background(self)
+
+    @property
+    def background_check(self):
+        """BackgroundComparison of the last set_background against the calibration, or None (not compared)."""
+        return self._background_check
 
     def _buffers(self, hw):
         entry = self._cache.get(hw)

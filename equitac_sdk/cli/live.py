@@ -1,0 +1,64 @@
+"""`equitac live`: watch a bundle at work on a sensor: frame, normal map, contact mask, estimated yaw, status.
+
+    equitac live --sensor gelsight_mini:0 --bundle my_bundle                 # OpenCV window (q quits)
+    equitac live --sensor replay:frames/ --bundle my_bundle --headless --out live.mp4 --max-frames 100
+
+Every frame goes through TactileCorrector.correct() as in the robot loop.
+--capture-background takes the background from the sensor first (nothing
+touching the gel); otherwise the bundle's background is used (or --background).
+Headless mode writes a video (.mp4 / .avi) or, for a folder, a PNG sequence.
+"""
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers):
+    p = subparsers.add_parser("live", help="live view of a bundle on a sensor (window, video or PNG sequence)",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--sensor", required=True, help="gelsight_mini:0, digit:/dev/video2, opencv:0, replay:DIR")
+    p.add_argument("--bundle", default=None, help="bundle folder (default: the shipped one)")
+    p.add_argument("--headless", action="store_true", help="no window: write --out instead")
+    p.add_argument("--out", default=None, help="video (.mp4/.avi) or folder for a PNG sequence")
+    p.add_argument("--max-frames", type=int, default=None, help="stop after this many frames")
+    p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--fps", type=float, default=25.0, help="frame rate of the written video")
+    p.add_argument("--rate-hz", type=float, default=None, help="replay sensor: frames per second served")
+    bg = p.add_mutually_exclusive_group()
+    bg.add_argument("--capture-background", type=int, default=None, metavar="N",
+                    help="first capture the background as the median of N frames from the sensor")
+    bg.add_argument("--background", default=None, help="no-contact PNG of this sensor to use")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from equitac_sdk.bundle import load_bundle, read_png_rgb
+    from equitac_sdk.cli.sensor_spec import open_sensor
+    from equitac_sdk.errors import ConfigError, EquitacError
+    from equitac_sdk.live.session import WindowSink, run_live, sink_for
+
+    try:
+        if args.headless and not args.out:
+            raise ConfigError("--headless needs --out (a .mp4 / .avi video or a folder for PNGs)")
+        corrector = load_bundle(args.bundle)
+        if args.background:
+            corrector.reconstructor.set_background(read_png_rgb(args.background))
+        sensor = open_sensor(args.sensor, args.rate_hz)
+        sink = sink_for(args.out, args.fps) if args.headless or args.out else WindowSink()
+        with sensor:
+            if args.capture_background:
+                print(f"capturing the background ({args.capture_background} frames): do not touch the gel", flush=True)
+                corrector.reconstructor.set_background(sensor.capture_background(args.capture_background))
+            check = getattr(corrector.reconstructor, "background_check", None)
+            if check is not None:
+                print(check.message)
+            name = corrector.provenance.name if corrector.provenance is not None else "bundle"
+            print(f"live: {name} on {sensor.name} -> {args.out or 'window'}", flush=True)
+            summary = run_live(sensor, corrector, sink, max_frames=args.max_frames, duration_s=args.seconds)
+        print(f"live: {summary.line()}")
+        if args.out:
+            print(f"wrote {args.out}")
+    except EquitacError as exc:
+        print(f"equitac live: {exc}", file=sys.stderr)
+        return 1
+    return 0
