@@ -24,9 +24,9 @@ def normal_axis(normals, mask) -> tuple[float, float]:
     coherence = |sum w e^{2i phi}| / sum w (1: all parallel, 0: isotropic, e.g. a ball).
     Returns (nan, 0.0) for an empty mask or a flat contact.
     """
-    n = np.asarray(normals, dtype=np.float64)
+    n = np.asarray(normals)
     m = np.asarray(mask, dtype=bool)
-    nx, ny = n[..., 0][m], n[..., 1][m]
+    nx, ny = n[..., 0][m].astype(np.float64), n[..., 1][m].astype(np.float64)  # convert only the contact
     w = np.hypot(nx, ny)
     total = float(w.sum())
     if total <= 1e-12:

@@ -62,7 +62,7 @@ def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
     solidity = min(1.0, n_px / hull_area) if hull_area > 0 else 1.0
     n_axis, coherence = normal_axis(normals, m)
     relation = math.cos(2.0 * (n_axis - m_axis)) if math.isfinite(n_axis) and math.isfinite(m_axis) else 0.0
-    nz = np.clip(np.asarray(normals, dtype=np.float64)[..., 2][m], -1.0, 1.0)
+    nz = np.clip(np.asarray(normals)[..., 2][m].astype(np.float64), -1.0, 1.0)
     tilt = np.degrees(np.arccos(nz))
     return np.array([
         math.log(n_px * mm2), math.log(length_mm), elongation, compactness, solidity, coherence, relation,

@@ -1,0 +1,118 @@
+"""`equitac capture`, `bundle` and `live` with the replay sensor standing in for a GelSight Mini (real frames)."""
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from equitac_sdk.bundle import DEFAULT_BUNDLE, read_manifest
+from equitac_sdk.cli import main
+from equitac_sdk.cli.sensor_spec import parse_sensor_spec
+from equitac_sdk.errors import ConfigError
+
+DATA = Path(__file__).resolve().parent / "data" / "gelsight_mini"
+FRAMES = ("000000.png", "000003.png", "000005.png")
+
+
+@pytest.fixture
+def recordings(tmp_path):
+    bg, press = tmp_path / "no_contact", tmp_path / "press"
+    bg.mkdir()
+    press.mkdir()
+    shutil.copy(DATA / "background.png", bg / "bg.png")
+    for name in FRAMES:
+        shutil.copy(DATA / name, press / name)
+    return bg, press
+
+
+def same_image(a, b):
+    return np.array_equal(cv2.imread(str(a)), cv2.imread(str(b)))
+
+
+def test_sensor_specs():
+    assert parse_sensor_spec("gelsight_mini:0") == ("gelsight_mini", {"device": 0})
+    assert parse_sensor_spec("digit:/dev/video2") == ("digit", {"device": "/dev/video2"})
+    assert parse_sensor_spec("replay:frames/") == ("replay", {"path": "frames/"})
+    with pytest.raises(ConfigError, match="needs a path"):
+        parse_sensor_spec("replay")
+    with pytest.raises(ConfigError, match="expected one of"):
+        parse_sensor_spec("kinect:0")
+
+
+def test_capture_a_background_and_timed_frames_from_the_replay_sensor(recordings, tmp_path, capsys):
+    bg, press = recordings
+    canon = tmp_path / "canon"
+    assert main(["capture", "--sensor", f"replay:{bg}", "--background", "--out", str(canon / "background.png"),
+                 "--average", "5", "--rate-hz", "20"]) == 0
+    assert same_image(canon / "background.png", DATA / "background.png")  # median of identical frames
+    assert main(["capture", "--sensor", f"replay:{press}", "--frames", str(canon), "--count", "3", "--interval-s", "0",
+                 "--warmup", "0", "--rate-hz", "4"]) == 0
+    text = capsys.readouterr().out
+    assert "[3/3] wrote" in text
+    for k, name in enumerate(FRAMES):  # each served frame read once, in order
+        assert same_image(canon / f"frame_{k:03d}.png", DATA / name)
+
+
+def test_capture_waits_for_enter_and_says_so(recordings, tmp_path, capsys, monkeypatch):
+    import io
+
+    _, press = recordings
+    monkeypatch.setattr("sys.stdin", io.StringIO("\n"))
+    rc = main(["capture", "--sensor", f"replay:{press}", "--frames", str(tmp_path / "c"), "--count", "2",
+               "--rate-hz", "20"])
+    captured = capsys.readouterr()
+    assert rc == 1 and "press the object on the gel, then Enter" in captured.out
+    assert "stdin closed" in captured.err and (tmp_path / "c" / "frame_000.png").is_file()
+
+
+def test_bundle_and_live_without_python(recordings, tmp_path, capsys):
+    _, press = recordings
+    canon = tmp_path / "canon"
+    canon.mkdir()
+    for name in FRAMES[:2]:
+        shutil.copy(DATA / name, canon / name)
+    shutil.copy(DATA / "background.png", canon / "background.png")
+    out = tmp_path / "bundle"
+    # any estimator .onnx goes in; the default bundle's (trained on a simulated key) keeps this test fast
+    rc = main(["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
+               str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
+               "--canonical", str(canon), "--out", str(out), "--name", "stick"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    m = read_manifest(out)[1]
+    assert m.object_signature.trained_on == "stick" and m.object_signature.canonical_maps == 2
+    assert m.training["canonical_frames"] == list(FRAMES[:2]) and m.frame_hw_px == (240, 320)
+    assert text.count("000.png: ") + text.count("003.png: ") == 2
+    frames_out = tmp_path / "live_png"
+    rc = main(["live", "--sensor", f"replay:{press}", "--bundle", str(out), "--headless", "--out", str(frames_out),
+               "--max-frames", "3", "--rate-hz", "4"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "background matches" in text and "live: 3 frames:" in text
+    panels = sorted(frames_out.glob("live_*.png"))
+    assert len(panels) == 3 and cv2.imread(str(panels[0])).shape == (240, 3 * 320, 3)
+
+
+def test_bundle_without_canonical_frames_warns_that_it_has_no_unknown_object_guard(tmp_path, capsys):
+    with pytest.warns(UserWarning, match="no unknown-object guard"):
+        rc = main(["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
+                   str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(DATA / "background.png"),
+                   "--out", str(tmp_path / "b")])
+    assert rc == 0
+    assert read_manifest(tmp_path / "b")[1].object_signature is None
+
+
+def test_live_with_the_default_bundle_on_a_mini_reports_the_background_mismatch(recordings, tmp_path, capsys):
+    _, press = recordings
+    rc = main(["live", "--sensor", f"replay:{press}", "--headless", "--out", str(tmp_path / "v.avi"),
+               "--max-frames", "3", "--rate-hz", "4"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "3 frames: background_mismatch 3" in text
+
+
+def test_live_refuses_headless_without_an_output(recordings, capsys):
+    _, press = recordings
+    assert main(["live", "--sensor", f"replay:{press}", "--headless"]) == 1
+    assert "--headless needs --out" in capsys.readouterr().err
