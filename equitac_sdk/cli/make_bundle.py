@@ -7,7 +7,9 @@ object are rendered with Taxim from the real GelSight calibration, turned into
 normal maps by the shipped (real-data) normal reconstructor at the bundle's
 reconstruction size, the C8 estimator is trained on them, exported to ONNX and
 checked on re-rendered random in-hand yaws through the runtime path. A few of
-those frames are stored with the bundle so the demo runs without Taxim.
+those frames are stored with the bundle so the demo runs without Taxim. The
+canonical normal maps also give the bundle its object signature (guards:
+frames of other objects are refused as unknown_object).
 """
 from __future__ import annotations
 
