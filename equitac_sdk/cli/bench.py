@@ -13,6 +13,7 @@ BENCHES = {
     "latency": "equitac_sdk.bench.end_to_end_latency",
     "angles": "equitac_sdk.bench.angles",
     "soak": "equitac_sdk.bench.soak",
+    "unknown-object": "equitac_sdk.bench.unknown_object",
 }
 
 

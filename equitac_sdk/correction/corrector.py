@@ -312,15 +312,16 @@ class TactileCorrector:
             return refuse(CorrectionStatus.NO_CONTACT,
                           f"contact on {fraction:.2%} of the pad < min_contact_fraction {cfg.min_contact_fraction:.2%}",
                           contact=False, contact_fraction=fraction)
+        # the guard's diagnosis (background of another sensor, unknown object) is the more specific one
+        verdict = None if self.guard is None else self.guard.check(normal_map)
+        if verdict is not None:
+            return refuse(CorrectionStatus(verdict.status), verdict.message, contact=True, contact_fraction=fraction)
         if fraction > cfg.max_contact_fraction:
             return refuse(CorrectionStatus.CONTACT_IMPLAUSIBLE,
                           f"contact on {fraction:.2%} of the pad > max_contact_fraction {cfg.max_contact_fraction:.2%}: "
                           "not a grasp (a background of another sensor or lighting, a wrong colour order, a flooded "
                           "gel?); capture a background on this sensor (set_background)",
                           contact=True, contact_fraction=fraction)
-        verdict = None if self.guard is None else self.guard.check(normal_map)
-        if verdict is not None:
-            return refuse(CorrectionStatus(verdict.status), verdict.message, contact=True, contact_fraction=fraction)
 
         t = time.perf_counter()
         estimate = self.estimator.estimate(normal_map)
