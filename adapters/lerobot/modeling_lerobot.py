@@ -14,6 +14,11 @@ the base's chunk corrected. The correction rotates every TCP pose of a chunk
 about its own z by one angle, so correcting each action as it leaves the
 queue is the same as correcting the chunk in the queue, with a fresher frame.
 
+Cost per call: the tactile pipeline (reconstruct + estimate, ~15 ms on one
+CPU core) runs for each new frame; calls that see the same pixels again
+(control loop faster than the sensor) reuse its result (frame_memo), so a
+queued ACT action costs the queue pop plus the rotation.
+
 While no correction is applied (alpha 0: the corrector disabled, no contact
 or no frame before the first trusted one), the base policy's output object is
 returned itself (bit for bit); once a correction is applied, a refused or
@@ -31,6 +36,7 @@ from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
 from equitac_sdk.adapters.reports import ThreadReports
 from equitac_sdk.correction.corrector import TactileCorrector
+from equitac_sdk.correction.frame_memo import memoize_stages
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.configuration import coerce_config
 
@@ -84,6 +90,9 @@ class EquitacLeRobotPolicy:
             base_policy=policy, correctors=as_corrector_list(corrector), adapter_config=_as_config(config),
             postprocessor=postprocessor, _reports=ThreadReports(),
         )
+        if self.adapter_config.reuse_unchanged_frames:  # a frame's pipeline runs once, not once per call
+            for c in self.correctors:
+                memoize_stages(c)
         self.__dict__["layout"] = ActionLayout(self.adapter_config.layout, kinematics)
         cfg = self.adapter_config
         self.__dict__["feed"] = FrameFeed(frame_source, cfg.tactile_key, cfg.tactile_timestamp_key)

@@ -54,15 +54,16 @@ FEATURES = FEATURES_DIFFERENCE  # what `equitac calibrate` writes
 #: features layout -> channels of the graph input
 FEATURE_CHANNELS = {FEATURES_DIFFERENCE: 5, FEATURES_ABSOLUTE: 8}
 REQUIRED_KEYS = ("reconstructor_version", "input_hw_px", "mm_per_px", "features", "calibration_id", "contact_mask")
-DEFAULT_MODEL_FILE = "reconstructor_gelsight.onnx"
+# The shipped GelSight calibration is the default bundle's reconstructor: one file, shipped once.
+DEFAULT_MODEL_FILE = "reconstructor.onnx"
 FLAT_NORMAL = np.array([0.0, 0.0, 1.0], dtype=np.float32)
 MM_PER_PX_RANGE = (1e-3, 1.0)  # GelSight 0.03, Mini 0.063, DIGIT ~0.05 mm/px
 CACHE_MAX_BYTES = 64 * 2**20    # per-size constants kept at most (LRU)
 
 
 def default_reconstructor_path() -> Path:
-    """Path of the shipped GelSight calibration (equitac_sdk/assets/reconstructor_gelsight.onnx)."""
-    return Path(str(resources.files("equitac_sdk") / "assets" / DEFAULT_MODEL_FILE))
+    """Path of the shipped GelSight calibration (equitac_sdk/assets/default_bundle/reconstructor.onnx)."""
+    return Path(str(resources.files("equitac_sdk") / "assets" / "default_bundle" / DEFAULT_MODEL_FILE))
 
 
 def _validate_metadata(meta: dict, path: str) -> None:
