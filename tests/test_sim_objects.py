@@ -19,6 +19,7 @@ from equitac_sdk.sim.objects import (
     OBJECTS,
     TABLE_I_OBJECTS,
     TABLE_II_OBJECTS,
+    CLOSED_LOOP_OBJECTS,
     BrushSpec,
     CoinSpec,
     KeySpec,
@@ -34,7 +35,9 @@ COARSE = GRID.resized((120, 160))
 
 def test_registry_has_the_papers_objects():
     assert set(OBJECTS) == {"brush", "coin", "key", "screw_train",
-                            "screw_test_1", "screw_test_2", "screw_test_3", "screw_test_4"}
+                            "screw_test_1", "screw_test_2", "screw_test_3", "screw_test_4",
+                            "stem", "straw_ribbed", "straw_fluted", "teacup_handle"}
+    assert set(CLOSED_LOOP_OBJECTS) <= set(OBJECTS)
     assert DEMO_OBJECT in OBJECTS and DEMO_OBJECT == "key"
     assert set(TABLE_I_OBJECTS) <= set(OBJECTS) and set(TABLE_II_OBJECTS) <= set(OBJECTS)
     for name, spec in OBJECTS.items():
@@ -113,6 +116,24 @@ def test_quarter_turn_of_the_geometry_is_an_exact_grid_rotation_on_the_square_cr
     h0 = sample_height_map(spec, GRID, 0.0)[rs, cs]
     h90 = sample_height_map(spec, GRID, math.pi / 2)[rs, cs]
     np.testing.assert_allclose(h90, np.rot90(h0, 1), atol=1e-6)
+
+
+def test_the_two_straws_differ_only_in_texture_and_touch_tells_them_apart():
+    ribbed, fluted = OBJECTS["straw_ribbed"], OBJECTS["straw_fluted"]
+    assert ribbed.model_dump(exclude={"texture"}) == fluted.model_dump(exclude={"texture"})
+    a, b = sample_height_map(ribbed, GRID), sample_height_map(fluted, GRID)
+    assert np.abs(a - b).max() > 0.1  # mm: the texture depth is 0.15 mm
+    # ribs run across the straw (height varies along x), flutes along it (varies across y)
+    x, y = GRID.coords_mm()
+    on_axis = (np.abs(y) < 0.06) & (np.abs(x) < 3.0)
+    assert np.ptp(a[on_axis]) > 0.1 and np.ptp(b[on_axis]) < 0.02
+
+
+def test_stem_and_teacup_handle_are_not_half_turn_symmetric():
+    for name in ("stem", "teacup_handle"):
+        spec = OBJECTS[name]
+        h0, h180 = sample_height_map(spec, GRID), sample_height_map(spec, GRID, yaw_rad=math.pi)
+        assert np.abs(h0 - h180).max() > 0.15, name  # mm; the brush gives 1e-14
 
 
 def test_half_turn_leaves_the_brush_unchanged_but_not_the_key():

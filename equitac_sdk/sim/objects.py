@@ -594,3 +594,191 @@ def sample_height_map(spec: ObjectSpec, grid: SensorGrid, yaw_rad: float = 0.0,
     h = np.zeros(grid.shape_hw_px, dtype=np.float64)
     h[inside] = spec.height_mm(xo[inside], yo[inside])
     return h
+
+
+# =============================================================================
+# Objects of the closed-loop tasks (docs/closed_loop_envs.md). Each is the part
+# of the held object that touches the pad; the rest of the object (brush tip,
+# stem below the grasp, cup body) lives in the MuJoCo scene.
+class StemSpec(ObjectSpec):
+    """Flower stem lying across the gel along the object x axis, with a node and a thorn.
+
+    A cylinder of `stem_diameter_mm` whose ends round off over `end_round_mm`
+    (visible strip `length_mm`), a node (swelling to `node_diameter_mm`,
+    `node_width_mm` long) centred at `node_x_mm`, and a thorn: a bump of
+    `thorn_height_mm` and radius `thorn_radius_mm` on the top of the stem at
+    (`thorn_x_mm`, `thorn_y_mm`). The node off centre and the thorn off the
+    axis make the contact asymmetric under a half turn.
+    """
+
+    kind: ClassVar[str] = "stem"
+    stem_diameter_mm: float = Field(3.4, gt=0.0)
+    length_mm: float = Field(11.5, gt=0.0)
+    end_round_mm: float = Field(1.5, gt=0.0)
+    node_x_mm: float = 2.2
+    node_diameter_mm: float = Field(4.0, gt=0.0)
+    node_width_mm: float = Field(1.4, gt=0.0)
+    thorn_x_mm: float = -2.6
+    thorn_y_mm: float = 0.6
+    thorn_radius_mm: float = Field(0.7, gt=0.0)
+    thorn_height_mm: float = Field(0.35, gt=0.0)
+    press_depth_mm: float = Field(0.7, gt=0.0)
+
+    @model_validator(mode="after")
+    def _check_stem(self):
+        if self.node_diameter_mm < self.stem_diameter_mm:
+            raise ValueError("node_diameter_mm < stem_diameter_mm; expected a node at least as thick as the stem")
+        if self.end_round_mm > 0.5 * self.length_mm:
+            raise ValueError("end_round_mm exceeds half of length_mm; expected ends shorter than the strip")
+        half_free = 0.5 * self.length_mm - self.end_round_mm
+        for name, x in (("node_x_mm", self.node_x_mm), ("thorn_x_mm", self.thorn_x_mm)):
+            if abs(x) > half_free:
+                raise ValueError(f"{name}={x} lies on a rounded end; expected |x| <= {half_free:.2f} mm")
+        if abs(self.thorn_y_mm) + self.thorn_radius_mm > 0.5 * self.stem_diameter_mm:
+            raise ValueError("the thorn leaves the stem's top; expected |thorn_y_mm| + thorn_radius_mm <= radius")
+        return self
+
+    def _radius_mm(self, x):
+        rs, rn = 0.5 * self.stem_diameter_mm, 0.5 * self.node_diameter_mm
+        node = smoothstep((0.5 * self.node_width_mm - np.abs(x - self.node_x_mm)) / (0.5 * self.node_width_mm))
+        r = rs + (rn - rs) * node
+        e = self.end_round_mm
+        a_end = (np.abs(x) - (0.5 * self.length_mm - e)) / e
+        return r * np.sqrt(np.clip(1.0 - np.clip(a_end, 0.0, None) ** 2, 0.0, 1.0))
+
+    def _height_mm(self, x, y):
+        r = self._radius_mm(x)
+        h = np.sqrt(np.clip(r * r - y * y, 0.0, None))
+        d = np.hypot(x - self.thorn_x_mm, y - self.thorn_y_mm)
+        thorn = self.thorn_height_mm * smoothstep(1.0 - d / self.thorn_radius_mm)
+        return h + np.where(h > 0, thorn, 0.0)
+
+    @property
+    def max_height_mm(self) -> float:
+        r_thorn = float(self._radius_mm(np.array(self.thorn_x_mm)))
+        thorn_top = math.sqrt(max(r_thorn ** 2 - self.thorn_y_mm ** 2, 0.0)) + self.thorn_height_mm
+        return max(0.5 * self.node_diameter_mm, thorn_top)
+
+    @property
+    def bounding_radius_mm(self) -> float:
+        a = np.linspace(0.0, 0.5 * self.length_mm, 4001)
+        rmax = np.maximum(self._radius_mm(a), self._radius_mm(-a))
+        return float(np.max(np.hypot(a, rmax))) + 1e-6
+
+
+class StrawSpec(ObjectSpec):
+    """Drinking straw lying across the gel along x, with one of two surface textures.
+
+    A tube of `diameter_mm` (visible strip `length_mm`, ends rounded over
+    `end_round_mm`). texture "ribbed": ridges around the tube (the radius
+    rises by `texture_depth_mm` with period `texture_pitch_mm` along x), like
+    a bendable straw's bellows; "fluted": ridges along the tube (period
+    `texture_pitch_mm` across y). Both are pi-symmetric; only touch tells
+    them apart, since the scene camera sees two identical white straws.
+    """
+
+    kind: ClassVar[str] = "straw"
+    texture: Literal["ribbed", "fluted"] = "ribbed"
+    diameter_mm: float = Field(5.0, gt=0.0)
+    length_mm: float = Field(11.0, gt=0.0)
+    end_round_mm: float = Field(1.5, gt=0.0)
+    texture_pitch_mm: float = Field(1.1, gt=0.0)
+    texture_depth_mm: float = Field(0.15, gt=0.0)
+    press_depth_mm: float = Field(0.7, gt=0.0)
+
+    @model_validator(mode="after")
+    def _check_straw(self):
+        if self.end_round_mm > 0.5 * self.length_mm:
+            raise ValueError("end_round_mm exceeds half of length_mm; expected ends shorter than the strip")
+        if self.texture_depth_mm >= 0.25 * self.diameter_mm:
+            raise ValueError("texture_depth_mm is a quarter of the diameter or more; expected a surface texture")
+        return self
+
+    def _radius_mm(self, x, y):
+        r0 = 0.5 * self.diameter_mm
+        along = x if self.texture == "ribbed" else y
+        wave = 0.5 + 0.5 * np.cos(2.0 * np.pi * along / self.texture_pitch_mm)
+        r = r0 + self.texture_depth_mm * (wave - 1.0)
+        e = self.end_round_mm
+        a_end = (np.abs(x) - (0.5 * self.length_mm - e)) / e
+        return r * np.sqrt(np.clip(1.0 - np.clip(a_end, 0.0, None) ** 2, 0.0, 1.0))
+
+    def _height_mm(self, x, y):
+        r = self._radius_mm(x, y)
+        return np.sqrt(np.clip(r * r - y * y, 0.0, None))
+
+    @property
+    def max_height_mm(self) -> float:
+        return 0.5 * self.diameter_mm
+
+    @property
+    def bounding_radius_mm(self) -> float:
+        return math.hypot(0.5 * self.length_mm, 0.5 * self.diameter_mm) + 1e-6
+
+
+class TeacupHandleSpec(ObjectSpec):
+    """Teacup handle lying flat: a stadium-shaped plate with a thumb rest and two grip ridges.
+
+    Plate `thickness_mm` with quarter-ellipse edges `edge_width_mm` wide; the
+    outline is a stadium from -`half_length_mm` to +`half_length_mm` along x,
+    `width_mm` wide. A round thumb rest (raised ring, `thumb_radius_mm`) sits
+    at `thumb_x_mm`; grip ridges across the handle at `ridge_x_mm`
+    (`ridge_height_mm` high). No rotation maps it onto itself.
+    """
+
+    kind: ClassVar[str] = "teacup_handle"
+    thickness_mm: float = Field(2.0, gt=0.0)
+    edge_width_mm: float = Field(0.5, gt=0.0)
+    half_length_mm: float = Field(5.0, gt=0.0)
+    width_mm: float = Field(4.4, gt=0.0)
+    thumb_x_mm: float = -2.8
+    thumb_radius_mm: float = Field(1.1, gt=0.0)
+    ridge_x_mm: tuple[float, ...] = (0.9, 2.6)
+    ridge_height_mm: float = Field(0.2, gt=0.0)
+    ridge_width_mm: float = Field(0.6, gt=0.0)
+    press_depth_mm: float = Field(0.7, gt=0.0)
+
+    @model_validator(mode="after")
+    def _check_handle(self):
+        hw = 0.5 * self.width_mm
+        if self.half_length_mm <= hw:
+            raise ValueError("half_length_mm <= width_mm / 2; expected an elongated handle")
+        if abs(self.thumb_x_mm) + self.thumb_radius_mm > self.half_length_mm - self.edge_width_mm:
+            raise ValueError("the thumb rest leaves the handle; expected it on the flat face")
+        for xr in self.ridge_x_mm:
+            if abs(xr) > self.half_length_mm - hw:
+                raise ValueError(f"grip ridge at x={xr} mm lies on a rounded end; expected |x| <= "
+                                 f"{self.half_length_mm - hw:.2f} mm")
+        return self
+
+    def _height_mm(self, x, y):
+        hw = 0.5 * self.width_mm
+        core = self.half_length_mm - hw
+        d_axis = segment_distance_mm(x, y, -core, 0.0, core, 0.0)
+        plate = elliptic_edge_height(hw - d_axis, self.thickness_mm, self.edge_width_mm)
+        ring = raised_stroke_height(np.abs(np.hypot(x - self.thumb_x_mm, y) - self.thumb_radius_mm),
+                                    0.5 * self.ridge_width_mm, 0.2, self.ridge_height_mm)
+        relief = ring
+        for xr in self.ridge_x_mm:
+            d = segment_distance_mm(x, y, xr, -hw + self.edge_width_mm + 0.3, xr, hw - self.edge_width_mm - 0.3)
+            relief = np.maximum(relief, raised_stroke_height(d, 0.5 * self.ridge_width_mm, 0.2, self.ridge_height_mm))
+        return plate + np.where(plate >= self.thickness_mm - 1e-9, relief, 0.0)
+
+    @property
+    def max_height_mm(self) -> float:
+        return self.thickness_mm + self.ridge_height_mm
+
+    @property
+    def bounding_radius_mm(self) -> float:
+        return self.half_length_mm + 1e-6
+
+
+OBJECTS.update({
+    "stem": StemSpec(),
+    "straw_ribbed": StrawSpec(texture="ribbed"),
+    "straw_fluted": StrawSpec(texture="fluted"),
+    "teacup_handle": TeacupHandleSpec(),
+})
+#: The held objects of the closed-loop tasks (Draw holds the brush).
+CLOSED_LOOP_OBJECTS: tuple[str, ...] = ("brush", "stem", "straw_ribbed", "straw_fluted", "teacup_handle")
+_KINDS.update({cls.kind: cls for cls in (StemSpec, StrawSpec, TeacupHandleSpec)})

@@ -1,0 +1,62 @@
+"""The paper's three evaluation conditions, with their ranges (stored in results).
+
+no_var     the canonical in-hand yaw of the demonstrations, with small noise
+var_init   an unseen initial in-hand yaw: |theta_0| uniform in the range, random sign
+pert       canonical start, then a poke (a torque pulse on the in-hand hinge) during
+           execution, sized to turn the object by |delta| uniform in the range, random sign,
+           at a time uniform in the task's poke window (before its critical phase)
+
+Angles in deg in the config (readable in JSON), rad where the env uses them.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from equitac_sdk.errors import ConfigError
+
+CONDITION_NAMES = ("no_var", "var_init", "pert")
+
+
+class ConditionConfig(BaseModel):
+    """Ranges of one condition (deg, s)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    name: str = Field(default="no_var", description="no_var, var_init or pert")
+    initial_yaw_noise_deg: float = Field(default=2.0, ge=0.0, description="no_var / pert: theta_0 uniform in +-this, deg")
+    initial_yaw_abs_range_deg: tuple[float, float] = Field(
+        default=(15.0, 40.0), description="var_init: |theta_0| uniform in this range, random sign, deg")
+    poke_yaw_abs_range_deg: tuple[float, float] = Field(
+        default=(15.0, 35.0), description="pert: the poke is sized to turn the object by |delta| in this range, deg")
+    poke_duration_s: float = Field(default=0.08, gt=0.0, description="pert: length of the torque pulse, s")
+
+
+def condition_config(name: str, **overrides) -> ConditionConfig:
+    """The config of a named condition (ranges can be overridden for studies)."""
+    if name not in CONDITION_NAMES:
+        raise ConfigError(f"condition {name!r} is unknown; expected one of {CONDITION_NAMES}")
+    try:
+        return ConditionConfig(name=name, **overrides)
+    except Exception as exc:  # pydantic ValidationError -> typed error
+        raise ConfigError(f"invalid condition options {overrides}: {exc}") from exc
+
+
+def initial_yaw_rad(cfg: ConditionConfig, rng: np.random.Generator) -> float:
+    """theta_0 (rad) for one episode."""
+    if cfg.name == "var_init":
+        lo, hi = cfg.initial_yaw_abs_range_deg
+        return math.radians(float(rng.uniform(lo, hi)) * (1.0 if rng.random() < 0.5 else -1.0))
+    n = cfg.initial_yaw_noise_deg
+    return math.radians(float(rng.uniform(-n, n)))
+
+
+def poke_plan(cfg: ConditionConfig, window_s: tuple[float, float], rng: np.random.Generator):
+    """(start time s, intended yaw change rad) of the poke, or None outside pert."""
+    if cfg.name != "pert":
+        return None
+    lo, hi = cfg.poke_yaw_abs_range_deg
+    delta = math.radians(float(rng.uniform(lo, hi))) * (1.0 if rng.random() < 0.5 else -1.0)
+    return float(rng.uniform(*window_s)), delta

@@ -1,0 +1,263 @@
+"""EquitacTaskEnv: one gymnasium environment class for the four closed-loop tasks.
+
+The API both the harness and any gymnasium user code against (issue 9):
+
+  gymnasium.make("equitac/Flower-v0", condition="var_init", render_mode="rgb_array")
+  equitac_sdk.sim.closed_loop.make_env("flower", "var_init", render_mode=None, **options)
+
+Control: the env steps at the tactile sensor rate, `env.unwrapped.dt_s` = 1/30 s.
+`step(action)`: action (8,) float64 [x, y, z (m, world), qx, qy, qz, qw
+(T_world_tcp orientation; normalised here), gripper 0..1] is the TCP target for
+the end of this step. The env solves IK with equitac_sdk.kinematics.RobotKinematics
+(shipped UR5, default TcpConfig) seeded from the joints it commanded last,
+interpolates the joint position targets linearly over the 16 MuJoCo substeps and
+lets the physics run (servos, the in-hand hinge with friction and damping,
+contacts, gravity, the poke torque).
+
+Observation (dict): "q" (6,) rad measured joints; "tcp_pose" (7,) measured TCP
+[pos m, quat xyzw]; "gripper" (1,) the commanded gripper value; "scene" (k,)
+float64, what a camera-based tracker would report (task fixtures, m; the task's
+`scene_fields`; never the in-hand yaw); "tactile" (240, 320, 3) uint8 RGB Taxim
+frame of the current contact (nearest 0.5 deg cache frame + sensor noise);
+"time_s" (1,). info: "in_hand_yaw_rad" (ground truth, logs only), "success",
+"failure_reason" ("" while running or on success), "task_error" (task-specific,
+unit in docs/closed_loop_envs.md), plus "held_object", "condition", "poke"
+(dict or None), "ik_ok".
+Episodes end: terminated on success or an irrecoverable failure, truncated at the
+task's time limit (failure_reason then says what was missing). reward = 1 on the
+step that succeeds, else 0.
+
+Deviations from the issue's sketch, agreed by documenting them here:
+- The grasp is not simulated: every episode starts with the object held on
+  the hinge, and the gripper value is recorded, not acted on.
+- Randomness: reset(seed=s) draws the layout from default_rng([s, 0]) and the
+  condition's draws (initial yaw, poke) from default_rng([s, 1]), so one seed
+  gives the same layout in every condition and for every method; sensor noise
+  comes from default_rng([s, 2]).
+- options: tactile_step_deg (cache grid step, 0.5), tactile_noise (True),
+  condition_options (dict of ConditionConfig overrides), camera ("overview" or
+  "closeup"), render_hw_px ((240, 320)).
+"""
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from equitac_sdk.errors import ConfigError, InputError, NonFiniteError
+from equitac_sdk.geometry import se3
+from equitac_sdk.kinematics import RobotKinematics, TcpConfig
+from equitac_sdk.sim.closed_loop import conditions as cond
+from equitac_sdk.sim.closed_loop.scene import ENV_DT_S, SUBSTEPS_PER_STEP, build_scene, site_pose
+from equitac_sdk.sim.closed_loop.tactile_cache import DEFAULT_STEP_DEG, load_or_build
+from equitac_sdk.sim.closed_loop.tasks import TASKS
+from equitac_sdk.sim.closed_loop.tasks.base import Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState
+
+TACTILE_HW_PX = (240, 320)
+#: The poke: a torque pulse on the hinge of this many times the hinge friction (N m),
+#: applied until the object has turned by the intended delta (at most POKE_MAX_S).
+POKE_TORQUE_FRICTION_MULTIPLE = 4.0
+POKE_MAX_S = 0.3
+#: Tool point samples per env step (every 4th substep), for path-based success tests.
+TOOL_SAMPLES_PER_STEP = 4
+
+
+def pose_to_action(T_world_tcp: np.ndarray, gripper: float = 1.0) -> np.ndarray:
+    """(4, 4) T_world_tcp -> (8,) action [x, y, z, qx, qy, qz, qw, gripper]."""
+    return np.concatenate([T_world_tcp[:3, 3], se3.matrix_to_quat_xyzw(T_world_tcp[:3, :3]), [gripper]])
+
+
+def action_to_pose(action) -> tuple[np.ndarray, float]:
+    """(8,) action -> ((4, 4) T_world_tcp, gripper in [0, 1]); typed errors for bad input."""
+    a = np.array(action, dtype=np.float64)
+    if a.shape != (8,):
+        raise InputError(f"action has shape {a.shape}; expected (8,) [x, y, z, qx, qy, qz, qw, gripper]")
+    if not np.all(np.isfinite(a)):
+        raise NonFiniteError(f"action contains NaN/Inf ({a.tolist()}); expected finite numbers")
+    n = float(np.linalg.norm(a[3:7]))
+    if n < 1e-6:
+        raise InputError("action quaternion has zero norm; expected a unit quaternion (qx, qy, qz, qw)")
+    T = np.eye(4)
+    T[:3, :3] = se3.quat_xyzw_to_matrix(a[3:7] / n)
+    T[:3, 3] = a[:3]
+    return T, float(np.clip(a[7], 0.0, 1.0))
+
+
+class EquitacTaskEnv(gym.Env):
+    """A closed-loop task (draw, flower, straw, pour) under one condition (see module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, task: str = "flower", condition: str = "no_var", render_mode: str | None = None, *,
+                 tactile_step_deg: float = DEFAULT_STEP_DEG, tactile_noise: bool = True,
+                 condition_options: dict | None = None, camera: str = "overview", render_hw_px=(240, 320)):
+        if task not in TASKS:
+            raise ConfigError(f"task {task!r} is unknown; expected one of {sorted(TASKS)}")
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError(f"render_mode {render_mode!r}; expected None or 'rgb_array'")
+        self.task = TASKS[task]()
+        self.condition = cond.condition_config(condition, **(condition_options or {}))
+        self.render_mode = render_mode
+        self.dt_s = ENV_DT_S
+        self.time_limit_s = self.task.time_limit_s
+        self.scene = build_scene(self.task)
+        self.model = self.scene.model
+        self.data = mujoco.MjData(self.model)
+        self.kinematics = RobotKinematics.ur5(TcpConfig())
+        self.tactile = {name: load_or_build(name, tactile_step_deg) for name in self.task.held_objects}
+        self.tactile_noise = bool(tactile_noise)
+        self._camera, self._render_hw = camera, tuple(render_hw_px)
+        self._renderer = None
+        self._tool_site = self.scene.sites["tool"]
+        k = len(self.task.scene_fields)
+        self.observation_space = spaces.Dict({
+            "q": spaces.Box(-2 * np.pi, 2 * np.pi, (6,), np.float64),
+            "tcp_pose": spaces.Box(-2.0, 2.0, (7,), np.float64),
+            "gripper": spaces.Box(0.0, 1.0, (1,), np.float64),
+            "scene": spaces.Box(-2.0, 2.0, (k,), np.float64),
+            "tactile": spaces.Box(0, 255, TACTILE_HW_PX + (3,), np.uint8),
+            "time_s": spaces.Box(0.0, np.inf, (1,), np.float64),
+        })
+        self.action_space = spaces.Box(np.array([-1.5, -1.5, -0.5, -1, -1, -1, -1, 0.0]),
+                                       np.array([1.5, 1.5, 1.5, 1, 1, 1, 1, 1.0]), dtype=np.float64)
+        self.layout = None
+        self._episode = None
+
+    # -- episode --------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        s = int(self.np_random.integers(2**31)) if seed is None else int(seed)
+        self.seed_value = s
+        layout_rng, cond_rng = np.random.default_rng([s, 0]), np.random.default_rng([s, 1])
+        self._noise_rng = np.random.default_rng([s, 2]) if self.tactile_noise else None
+        self.layout = self.task.sample_layout(layout_rng)
+        theta0 = cond.initial_yaw_rad(self.condition, cond_rng)
+        plan = cond.poke_plan(self.condition, self.task.poke_window_s, cond_rng)
+        self.poke = None if plan is None else {"start_s": plan[0], "intended_delta_rad": plan[1],
+                                               "applied": False, "done": False, "yaw_before_rad": None,
+                                               "yaw_change_rad": None, "end_s": None}
+        mujoco.mj_resetData(self.model, self.data)
+        for name, pos in self.layout.fixtures.items():
+            self.data.mocap_pos[self.scene.mocap[name]] = pos
+        T0 = np.eye(4)
+        T0[:3, :3] = R_WORLD_TCP_CANONICAL
+        T0[:3, 3] = self.layout.start_tcp_m
+        ik = self.kinematics.inverse_kinematics(T0, Q_HOME_RAD, position_tol_m=1e-9, rotation_tol_rad=1e-9)
+        if not ik.success:
+            raise ConfigError(f"{self.task.name}: the start pose is out of reach ({ik.message})")
+        q0 = np.array(ik.q)
+        self.data.qpos[self.scene.arm_qpos_adr] = q0
+        self.data.qpos[self.scene.hinge_qpos_adr] = theta0
+        self.data.ctrl[self.scene.arm_actuators] = q0
+        mujoco.mj_forward(self.model, self.data)
+        self._q_cmd = q0
+        self._gripper = 1.0
+        self._t = 0.0
+        self._steps = 0
+        self._episode = self.task.new_episode(self.layout)
+        self._done = False
+        self.initial_yaw_rad = theta0
+        return self._observation(), self._info(success=False, reason="", err=float("nan"), ik_ok=True)
+
+    def step(self, action):
+        if self._episode is None:
+            raise ConfigError("step() before reset(); call env.reset(seed=...) first")
+        T, grip = action_to_pose(action)
+        ik = self.kinematics.inverse_kinematics(T, self._q_cmd, position_tol_m=1e-6, rotation_tol_rad=1e-6,
+                                                max_iterations=60)
+        q_target = np.array(ik.q)
+        q_prev = self._q_cmd
+        tool = []
+        every = SUBSTEPS_PER_STEP // TOOL_SAMPLES_PER_STEP
+        for k in range(1, SUBSTEPS_PER_STEP + 1):
+            self.data.ctrl[self.scene.arm_actuators] = q_prev + (q_target - q_prev) * (k / SUBSTEPS_PER_STEP)
+            self.data.qfrc_applied[self.scene.hinge_dof_adr] = self._poke_torque(self._t + k * self.model.opt.timestep)
+            mujoco.mj_step(self.model, self.data)
+            if k % every == 0:
+                tool.append(self.data.site_xpos[self._tool_site].copy())
+        self.data.qfrc_applied[self.scene.hinge_dof_adr] = 0.0
+        self._q_cmd, self._gripper = q_target, grip
+        self._steps += 1
+        self._t = self._steps * self.dt_s
+        state = SimState(time_s=self._t, tool_points_m=np.array(tool),
+                         R_world_held=self.data.xmat[self.scene.held_body].reshape(3, 3).copy(),
+                         held_fixture_contacts=self._held_contacts())
+        out = self._episode.update(state)
+        terminated = bool(out.success or out.failure_reason)
+        truncated = (not terminated) and self._t >= self.time_limit_s - 1e-9
+        reason = out.failure_reason
+        if truncated:
+            reason = self._episode.timeout_reason()
+        obs = self._observation()
+        info = self._info(success=out.success, reason=reason, err=out.task_error, ik_ok=bool(ik.success))
+        return obs, float(out.success), terminated, truncated, info
+
+    # -- physics helpers --------------------------------------------------------------------------
+    def _poke_torque(self, t_s: float) -> float:
+        p = self.poke
+        if p is None or t_s < p["start_s"] or p.get("done"):
+            return 0.0
+        yaw = float(self.data.qpos[self.scene.hinge_qpos_adr])
+        if p["yaw_before_rad"] is None:
+            p["yaw_before_rad"] = yaw
+            p["applied"] = True
+        moved = yaw - p["yaw_before_rad"]
+        d = p["intended_delta_rad"]
+        if abs(moved) >= abs(d) or t_s - p["start_s"] > POKE_MAX_S:
+            p["done"], p["end_s"], p["yaw_change_rad"] = True, t_s, moved
+            return 0.0
+        return math.copysign(POKE_TORQUE_FRICTION_MULTIPLE * self.task.hinge.frictionloss_nm, d)
+
+    def _held_contacts(self) -> tuple:
+        names = set()
+        held, fixtures = self.scene.held_geoms, self.scene.fixture_geoms
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 in held and g2 in fixtures:
+                names.add(fixtures[g2])
+            elif g2 in held and g1 in fixtures:
+                names.add(fixtures[g1])
+        return tuple(sorted(names))
+
+    @property
+    def in_hand_yaw_rad(self) -> float:
+        """Ground-truth hinge angle (rad): for logs and tests, never for policies."""
+        return float(self.data.qpos[self.scene.hinge_qpos_adr])
+
+    def measured_T_world_tcp(self) -> np.ndarray:
+        """(4, 4) TCP pose from MuJoCo (world = base_link), m."""
+        return site_pose(self.data, self.scene.tcp_site)
+
+    def _observation(self) -> dict:
+        T = self.measured_T_world_tcp()
+        theta = self.in_hand_yaw_rad
+        frame = self.tactile[self.layout.held_object].frame(theta, self._noise_rng)
+        return {"q": self.data.qpos[self.scene.arm_qpos_adr].astype(np.float64),
+                "tcp_pose": np.concatenate([T[:3, 3], se3.matrix_to_quat_xyzw(T[:3, :3])]),
+                "gripper": np.array([self._gripper]),
+                "scene": self.task.scene_observation(self.layout).astype(np.float64),
+                "tactile": frame, "time_s": np.array([self._t])}
+
+    def _info(self, *, success: bool, reason: str, err: float, ik_ok: bool) -> dict:
+        return {"in_hand_yaw_rad": self.in_hand_yaw_rad, "success": bool(success), "failure_reason": reason,
+                "task_error": float(err), "held_object": self.layout.held_object, "condition": self.condition.name,
+                "initial_yaw_rad": self.initial_yaw_rad, "poke": None if self.poke is None else dict(self.poke),
+                "ik_ok": ik_ok, "seed": self.seed_value}
+
+    # -- rendering ------------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self._render_hw[0], self._render_hw[1])
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render().copy()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

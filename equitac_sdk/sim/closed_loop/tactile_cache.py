@@ -1,0 +1,285 @@
+"""Pre-rendered Taxim frames of a held object on a fine grid of hinge (in-hand yaw) angles.
+
+Rendering one Taxim frame costs 0.15-0.7 s here, the env needs one every
+1/30 s, so each held object is rendered once per grid angle (default 0.5 deg
+over [-90, 90] deg, 361 frames, noise-free, the object's reference press
+depth, the contact centred) and stored under the sim cache
+(`equitac_sdk.sim.cache.default_cache_dir() / "closed_loop"`). At run time
+`frame(theta, rng)` returns the frame of the nearest grid angle plus fresh
+sensor noise (a bank of pre-drawn Gaussian fields, std DEFAULT_NOISE_STD
+levels). The yaw quantisation is therefore at most half a grid step
+(0.25 deg by default); `measure_quantisation` compares cached frames with
+exact renders at off-grid angles (docs/closed_loop_envs.md has the figures).
+
+Hinge angle and sensor yaw: the hinge turns the object about TCP z, which is
+sensor z (yaw_sign = +1, docs/frames.md), with sensor x, y = TCP x, y. The
+held objects hang along TCP +y at hinge 0, and the object specs lie along
+their own x axis, so the rendered sensor yaw is theta + pi/2
+(SENSOR_YAW_AT_HINGE_ZERO_RAD). Estimators must be trained on frames at
+hinge 0 (`canonical_frames`), not on `equitac_sdk.sim.canonical_set`
+(sensor yaw 0, a quarter turn away).
+
+CLI: python -m equitac_sdk.sim.closed_loop.tactile_cache build [--objects ...]
+     python -m equitac_sdk.sim.closed_loop.tactile_cache measure --object stem [--json F]
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from equitac_sdk.errors import InputError, ModelFileError, NonFiniteError
+from equitac_sdk.sim.cache import default_cache_dir
+from equitac_sdk.sim.dataset import DEFAULT_NOISE_STD, default_renderer
+from equitac_sdk.sim.objects import CLOSED_LOOP_OBJECTS, ObjectSpec, get_object, sample_height_map
+
+#: Sensor-frame yaw (rad) at which the object is rendered when the hinge is at 0.
+SENSOR_YAW_AT_HINGE_ZERO_RAD = 0.5 * math.pi
+#: Default grid: step and half range of the hinge angles, deg.
+DEFAULT_STEP_DEG = 0.5
+DEFAULT_HALF_RANGE_DEG = 90.0
+#: Pre-drawn noise fields cycled at random (drawing 230k normals per frame costs ~3 ms).
+NOISE_BANK_SIZE = 16
+CACHE_FORMAT_VERSION = 1
+
+
+def yaw_grid_rad(step_deg: float = DEFAULT_STEP_DEG, half_range_deg: float = DEFAULT_HALF_RANGE_DEG) -> np.ndarray:
+    """(n,) float64 hinge angles (rad): -half_range .. +half_range in steps of step_deg, both ends included."""
+    step, half = float(step_deg), float(half_range_deg)
+    if not (math.isfinite(step) and math.isfinite(half)) or step <= 0 or half <= 0:
+        raise InputError(f"step_deg={step_deg}, half_range_deg={half_range_deg}; expected finite values > 0 deg")
+    n = int(round(half / step))
+    if abs(n * step - half) > 1e-9:
+        raise InputError(f"half_range_deg={half} is not a multiple of step_deg={step}; expected an integer ratio")
+    return np.radians(np.arange(-n, n + 1, dtype=np.float64) * step)
+
+
+def nearest_index(theta_rad: float, yaw_min_rad: float, step_rad: float, n: int) -> int:
+    """Index of the grid angle nearest to theta (clipped to the grid's ends)."""
+    return int(min(max(round((float(theta_rad) - yaw_min_rad) / step_rad), 0), n - 1))
+
+
+def _key(spec: ObjectSpec, yaws: np.ndarray, renderer_config: dict) -> str:
+    payload = {"format": CACHE_FORMAT_VERSION, "spec": spec.to_json(),
+               "yaws": hashlib.sha256(np.ascontiguousarray(yaws, "<f8").tobytes()).hexdigest(),
+               "sensor_yaw_at_hinge_zero": repr(SENSOR_YAW_AT_HINGE_ZERO_RAD),
+               "press_depth_mm": repr(float(spec.press_depth_mm)), "renderer": renderer_config}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass(frozen=True, eq=False)
+class TactileYawCache:
+    """Noise-free frames of one object at hinge angles `yaws_rad`.
+
+    frames: (n, H, W, 3) uint8 RGB (read-only); yaws_rad: (n,) float64, a
+    uniform grid; background: (H, W, 3) uint8 no-contact frame;
+    noise_std: std (0..255 levels) of the noise `frame()` adds; meta: JSON-able.
+    """
+
+    frames: np.ndarray
+    yaws_rad: np.ndarray
+    background: np.ndarray
+    noise_std: float
+    meta: dict
+
+    def __post_init__(self):
+        self.frames.setflags(write=False)
+        rng = np.random.default_rng(20261216)
+        bank = rng.normal(0.0, self.noise_std, size=(NOISE_BANK_SIZE,) + self.frames.shape[1:])
+        object.__setattr__(self, "_noise", np.rint(bank).astype(np.int16))
+
+    @property
+    def step_rad(self) -> float:
+        return float(self.yaws_rad[1] - self.yaws_rad[0])
+
+    @property
+    def max_quantisation_rad(self) -> float:
+        """Largest yaw difference between a hinge angle inside the grid and its cached frame (half a step)."""
+        return 0.5 * self.step_rad
+
+    def in_range(self, theta_rad: float) -> bool:
+        return bool(self.yaws_rad[0] - 1e-12 <= theta_rad <= self.yaws_rad[-1] + 1e-12)
+
+    def clean_frame(self, theta_rad: float) -> np.ndarray:
+        """The cached noise-free frame nearest to theta (read-only view, (H, W, 3) uint8)."""
+        t = float(theta_rad)
+        if not math.isfinite(t):
+            raise NonFiniteError(f"theta_rad is {theta_rad}; expected a finite hinge angle in rad")
+        return self.frames[nearest_index(t, float(self.yaws_rad[0]), self.step_rad, len(self.yaws_rad))]
+
+    def frame(self, theta_rad: float, rng: np.random.Generator | None) -> np.ndarray:
+        """(H, W, 3) uint8 RGB new array: the frame nearest to theta plus a noise field picked by rng.
+
+        rng None or noise_std 0: the clean frame (copied).
+        """
+        clean = self.clean_frame(theta_rad)
+        if rng is None or self.noise_std == 0:
+            return clean.copy()
+        noise = self._noise[int(rng.integers(NOISE_BANK_SIZE))]
+        out = clean.astype(np.int16)
+        out += noise
+        np.clip(out, 0, 255, out=out)
+        return out.astype(np.uint8)
+
+
+def cache_file(spec: ObjectSpec, yaws: np.ndarray, renderer, cache_dir=None) -> Path:
+    key = _key(spec, yaws, renderer.config())
+    d = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "closed_loop"
+    return d / f"{spec.name}-yaw{len(yaws)}-{key[:20]}.npz"
+
+
+def load_or_build(object_name, step_deg: float = DEFAULT_STEP_DEG, half_range_deg: float = DEFAULT_HALF_RANGE_DEG,
+                  *, noise_std: float = DEFAULT_NOISE_STD, renderer=None, cache_dir=None,
+                  progress: bool = True) -> TactileYawCache:
+    """The cache of one object on the given grid: loaded from disk, or rendered (with progress) and saved.
+
+    renderer: a TaximRenderer; None = default_renderer() (GelSight, rendered at
+    480x640, 240x320 out: the same sensor the estimator's frames come from).
+    """
+    spec = get_object(object_name)
+    yaws = yaw_grid_rad(step_deg, half_range_deg)
+    renderer = default_renderer() if renderer is None else renderer
+    path = cache_file(spec, yaws, renderer, cache_dir)
+    key = path.stem.rsplit("-", 1)[-1]
+    memo = _LOADED.get((str(path), float(noise_std)))
+    if memo is not None:
+        return memo
+    cache = _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, noise_std, progress)
+    _LOADED[(str(path), float(noise_std))] = cache
+    return cache
+
+
+#: caches loaded in this process (path, noise) -> TactileYawCache: envs share them, frames are read-only
+_LOADED: dict = {}
+
+
+def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, noise_std, progress):
+    if path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["meta"]))
+                if meta.get("key", "")[:20] == key:
+                    if progress:
+                        print(f"[equitac closed-loop] {spec.name}: {len(yaws)} tactile frames from {path}",
+                              file=sys.stderr, flush=True)
+                    return TactileYawCache(z["frames"], z["yaws_rad"], z["background"], float(noise_std), meta)
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"[equitac closed-loop] ignoring damaged cache {path}: {exc}", file=sys.stderr, flush=True)
+    h, w = renderer.out_hw_px
+    frames = np.empty((len(yaws), h, w, 3), np.uint8)
+    press = spec.press_depth_mm
+    t0 = time.perf_counter()
+    every = max(1, len(yaws) // 10)
+    for i, theta in enumerate(yaws):
+        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta)
+        frames[i] = renderer.render(hm, press)
+        if progress and ((i + 1) % every == 0 or i + 1 == len(yaws)):
+            dt = time.perf_counter() - t0
+            print(f"[equitac closed-loop] rendering {spec.name}: {i + 1}/{len(yaws)} frames, {dt:.0f} s, "
+                  f"~{dt / (i + 1) * (len(yaws) - i - 1):.0f} s left", file=sys.stderr, flush=True)
+    meta = {"object": spec.name, "spec": spec.to_json(), "press_depth_mm": press, "step_deg": float(step_deg),
+            "half_range_deg": float(half_range_deg), "renderer": renderer.config(),
+            "sensor_yaw_at_hinge_zero_rad": SENSOR_YAW_AT_HINGE_ZERO_RAD,
+            "key": _key(spec, yaws, renderer.config()), "format": CACHE_FORMAT_VERSION}
+    background = renderer.background()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, frames=frames, yaws_rad=yaws, background=background, meta=json.dumps(meta))
+    tmp.replace(path)
+    return TactileYawCache(frames, yaws, background, float(noise_std), meta)
+
+
+def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, seed: int = 0,
+                     noise_std: float = DEFAULT_NOISE_STD, renderer=None) -> np.ndarray:
+    """(n, H, W, 3) uint8: frames of the object at hinge 0 (the demonstrations' grasp), for estimator training.
+
+    Frame 0 is centred; the others have contact offsets uniform in a disc of
+    max_offset_mm; each has its own noise (default_rng((seed, i))). Rendered
+    exactly (not from the grid), with the renderer the cache uses.
+    """
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise InputError(f"n is {n!r}; expected an int >= 1")
+    spec = get_object(object_name)
+    renderer = default_renderer() if renderer is None else renderer
+    rng = np.random.default_rng([seed, 7])
+    r = max_offset_mm * np.sqrt(rng.uniform(0, 1, n))
+    a = rng.uniform(0, 2 * np.pi, n)
+    offsets = np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
+    offsets[0] = 0.0
+    out = np.empty((n,) + renderer.out_hw_px + (3,), np.uint8)
+    for i in range(n):
+        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD, offsets[i])
+        out[i] = renderer.render(hm, spec.press_depth_mm, noise_std=noise_std, rng=np.random.default_rng([seed, i]))
+    return out
+
+
+def measure_quantisation(cache: TactileYawCache, n: int = 12, seed: int = 0, renderer=None) -> dict:
+    """How far a cached frame is from the exact render at off-grid hinge angles.
+
+    For n angles uniform inside the grid, renders the exact noise-free frame
+    and compares it with the cached nearest one: mean / max absolute
+    difference (0..255 levels) and, for scale, the same figures between two
+    neighbouring grid frames and the sensor noise std. Returns a JSON-able dict.
+    """
+    spec = get_object(cache.meta["object"])
+    renderer = default_renderer() if renderer is None else renderer
+    rng = np.random.default_rng(seed)
+    thetas = rng.uniform(cache.yaws_rad[0], cache.yaws_rad[-1], n)
+    diffs, maxes, yaw_err = [], [], []
+    for t in thetas:
+        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + t)
+        exact = renderer.render(hm, spec.press_depth_mm).astype(np.int16)
+        cached = cache.clean_frame(t).astype(np.int16)
+        d = np.abs(exact - cached)
+        diffs.append(float(d.mean()))
+        maxes.append(int(d.max()))
+        i = nearest_index(t, float(cache.yaws_rad[0]), cache.step_rad, len(cache.yaws_rad))
+        yaw_err.append(abs(float(t - cache.yaws_rad[i])))
+    mid = len(cache.yaws_rad) // 2
+    neighbour = np.abs(cache.frames[mid].astype(np.int16) - cache.frames[mid + 1].astype(np.int16))
+    return {"object": spec.name, "step_deg": cache.meta["step_deg"], "n_angles": int(n),
+            "yaw_error_deg_mean": math.degrees(float(np.mean(yaw_err))),
+            "yaw_error_deg_max": math.degrees(float(np.max(yaw_err))),
+            "yaw_error_deg_bound": math.degrees(cache.max_quantisation_rad),
+            "pixel_abs_diff_mean_levels": float(np.mean(diffs)), "pixel_abs_diff_max_levels": int(max(maxes)),
+            "neighbour_grid_frames_abs_diff_mean_levels": float(neighbour.mean()),
+            "sensor_noise_std_levels": float(cache.noise_std)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m equitac_sdk.sim.closed_loop.tactile_cache",
+                                description="Build the closed-loop tactile caches or measure their quantisation error.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    b = sub.add_parser("build", help="render (or load) the caches of the held objects")
+    b.add_argument("--objects", nargs="+", default=list(CLOSED_LOOP_OBJECTS))
+    b.add_argument("--step-deg", type=float, default=DEFAULT_STEP_DEG)
+    b.add_argument("--half-range-deg", type=float, default=DEFAULT_HALF_RANGE_DEG)
+    m = sub.add_parser("measure", help="cached vs exact frames at off-grid angles")
+    m.add_argument("--object", default="stem")
+    m.add_argument("--step-deg", type=float, default=DEFAULT_STEP_DEG)
+    m.add_argument("--half-range-deg", type=float, default=DEFAULT_HALF_RANGE_DEG)
+    m.add_argument("--n", type=int, default=12)
+    m.add_argument("--json", default=None)
+    a = p.parse_args(argv)
+    if a.cmd == "build":
+        for name in a.objects:
+            c = load_or_build(name, a.step_deg, a.half_range_deg)
+            print(f"{name}: {len(c.yaws_rad)} frames, step {a.step_deg} deg, +-{a.half_range_deg} deg")
+        return 0
+    cache = load_or_build(a.object, a.step_deg, a.half_range_deg)
+    res = measure_quantisation(cache, n=a.n)
+    print(json.dumps(res, indent=2))
+    if a.json:
+        Path(a.json).write_text(json.dumps(res, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
