@@ -58,16 +58,29 @@ from equitac_sdk.sim.closed_loop.tasks.base import Q_HOME_RAD, R_WORLD_TCP_CANON
 
 TACTILE_HW_PX = (240, 320)
 #: The poke: a torque pulse on the hinge of this many times the hinge friction (N m),
-#: applied until the object has turned by the intended delta (at most POKE_MAX_S).
-POKE_TORQUE_FRICTION_MULTIPLE = 4.0
+#: pushed for 1 / this of the intended turn (at most POKE_MAX_S), then the object coasts
+#: (EquitacTaskEnv._poke_torque); at rest below POKE_REST_RAD_S the change is recorded.
+POKE_TORQUE_FRICTION_MULTIPLE = 2.0
 POKE_MAX_S = 0.3
+POKE_REST_RAD_S = 0.02
+#: Fraction of the intended turn pushed before the object coasts (calibrated, see _poke_torque).
+POKE_PUSH_FRACTION = 0.65
 #: Tool point samples per env step (every 4th substep), for path-based success tests.
 TOOL_SAMPLES_PER_STEP = 4
 
 
+def quat_xyzw(R: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation -> (4,) unit quaternion (x, y, z, w), w >= 0 (se3.matrix_to_quat_xyzw's
+    convention, computed by MuJoCo's C routine: this runs several times per env step)."""
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).reshape(-1))
+    out = np.array([q[1], q[2], q[3], q[0]])
+    return -out if out[3] < 0 else out
+
+
 def pose_to_action(T_world_tcp: np.ndarray, gripper: float = 1.0) -> np.ndarray:
     """(4, 4) T_world_tcp -> (8,) action [x, y, z, qx, qy, qz, qw, gripper]."""
-    return np.concatenate([T_world_tcp[:3, 3], se3.matrix_to_quat_xyzw(T_world_tcp[:3, :3]), [gripper]])
+    return np.concatenate([T_world_tcp[:3, 3], quat_xyzw(T_world_tcp[:3, :3]), [gripper]])
 
 
 def action_to_pose(action) -> tuple[np.ndarray, float]:
@@ -197,19 +210,32 @@ class EquitacTaskEnv(gym.Env):
 
     # -- physics helpers --------------------------------------------------------------------------
     def _poke_torque(self, t_s: float) -> float:
+        """Hinge torque of the poke at t_s (N m): push, then let the object coast to rest.
+
+        Pushing with m times the hinge friction f and coasting against f alone, the
+        object turns m times as far as it was pushed (push acceleration (m - 1) f / I,
+        coasting deceleration f / I): without damping a push of |delta| / m would do.
+        The hinge damping takes about a quarter of the coast (measured: 77 % of
+        |delta| with m = 2), so the push lasts POKE_PUSH_FRACTION |delta|; gravity
+        on the off-axis teacup changes it further. The recorded yaw change is the
+        measured one, once the object is at rest again.
+        """
         p = self.poke
-        if p is None or t_s < p["start_s"] or p.get("done"):
+        if p is None or t_s < p["start_s"] or p["done"]:
             return 0.0
         yaw = float(self.data.qpos[self.scene.hinge_qpos_adr])
         if p["yaw_before_rad"] is None:
-            p["yaw_before_rad"] = yaw
-            p["applied"] = True
+            p["yaw_before_rad"], p["applied"] = yaw, True
         moved = yaw - p["yaw_before_rad"]
         d = p["intended_delta_rad"]
-        if abs(moved) >= abs(d) or t_s - p["start_s"] > POKE_MAX_S:
-            p["done"], p["end_s"], p["yaw_change_rad"] = True, t_s, moved
-            return 0.0
-        return math.copysign(POKE_TORQUE_FRICTION_MULTIPLE * self.task.hinge.frictionloss_nm, d)
+        m = POKE_TORQUE_FRICTION_MULTIPLE
+        if p["end_s"] is None:
+            if abs(moved) < POKE_PUSH_FRACTION * abs(d) and t_s - p["start_s"] < POKE_MAX_S:
+                return math.copysign(m * self.task.hinge.frictionloss_nm, d)
+            p["end_s"] = t_s
+        if abs(float(self.data.qvel[self.scene.hinge_dof_adr])) < POKE_REST_RAD_S or t_s - p["end_s"] > 1.0:
+            p["done"], p["yaw_change_rad"] = True, moved
+        return 0.0
 
     def _held_contacts(self) -> tuple:
         names = set()
@@ -237,7 +263,7 @@ class EquitacTaskEnv(gym.Env):
         theta = self.in_hand_yaw_rad
         frame = self.tactile[self.layout.held_object].frame(theta, self._noise_rng)
         return {"q": self.data.qpos[self.scene.arm_qpos_adr].astype(np.float64),
-                "tcp_pose": np.concatenate([T[:3, 3], se3.matrix_to_quat_xyzw(T[:3, :3])]),
+                "tcp_pose": np.concatenate([T[:3, 3], quat_xyzw(T[:3, :3])]),
                 "gripper": np.array([self._gripper]),
                 "scene": self.task.scene_observation(self.layout).astype(np.float64),
                 "tactile": frame, "time_s": np.array([self._t])}
