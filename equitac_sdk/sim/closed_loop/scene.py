@@ -84,6 +84,23 @@ class Scene:
     sites: dict = field(default_factory=dict)          # site name -> id
 
 
+#: Cameras: name -> (position, point looked at), m, world. "side" looks along TCP z
+#: (world -x), so the in-hand yaw is a rotation in its image.
+CAMERAS = {"overview": ((1.0, -0.45, 0.6), (0.42, 0.08, 0.12)),
+           "closeup": ((0.78, -0.2, 0.34), (0.48, 0.1, 0.14)),
+           "side": ((1.05, 0.1, 0.2), (0.48, 0.1, 0.16))}
+
+
+def look_at_xyaxes(pos, target) -> list:
+    """MuJoCo camera xyaxes (image x and y axes in the world) for a camera at pos looking at target."""
+    f = np.asarray(target, float) - np.asarray(pos, float)
+    f /= np.linalg.norm(f)
+    x = np.cross(f, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(x, f)
+    return list(x) + list(y)
+
+
 def _rpy_quat_wxyz(rpy) -> np.ndarray:
     R = np.asarray(pin.rpy.rpyToMatrix(*(float(v) for v in rpy)))
     q = np.empty(4)
@@ -168,8 +185,8 @@ def build_scene(task) -> Scene:
     spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.5, 0.5, 0.01],
                             pos=[0.45, 0.1, -0.01], rgba=[0.55, 0.45, 0.35, 1.0],
                             contype=FIXTURE_CONTYPE, conaffinity=HELD_CONTYPE)
-    spec.worldbody.add_camera(name="overview", pos=[1.05, -0.55, 0.55], xyaxes=[0.55, 0.83, 0, -0.3, 0.2, 0.93])
-    spec.worldbody.add_camera(name="closeup", pos=[0.78, -0.22, 0.26], xyaxes=[0.6, 0.8, 0, -0.25, 0.19, 0.95])
+    for name, (pos, target) in CAMERAS.items():
+        spec.worldbody.add_camera(name=name, pos=list(pos), xyaxes=look_at_xyaxes(pos, target))
     tcp_body = _add_arm(spec, TcpConfig())
     h: HingeParams = task.hinge
     held = tcp_body.add_body(name="held")
