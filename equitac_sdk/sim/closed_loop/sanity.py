@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from collections import Counter
@@ -48,8 +49,13 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m equitac_sdk.sim.closed_loop.sanity", description=__doc__.split("\n")[0])
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--tasks", nargs="+", default=list(TASKS))
-    p.add_argument("--json", default=None)
+    p.add_argument("--json", default=None, help="save the rows (per-episode records included)")
+    p.add_argument("--from-json", default=None, help="print the table of a saved run instead of running")
     a = p.parse_args(argv)
+    if a.from_json:
+        with open(a.from_json) as f:
+            print_table(json.load(f))
+        return 0
     rows = []
     t0 = time.perf_counter()
     for task in a.tasks:
@@ -64,13 +70,7 @@ def main(argv=None) -> int:
                              "successes": n_ok, "episodes": a.episodes, "reasons": dict(reasons), "episodes_detail": eps})
                 print(f"[equitac closed-loop] {task} {cond} {'oracle' if oracle else 'bare'}: {n_ok}/{a.episodes} "
                       f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
-    print(f"| task | condition | expert (bare) | expert + oracle correction | failure reasons (bare; oracle) |")
-    print("|---|---|---|---|---|")
-    for i in range(0, len(rows), 2):
-        b, o = rows[i], rows[i + 1]
-        fmt = lambda r: "; ".join(f"{k} x{v}" for k, v in r["reasons"].items()) or "-"  # noqa: E731
-        print(f"| {b['task']} | {b['condition']} | {b['successes']}/{b['episodes']} | {o['successes']}/{o['episodes']} "
-              f"| {fmt(b)}; {fmt(o)} |")
+    print_table(rows)
     print(f"wall time {time.perf_counter() - t0:.0f} s")
     if a.json:
         with open(a.json, "w") as f:
@@ -79,7 +79,23 @@ def main(argv=None) -> int:
 
 
 def _short(reason: str) -> str:
-    return reason.split(" (")[0].split(":")[0] if reason.startswith("time limit") is False else reason.split(" (")[0]
+    """A failure reason without its figures, so that equal reasons group: 'time limit: #% of ...'."""
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", reason.split(" (")[0])
+
+
+def print_table(rows: list) -> None:
+    """Markdown table: one line per task x condition, bare and oracle side by side."""
+    print("| task | condition | expert (bare) | expert + oracle correction | failure reasons (bare; oracle) |")
+    print("|---|---|---|---|---|")
+    for i in range(0, len(rows), 2):
+        b, o = rows[i], rows[i + 1]
+        fmt = lambda r: ", ".join(f"{k} x{v}" for k, v in _regroup(r).items()) or "-"  # noqa: E731
+        print(f"| {b['task']} | {b['condition']} | {b['successes']}/{b['episodes']} | {o['successes']}/{o['episodes']} "
+              f"| {fmt(b)}; {fmt(o)} |")
+
+
+def _regroup(row: dict) -> dict:
+    return dict(Counter(_short(e["failure_reason"]) for e in row["episodes_detail"] if not e["success"]))
 
 
 if __name__ == "__main__":
