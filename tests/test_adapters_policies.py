@@ -174,7 +174,8 @@ def test_generic_callable_numpy_in_numpy_out_and_chunks_in_chunks_out(scene):
 
 def test_a_batch_gets_one_corrector_and_one_sensor_per_robot(scene):
     base, twin = fm_policy(), fm_policy()
-    wrapped = EquitacLeRobotPolicy(base, [corrector(), corrector()],
+    # both frames are read at once and corrected one after the other: not a staleness test
+    wrapped = EquitacLeRobotPolicy(base, [corrector(max_frame_age_s=2.0), corrector(max_frame_age_s=2.0)],
                                    frame_source=[fresh(scene["contact"]), fresh(scene["background"])])
     batch = fm_batch(b=2)
     got = wrapped.predict_action_chunk(batch, noise=noise(b=2))
