@@ -1,5 +1,5 @@
 # The two set-up commands of the README. Each creates .venv on first use.
-.PHONY: demo test venv check-runtime typecheck mypy test-lerobot dist
+.PHONY: demo test venv check-runtime fuzz typecheck mypy test-lerobot dist
 
 PY312 ?= /root/.pyenv/versions/3.12.1/bin/python
 
@@ -21,6 +21,10 @@ mypy: typecheck
 # PYTHON=/root/.pyenv/versions/3.13.0/bin/python make check-runtime for another interpreter.
 check-runtime: venv
 	tools/check_runtime_install.sh
+
+# The contract fuzz (issue 11): >= 20,000 generated cases, counts per class printed.
+fuzz: venv
+	EQUITAC_FUZZ_PROFILE=fuzz EQUITAC_FUZZ_JSON=$${EQUITAC_FUZZ_JSON:-out/fuzz.json} .venv/bin/python -m pytest -q -s -p no:cacheprovider tests/test_fuzz_contract.py
 
 # Real lerobot 0.6.1 ACT and Diffusion policies (Python 3.12; builds .venv-lerobot, ~5.5 GB, minutes).
 test-lerobot:

@@ -19,9 +19,10 @@ CPU core) runs for each new frame; calls that see the same pixels again
 (control loop faster than the sensor) reuse its result (frame_memo), so a
 queued ACT action costs the queue pop plus the rotation.
 
-Without contact, with a stale frame, with the corrector disabled, or before
-the first frame, the base policy's output object is returned itself (bit for
-bit). A frame source whose sensor failed (disconnected) raises SensorError
+While no correction is applied (alpha 0: the corrector disabled, no contact
+or no frame before the first trusted one), the base policy's output object is
+returned itself (bit for bit); once a correction is applied, a refused or
+missing frame keeps it (held, docs/frames.md), never snapping the wrist back. A frame source whose sensor failed (disconnected) raises SensorError
 from the call: the robot loop hears of it instead of getting stale actions.
 With lerobot >= 0.4, actions leave the policy normalised and a
 postprocessor unnormalises them: pass `postprocessor=` so the correction
@@ -33,6 +34,7 @@ from equitac_sdk.adapters.action_layout.configuration_action_layout import Actio
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
+from equitac_sdk.adapters.reports import ThreadReports
 from equitac_sdk.correction.corrector import TactileCorrector
 from equitac_sdk.correction.frame_memo import memoize_stages
 from equitac_sdk.errors import ConfigError
@@ -86,7 +88,7 @@ class EquitacLeRobotPolicy:
         # Set through __dict__: __setattr__ forwards unknown names to the base policy.
         self.__dict__.update(
             base_policy=policy, correctors=as_corrector_list(corrector), adapter_config=_as_config(config),
-            postprocessor=postprocessor, last_reports=[],
+            postprocessor=postprocessor, _reports=ThreadReports(),
         )
         if self.adapter_config.reuse_unchanged_frames:  # a frame's pipeline runs once, not once per call
             for c in self.correctors:
@@ -94,6 +96,11 @@ class EquitacLeRobotPolicy:
         self.__dict__["layout"] = ActionLayout(self.adapter_config.layout, kinematics)
         cfg = self.adapter_config
         self.__dict__["feed"] = FrameFeed(frame_source, cfg.tactile_key, cfg.tactile_timestamp_key)
+
+    @property
+    def last_reports(self) -> list:
+        """One ActionCorrectionReport per batch element of the calling thread's last call."""
+        return self._reports.get()
 
     # -- the LeRobot interface ---------------------------------------------------------------
     def select_action(self, batch, *args, **kwargs):
@@ -111,7 +118,7 @@ class EquitacLeRobotPolicy:
         out = self.base_policy.reset()
         for c in self.correctors:
             c.reset()
-        self.__dict__["last_reports"] = []
+        self._reports.set([])
         return out
 
     # -- internals ------------------------------------------------------------------------------
@@ -119,7 +126,7 @@ class EquitacLeRobotPolicy:
         if self.postprocessor is not None:
             actions = self.postprocessor(actions)
         if not enabled:
-            self.__dict__["last_reports"] = []
+            self._reports.set([])
             return actions
         shape = tuple(actions.shape)
         batched = len(shape) == (2 if per_step else 3)
@@ -127,7 +134,7 @@ class EquitacLeRobotPolicy:
         frames = self.feed.frames(b, batch)
         out, reports = self.layout.correct(actions, self.correctors if batched else self.correctors[0],
                                            frames if batched else frames[0], per_step=per_step)
-        self.__dict__["last_reports"] = reports
+        self._reports.set(reports)
         return out
 
     def __getattr__(self, name):
