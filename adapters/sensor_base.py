@@ -23,6 +23,7 @@ from __future__ import annotations
 import abc
 import threading
 import time
+from typing import cast
 
 import numpy as np
 from pydantic import ConfigDict, Field
@@ -37,12 +38,12 @@ class SensorConfig(EquitacConfig):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    stall_timeout_s: float = Field(1.0, gt=0.0, description="read() raises SensorError if no new frame "
+    stall_timeout_s: float = Field(default=1.0, gt=0.0, description="read() raises SensorError if no new frame "
                                                               "arrives for this long.")
-    max_identical_frames: int = Field(30, ge=0, description="Bit-identical frames in a row that count as a frozen "
+    max_identical_frames: int = Field(default=30, ge=0, description="Bit-identical frames in a row that count as a frozen "
                                                              "driver (SensorError); 0 disables the check.")
-    background_frames: int = Field(10, ge=1, description="Frames averaged (median) by capture_background().")
-    close_timeout_s: float = Field(2.0, gt=0.0, description="How long close() waits for the capture thread.")
+    background_frames: int = Field(default=10, ge=1, description="Frames averaged (median) by capture_background().")
+    close_timeout_s: float = Field(default=2.0, gt=0.0, description="How long close() waits for the capture thread.")
 
 
 
@@ -186,7 +187,7 @@ class TactileSensor(abc.ABC):
                 self._cond.wait(left)
             self._dropped += self._seq - self._read_seq - 1
             self._read_seq = self._seq
-            return self._latest
+            return cast(TactileFrame, self._latest)  # set before _seq advances
 
     def latest(self) -> TactileFrame | None:
         """The newest frame without waiting (None before the first), with its capture time.

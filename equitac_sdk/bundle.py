@@ -52,20 +52,20 @@ class BundleManifest(BaseModel):
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
-    format_version: int = Field(BUNDLE_FORMAT_VERSION, description="Layout version of this manifest.")
+    format_version: int = Field(default=BUNDLE_FORMAT_VERSION, description="Layout version of this manifest.")
     name: str
     created: str = Field(default_factory=lambda: time.strftime("%Y-%m-%dT%H:%M:%S"))
     reconstructor_file: str = "reconstructor.onnx"
     estimator_file: str = "estimator.onnx"
     background_file: str | None = Field(
-        None, description="No-contact frame (PNG, RGB) of the sensor the bundle was made for; None = the "
+        default=None, description="No-contact frame (PNG, RGB) of the sensor the bundle was made for; None = the "
                           "reconstructor's calibration background. On a real sensor, capture your own at start-up "
                           "and call corrector.reconstructor.set_background(frame).")
     reconstruct_hw_px: tuple[int, int] | None = Field(
-        None, description="Reconstruct normals at this (H, W) px instead of the frame size (speed).")
-    frame_hw_px: tuple[int, int] = Field(..., description="(H, W) px of the raw tactile frames the bundle expects.")
+        default=None, description="Reconstruct normals at this (H, W) px instead of the frame size (speed).")
+    frame_hw_px: tuple[int, int] = Field(description="(H, W) px of the raw tactile frames the bundle expects.")
     contact_mask: ContactMaskConfig | None = Field(
-        None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
+        default=None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
     corrector: CorrectorConfig = Field(default_factory=CorrectorConfig)
     training: dict = Field(default_factory=dict, description="Provenance: object, preset, seed, frames, command.")
     object_signature: ObjectSignature | None = Field(

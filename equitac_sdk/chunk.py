@@ -20,7 +20,7 @@ Joint-space chunks go through a kinematics object (`from_joint_positions`,
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -142,7 +142,7 @@ class ActionChunk:
                    gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         """From (m, width) poses in one of POSE_FORMATS; gripper (m,) or None (zeros)."""
         T = poses_from_array(poses, fmt)
-        return cls(T, np.zeros(len(T)) if gripper is None else gripper)
+        return cls(T, np.zeros(len(T)) if gripper is None else cast(np.ndarray, gripper))  # __post_init__ checks
 
     @classmethod
     def from_matrices(cls, T_world_tcp: npt.ArrayLike, gripper: npt.ArrayLike | None = None) -> "ActionChunk":
@@ -175,7 +175,7 @@ class ActionChunk:
         q = as_float64_array(q, "joint chunk")
         if q.ndim != 2 or q.shape[0] == 0:
             raise ChunkError(f"joint chunk has shape {q.shape}; expected (m, nq) with m >= 1")
-        return cls(kinematics.forward_kinematics_batch(q), np.zeros(len(q)) if gripper is None else gripper)
+        return cls(kinematics.forward_kinematics_batch(q), np.zeros(len(q)) if gripper is None else cast(np.ndarray, gripper))
 
     # -- exporters -------------------------------------------------------------------
     def to_array(self, fmt: str = "matrix") -> np.ndarray:
@@ -221,7 +221,7 @@ class ActionChunk:
 
     def with_poses(self, T_world_tcp: npt.ArrayLike) -> "ActionChunk":
         """Same gripper commands, new poses (validated)."""
-        return ActionChunk(T_world_tcp, self.gripper)
+        return ActionChunk(cast(np.ndarray, T_world_tcp), self.gripper)  # __post_init__ checks and converts
 
     def equals(self, other: "ActionChunk") -> bool:
         """Bit-for-bit equality of poses and gripper commands."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +23,7 @@ METADATA_FORMAT_VERSION = "1"
 class OnnxModel:
     """An onnxruntime session plus its decoded metadata (dict of JSON values)."""
 
-    session: object
+    session: Any  # onnxruntime.InferenceSession (untyped)
     metadata: dict
     path: str
     input_name: str

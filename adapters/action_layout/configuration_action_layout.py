@@ -48,12 +48,12 @@ class ActionLayoutConfig(EquitacConfig):
 
     action_space: Literal["tcp_pose", "joint_positions"] = "tcp_pose"
     pose_format: PoseFormat = "pos_axis_angle"
-    pose_start_index: int = Field(0, ge=0)
-    position_unit_m: float = Field(1.0, gt=0.0, allow_inf_nan=False)
-    joint_start_index: int = Field(0, ge=0)
-    n_joints: int = Field(6, ge=1)
-    gripper_index: int | None = Field(6, ge=0)
-    action_dim: int | None = Field(None, ge=1)
+    pose_start_index: int = Field(default=0, ge=0)
+    position_unit_m: float = Field(default=1.0, gt=0.0, allow_inf_nan=False)
+    joint_start_index: int = Field(default=0, ge=0)
+    n_joints: int = Field(default=6, ge=1)
+    gripper_index: int | None = Field(default=6, ge=0)
+    action_dim: int | None = Field(default=None, ge=1)
 
     @property
     def corrected_slice(self) -> slice:

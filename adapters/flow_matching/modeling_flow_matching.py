@@ -52,6 +52,11 @@ def _mlp(d_in: int, hidden: int, d_out: int, n_layers: int) -> nn.Sequential:
 class FlowMatchingPolicy(nn.Module):
     """The reference base policy (see module docstring). config: FlowMatchingConfig."""
 
+    # normalisation buffers (register_buffer in __init__), declared for type checkers
+    state_mean: torch.Tensor
+    action_mean: torch.Tensor
+    action_std: torch.Tensor
+
     def __init__(self, config: FlowMatchingConfig | None = None):
         super().__init__()
         self.config = config if config is not None else FlowMatchingConfig()

@@ -28,9 +28,9 @@ class OpenCVSensorConfig(SensorConfig):
     device: int | str = 0
     backend: Literal["any", "v4l2", "ffmpeg"] = "any"
     capture_wh_px: tuple[int, int] | None = None
-    capture_fps_hz: float | None = Field(None, gt=0.0)
-    fourcc: str | None = Field(None, min_length=4, max_length=4)
-    crop_border_fraction: float = Field(0.0, ge=0.0, lt=0.5)
+    capture_fps_hz: float | None = Field(default=None, gt=0.0)
+    fourcc: str | None = Field(default=None, min_length=4, max_length=4)
+    crop_border_fraction: float = Field(default=0.0, ge=0.0, lt=0.5)
     crop_px: tuple[int, int, int, int] | None = None
     output_hw_px: tuple[int, int] | None = None
 

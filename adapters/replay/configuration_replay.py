@@ -27,6 +27,6 @@ class ReplaySensorConfig(SensorConfig):
     path: str
     array_key: str = "imgs"
     array_color_order: Literal["bgr", "rgb"] = "bgr"
-    rate_hz: float = Field(30.0, gt=0.0)
+    rate_hz: float = Field(default=30.0, gt=0.0)
     loop: bool = True
     output_hw_px: tuple[int, int] | None = None

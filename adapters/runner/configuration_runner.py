@@ -26,15 +26,15 @@ class RunnerConfig(EquitacConfig):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    chunk_rate_hz: float = Field(5.0, gt=0.0)
-    sensor_rate_hz: float = Field(60.0, gt=0.0)
-    chunk_deadline_s: float | None = Field(None, gt=0.0)
-    correction_deadline_s: float | None = Field(None, gt=0.0)
-    step_period_s: float | None = Field(None, gt=0.0)
-    duration_s: float = Field(3.0, gt=0.0, le=7 * 24 * 3600.0)
-    sensor_timeout_s: float = Field(0.5, gt=0.0)
-    join_timeout_s: float = Field(2.0, gt=0.0, le=60.0)
-    watchdog_timeout_s: float = Field(2.0, gt=0.0, le=600.0)
+    chunk_rate_hz: float = Field(default=5.0, gt=0.0)
+    sensor_rate_hz: float = Field(default=60.0, gt=0.0)
+    chunk_deadline_s: float | None = Field(default=None, gt=0.0)
+    correction_deadline_s: float | None = Field(default=None, gt=0.0)
+    step_period_s: float | None = Field(default=None, gt=0.0)
+    duration_s: float = Field(default=3.0, gt=0.0, le=7 * 24 * 3600.0)
+    sensor_timeout_s: float = Field(default=0.5, gt=0.0)
+    join_timeout_s: float = Field(default=2.0, gt=0.0, le=60.0)
+    watchdog_timeout_s: float = Field(default=2.0, gt=0.0, le=600.0)
 
     @property
     def chunk_period_s(self) -> float:

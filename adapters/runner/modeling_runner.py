@@ -234,7 +234,7 @@ class TwoRateRunner:
         self.chunk_stats = DeadlineStats("base policy (chunks)")
         self.correction_stats = DeadlineStats("correction (frame capture -> corrected chunk sent)")
         self.compute_stats = DeadlineStats("of which correct() + sink (frame received -> sent)")
-        self.statuses = Counter()
+        self.statuses: Counter[str] = Counter()
         self.frames_without_chunk = 0
         dropped0 = getattr(self.sensor, "frames_dropped", 0)
         threads = [threading.Thread(target=self._policy_loop, name="equitac-policy", daemon=True),

@@ -32,9 +32,9 @@ class TaximSimSensorConfig(SensorConfig):
     calib: Literal["gelsight", "gelsight_mini"] = "gelsight"
     out_hw_px: tuple[int, int] = (240, 320)
     render_hw_px: tuple[int, int] | None = (240, 320)
-    rate_hz: float = Field(60.0, gt=0.0)
-    yaw_grid_rad: float = Field(math.radians(2.0), ge=0.0)
-    initial_yaw_rad: float = Field(0.0, allow_inf_nan=False)
+    rate_hz: float = Field(default=60.0, gt=0.0)
+    yaw_grid_rad: float = Field(default=math.radians(2.0), ge=0.0)
+    initial_yaw_rad: float = Field(default=0.0, allow_inf_nan=False)
     offset_mm: tuple[float, float] = (0.0, 0.0)
-    noise_std: float = Field(1.5, ge=0.0)
+    noise_std: float = Field(default=1.5, ge=0.0)
     seed: int = 0

@@ -19,7 +19,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable, cast
 
 import numpy as np
 
@@ -78,9 +78,10 @@ def _train_config(spec: VariantSpec, protocol: AngleProtocol, training_object: s
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
 
     s = protocol.schedule_for(spec.name)
-    return EstimatorTrainConfig(preset=spec.preset, architecture=protocol.architecture_for(spec.name),
-                                variant=spec.network, input_kind="rgb" if spec.input == "rgb" else "normals",
-                                augment=spec.augment, epochs=s.epochs, steps_per_epoch=s.steps_per_epoch,
+    # learned variants always set preset, network and augment (VariantSpec validates it)
+    return EstimatorTrainConfig(preset=cast(str, spec.preset), architecture=protocol.architecture_for(spec.name),
+                                variant=cast(Any, spec.network), input_kind="rgb" if spec.input == "rgb" else "normals",
+                                augment=cast(bool, spec.augment), epochs=s.epochs, steps_per_epoch=s.steps_per_epoch,
                                 batch_size=s.batch_size, seed=protocol.training_seed, threads=protocol.train_threads,
                                 training_object=training_object)
 
@@ -171,7 +172,7 @@ def run_variant(spec: VariantSpec, protocol: AngleProtocol, datas: dict[str, Obj
         del estimator
     return VariantResult(spec=spec, architecture=arch,
                          schedule=protocol.schedule_for(spec.name) if spec.kind == "learned" else None,
-                         n_test_frames=n_frames, latency_ms=latency, training=training,
+                         n_test_frames=n_frames, latency_ms=cast(Any, latency), training=training,
                          train_s_total=float(sum(r.train_s for r in training.values())), objects=objects)
 
 

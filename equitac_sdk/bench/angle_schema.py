@@ -24,7 +24,7 @@ from equitac_sdk.bench.angle_protocol import (FULL_PROTOCOL, QUICK_PROTOCOL, VAR
                                               TrainSchedule, VariantSpec)
 from equitac_sdk.training.estimator_config import EstimatorArchitecture
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION: Literal[1] = 1
 
 _STRICT = ConfigDict(frozen=True, extra="forbid")
 

@@ -24,7 +24,7 @@ def _paper_mean(paper: dict, objects, printed: float | None) -> float | None:
         return None
     if printed is not None and set(objects) == set(paper):
         return printed
-    return float(np.mean(cells))
+    return float(np.mean([float(c) for c in cells if c is not None]))
 
 
 def _row(variant: str, result: VariantResult, objects, paper: dict, paper_mean) -> TableRow:
@@ -41,7 +41,7 @@ def build_table_i(protocol: AngleProtocol, variants: dict[str, VariantResult]) -
     for name in protocol.table_i_variants:
         key = VARIANTS[name].paper_row
         paper = PAPER_TABLE_I_DEG.get(key, {}) if key else {}
-        rows.append(_row(name, variants[name], objects, paper, PAPER_TABLE_I_MEAN_DEG.get(key)))
+        rows.append(_row(name, variants[name], objects, paper, PAPER_TABLE_I_MEAN_DEG.get(key) if key else None))
     return AngleTable(name="table_i", title="Table I: mean angle error (deg), trained per object on one "
                       "orientation, tested on random orientations: sim (paper)",
                       objects=objects, column_labels=[OBJECT_LABELS[o] for o in objects], rows=rows)

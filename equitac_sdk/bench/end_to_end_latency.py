@@ -46,8 +46,9 @@ def time_corrector(corrector, frames, chunk, repeats) -> dict:
     """Latency of correct() over `repeats` calls cycling through frames, plus per-stage p50."""
     from equitac_sdk.tactile import TactileFrame
 
-    stages = {"reconstruct": [], "estimate": [], "correct": []}
-    totals, statuses = [], {}
+    stages: dict[str, list[float]] = {"reconstruct": [], "estimate": [], "correct": []}
+    totals: list[float] = []
+    statuses: dict[str, int] = {}
     bar = progress_bar(repeats + 5, "correct() latency", unit="call")
     for i in range(repeats + 5):
         bar.update(1)

@@ -120,7 +120,7 @@ def interleaved_latency(calls: dict, rounds: int, warmup: int = 3) -> dict:
     for fn, _ in calls.values():
         for _ in range(warmup):
             fn()
-    samples = {k: [] for k in calls}
+    samples: dict[str, list[float]] = {k: [] for k in calls}
     for r in range(rounds):
         for k, (fn, n) in calls.items():
             todo = n * (r + 1) // rounds - n * r // rounds

@@ -24,6 +24,7 @@ import math
 import resource
 import time
 from collections import Counter
+from typing import Any, cast
 
 import numpy as np
 
@@ -113,7 +114,7 @@ def run(args) -> int:
     demo = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"]
     h, w = manifest.frame_hw_px
     frames = [cv2.resize(f, (w, h), interpolation=cv2.INTER_AREA) if f.shape[:2] != (h, w) else f for f in demo]
-    background = corrector.reconstructor.background
+    background = cast(Any, corrector.reconstructor).background  # the ONNX reconstructor's no-contact frame
     background = cv2.resize(background, (w, h), interpolation=cv2.INTER_AREA)
     steps = 16
     base = ActionChunk(homogeneous(np.repeat(rot_z(0.3)[None], steps, 0),
@@ -121,7 +122,9 @@ def run(args) -> int:
                        np.zeros(steps))
     rng = np.random.default_rng(args.seed)
     rss = {"start_mib": rss_mib()}
-    lat, statuses, lat_by_status = [], Counter(), {}
+    lat: list[float] = []
+    statuses: Counter[str] = Counter()
+    lat_by_status: dict[str, list[float]] = {}
     max_jump, prev_alpha = 0.0, 0.0
     sizes = [(h * k // 8, w * k // 8) for k in range(2, 17)]  # same aspect, new cache entries
     warmup = min(1000, args.calls // 10)
@@ -153,7 +156,8 @@ def run(args) -> int:
     first, last = latency_stats_ms(lat[:tenth]), latency_stats_ms(lat[-tenth:])
 
     # the lock's cost, interleaved on the same contact frames (state reset between arms)
-    locked, unlocked = [], []
+    locked: list[float] = []
+    unlocked: list[float] = []
     for i in range(args.lock_repeats):
         img = frames[i % len(frames)]
         for arm in ((locked, corrector.correct), (unlocked, None)) if i % 2 == 0 else \
@@ -173,7 +177,7 @@ def run(args) -> int:
         with corrector.lock:
             pass
     acquire_us = (time.perf_counter() - t0) / n_acq * 1e6
-    lock = {"with_lock": latency_stats_ms(locked), "without_lock": latency_stats_ms(unlocked),
+    lock: dict[str, Any] = {"with_lock": latency_stats_ms(locked), "without_lock": latency_stats_ms(unlocked),
             "acquire_release_us": acquire_us}
 
     print_table(f"soak: {args.calls} correct() calls in {wall:.1f} s (simulated 60 Hz, 1 thread)",

@@ -18,6 +18,7 @@ plausible cap of the known ball, or the refined centre moved far from the coarse
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 from pathlib import Path
 
 import cv2
@@ -33,15 +34,15 @@ class CircleDetectionConfig(EquitacConfig):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    blur_sigma_px: float = Field(2.0, gt=0.0)
-    threshold_fraction: float = Field(0.3, gt=0.0, lt=1.0)
-    n_rays: int = Field(180, ge=12)
-    ransac_tolerance_px: float = Field(2.5, gt=0.0)
-    ransac_iterations: int = Field(200, ge=10)
-    refinements: int = Field(3, ge=1)
-    min_inlier_fraction: float = Field(0.5, gt=0.0, le=1.0)
-    max_rms_px: float = Field(2.0, gt=0.0)
-    min_contrast_levels: float = Field(15.0, gt=0.0)
+    blur_sigma_px: float = Field(default=2.0, gt=0.0)
+    threshold_fraction: float = Field(default=0.3, gt=0.0, lt=1.0)
+    n_rays: int = Field(default=180, ge=12)
+    ransac_tolerance_px: float = Field(default=2.5, gt=0.0)
+    ransac_iterations: int = Field(default=200, ge=10)
+    refinements: int = Field(default=3, ge=1)
+    min_inlier_fraction: float = Field(default=0.5, gt=0.0, le=1.0)
+    max_rms_px: float = Field(default=2.0, gt=0.0)
+    min_contrast_levels: float = Field(default=15.0, gt=0.0)
     seed: int = 0
 
 
@@ -77,13 +78,13 @@ def fit_circle_ransac(points_xy, tolerance_px: float, iterations: int, seed: int
     if len(p) < 3:
         return np.nan, np.nan, np.nan, np.zeros(len(p), bool), np.inf
     rng = np.random.default_rng(seed)
-    best = None
+    best: np.ndarray | None = None
     for _ in range(iterations):
         cx, cy, r = fit_circle_least_squares(p[rng.choice(len(p), 3, replace=False)])
         inl = np.abs(np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r) < tolerance_px
-        if best is None or inl.sum() > best.sum():
+        if best is None or inl.sum() > np.sum(best):
             best = inl
-    inl = best
+    inl = cast(np.ndarray, best)  # iterations >= 1
     for _ in range(5):
         if inl.sum() < 3:
             break

@@ -28,19 +28,19 @@ class CalibrationConfig(EquitacConfig):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     hidden_sizes: tuple[int, ...] = (32, 32, 32)
-    epochs: int = Field(60, ge=1)
-    batch_size: int = Field(4096, ge=16)
-    learning_rate: float = Field(3e-3, gt=0.0)
-    weight_decay: float = Field(0.0, ge=0.0)
+    epochs: int = Field(default=60, ge=1)
+    batch_size: int = Field(default=4096, ge=16)
+    learning_rate: float = Field(default=3e-3, gt=0.0)
+    weight_decay: float = Field(default=0.0, ge=0.0)
     loss: Literal["normal", "gradient"] = "normal"
-    holdout_every: int = Field(6, ge=0)
+    holdout_every: int = Field(default=6, ge=0)
     scales: tuple[int, ...] = (1, 2)
-    contact_samples_per_press: int = Field(10000, ge=10)
-    flat_samples_per_press: int = Field(3000, ge=0)
-    flat_margin: float = Field(1.5, ge=1.0)
+    contact_samples_per_press: int = Field(default=10000, ge=10)
+    flat_samples_per_press: int = Field(default=3000, ge=0)
+    flat_margin: float = Field(default=1.5, ge=1.0)
     use_labels: bool = True  # use a data pack's labelled circles (else detect them)
     seed: int = 0
-    threads: int = Field(1, ge=1)
+    threads: int = Field(default=1, ge=1)
 
     @field_validator("hidden_sizes")
     @classmethod

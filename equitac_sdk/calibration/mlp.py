@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,9 @@ def build_mlp(hidden_sizes, seed: int = 0):
     torch = _torch()
     nn = torch.nn
 
-    class GradientMLP(nn.Module):
+    module_base: Any = nn.Module  # torch is imported lazily, so the base class is a runtime value
+
+    class GradientMLP(module_base):
         def __init__(self):
             super().__init__()
             self.hidden_sizes = tuple(int(h) for h in hidden_sizes)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -150,7 +151,8 @@ def calibrate(press_set: PressSet, config: CalibrationConfig | None = None, *, c
     n = len(press_set)
     fits = []
     if cfg.use_labels and press_set.has_labels:
-        centres, radii, source = press_set.centres_xy_px.copy(), press_set.radii_px.copy(), "labels"
+        centres, radii, source = (cast(np.ndarray, press_set.centres_xy_px).copy(),
+                                  cast(np.ndarray, press_set.radii_px).copy(), "labels")  # has_labels
         say(f"using the labelled contact circles of {n} presses")
     else:
         say(f"detecting contact circles in {n} presses")

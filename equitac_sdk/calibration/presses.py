@@ -60,7 +60,8 @@ class PressSet:
 
     @property
     def hw_px(self) -> tuple[int, int]:
-        return tuple(self.background.shape[:2])
+        h, w = self.background.shape[:2]
+        return (h, w)
 
     @property
     def ball_radius_px(self) -> float:

@@ -86,7 +86,7 @@ def run(args) -> int:
             warnings.warn("no --canonical frames: the bundle has no unknown-object guard and will correct for any "
                           "object", UserWarning, stacklevel=1)
         manifest = BundleManifest(
-            name=obj, frame_hw_px=tuple(background.shape[:2]), reconstruct_hw_px=rec_hw,
+            name=obj, frame_hw_px=(background.shape[0], background.shape[1]), reconstruct_hw_px=rec_hw,
             corrector=CorrectorConfig(), object_signature=signature, sensor=sensor,
             training={"object": obj, "estimator": Path(args.estimator).name,
                       "estimator_training": {k: estimator.metadata.get(k) for k in ("preset", "variant", "seed")

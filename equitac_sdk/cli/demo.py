@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -69,6 +70,7 @@ def run(args) -> int:
     from equitac_sdk.bench.report import print_table, write_json
     from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
     from equitac_sdk.correction.joint_space import correct_joint_chunk
+    from equitac_sdk.errors import IKError
     from equitac_sdk.geometry.se3 import rot_z, yaw_of
     from equitac_sdk.kinematics import RobotKinematics
     from equitac_sdk.tactile import TactileFrame
@@ -82,7 +84,9 @@ def run(args) -> int:
     print(f"equitac demo: bundle {folder.name} ({corrector.provenance.training.get('object', '?')}, "
           f"preset {corrector.provenance.training.get('preset', '?')}), {len(frames)} frames: {source}; "
           f"{args.steps}-step UR5 chunk at {args.control_hz:g} Hz, correct() at {args.sensor_hz:g} Hz")
-    rows, records, last = [], [], None
+    rows: list = []
+    records: list = []
+    last: Any = None  # (frame, in-hand yaw, result, executed poses) of the last frame
     R_base_end = chunk.T_world_tcp[-1, :3, :3]
     for frame_rgb, theta in zip(frames, yaws):
         corrector.reset()
@@ -114,8 +118,13 @@ def run(args) -> int:
     w_c = np.abs([r["object_world_yaw_with_deg"] for r in records])
     print(f"\nmean |alpha_t error| {np.nanmean(errs):.2f} deg; mean |object yaw error| at chunk end: "
           f"{w_o.mean():.2f} deg without, {w_c.mean():.2f} deg with correction")
-    jr = correct_joint_chunk(corrector, kin, chunk.to_joint_positions(kin, q0)[0], TactileFrame(last[0], clock()), q0)
-    print(f"joint-space path (FK -> correct -> IK) on the last frame: {jr.message}")
+    try:
+        jr = correct_joint_chunk(corrector, kin, chunk.to_joint_positions(kin, q0)[0], TactileFrame(last[0], clock()),
+                                 q0)
+        joint_line = jr.message
+    except IKError as exc:  # the joint-space safety rules refused the corrected chunk: shown, not a crash
+        joint_line = f"refused: {exc}"
+    print(f"joint-space path (FK -> correct -> IK) on the last frame: {joint_line}")
     write_json(args.json, {"frames": records, "mean_abs_error_deg": float(np.nanmean(errs))})
     if args.png:
         try:

@@ -14,6 +14,7 @@ import sys
 import time
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any
 
 RUNTIME_DISTRIBUTIONS = ("numpy", "opencv-python-headless", "pydantic", "pin", "onnxruntime")
 
@@ -34,7 +35,7 @@ def _dist_version(name: str) -> str:
         return "not installed"
 
 
-def check_bundle(folder: str | None) -> tuple[bool, str, object | None]:
+def check_bundle(folder: str | None) -> tuple[bool, str, Any]:
     """(ok, one line, corrector or None): load the bundle, correct one stored frame, time it."""
     import numpy as np
 

@@ -13,7 +13,7 @@ EXTRAS: dict[str, tuple[tuple[str, ...], str]] = {
     "train": (("torch", "escnn", "onnx", "lie_learn", "pymanopt"),
               "pip install 'equitac-sdk[train]' && pip install --no-deps escnn==1.0.11 "
               "(or tools/setup_train_env.sh; docs/install_training.md)"),
-    "sim": (("taxim", "jax", "jaxlib"), "pip install 'equitac-sdk[sim]'"),
+    "sim": (("taxim", "jax", "jaxlib", "mujoco", "gymnasium"), "pip install 'equitac-sdk[sim]'"),
     "dev": (("matplotlib", "pytest", "hypothesis"), "pip install 'equitac-sdk[dev]'"),
     "lerobot": (("lerobot",), "pip install 'lerobot[diffusion]==0.6.1' (Python >= 3.12; `make test-lerobot`)"),
 }

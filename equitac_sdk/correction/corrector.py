@@ -260,7 +260,7 @@ class TactileCorrector:
                              "(see ActionChunk.from_array for the supported formats)")
         now = float(self._clock())
         if tactile_frame is None:
-            image = stamp = None
+            image, stamp = None, now  # stamp unused: a missing frame is refused before its age is read
         elif isinstance(tactile_frame, TactileFrame):
             image, stamp = tactile_frame.image, tactile_frame.timestamp_s
         else:

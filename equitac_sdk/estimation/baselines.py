@@ -81,10 +81,11 @@ def _centre_on_contact(normals_sq: np.ndarray) -> np.ndarray:
         return normals_sq
     rows, cols = np.mgrid[0:s, 0:s]
     shift = ((s - 1) / 2.0 - (wgt * cols).sum() / total, (s - 1) / 2.0 - (wgt * rows).sum() / total)
-    M = np.float32([[1, 0, shift[0]], [0, 1, shift[1]]])
+    M = np.array([[1, 0, shift[0]], [0, 1, shift[1]]], dtype=np.float32)
     fill = (0.0, 0.0, 1.0)
     return np.stack([cv2.warpAffine(normals_sq[..., i], M, (s, s), flags=cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_CONSTANT, borderValue=fill[i]) for i in range(3)], -1)
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=(fill[i], 0.0, 0.0, 0.0))
+                     for i in range(3)], -1)
 
 
 class RegistrationYawEstimator:

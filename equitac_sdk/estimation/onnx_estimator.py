@@ -34,7 +34,7 @@ def decode_estimate(vector) -> YawEstimate:
     """(2,) raw double-angle vector -> YawEstimate (alpha_t in rad, confidence = min(norm, 1))."""
     v = np.asarray(vector, dtype=np.float64).reshape(2)
     return YawEstimate(double_angle=v, alpha_t_rad=float(decode_double_angle(v)),
-                       confidence=float(min(np.linalg.norm(v), 1.0)))
+                       confidence=min(float(np.linalg.norm(v)), 1.0))
 
 
 class OnnxYawEstimator:

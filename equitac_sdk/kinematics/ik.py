@@ -61,9 +61,9 @@ def check_ik_settings(position_tol_m, rotation_tol_rad, max_iterations, damping,
     """Raise ConfigError unless the IK settings are usable (all finite, positive)."""
     for name, value in (("position_tol_m", position_tol_m), ("rotation_tol_rad", rotation_tol_rad),
                         ("max_step_rad", max_step_rad)):
-        if not (isinstance(value, Real) and not isinstance(value, bool) and np.isfinite(value) and value > 0):
+        if not (isinstance(value, Real) and not isinstance(value, bool) and np.isfinite(float(value)) and float(value) > 0):
             raise ConfigError(f"{name} = {value!r}; expected a finite number > 0")
-    if not (isinstance(damping, Real) and not isinstance(damping, bool) and np.isfinite(damping) and damping >= 0):
+    if not (isinstance(damping, Real) and not isinstance(damping, bool) and np.isfinite(float(damping)) and float(damping) >= 0):
         raise ConfigError(f"damping = {damping!r}; expected a finite number >= 0")
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ConfigError(f"max_iterations = {max_iterations!r}; expected an integer >= 1")

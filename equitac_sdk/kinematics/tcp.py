@@ -81,8 +81,8 @@ class TcpConfig(EquitacConfig):
         rpy = pin.rpy.matrixToRpy(T[:3, :3])
         return cls(
             parent_frame=parent_frame,
-            translation_m=tuple(float(v) for v in T[:3, 3]),
-            rpy_rad=tuple(float(v) for v in rpy),
+            translation_m=(float(T[0, 3]), float(T[1, 3]), float(T[2, 3])),
+            rpy_rad=(float(rpy[0]), float(rpy[1]), float(rpy[2])),
         )
 
     @property

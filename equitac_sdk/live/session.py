@@ -14,6 +14,7 @@ import time
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -59,12 +60,12 @@ class VideoSink:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.fps_hz = float(fps_hz)
-        self._writer = None
+        self._writer: Any = None  # cv2.VideoWriter once the first panel fixes the size
         self.count = 0
 
     def write(self, panel_rgb) -> None:
         if self._writer is None:
-            fourcc = cv2.VideoWriter_fourcc(*("MJPG" if self.path.suffix.lower() == ".avi" else "mp4v"))
+            fourcc = cv2.VideoWriter.fourcc(*("MJPG" if self.path.suffix.lower() == ".avi" else "mp4v"))
             h, w = panel_rgb.shape[:2]
             self._writer = cv2.VideoWriter(str(self.path), fourcc, self.fps_hz, (w, h))
             if not self._writer.isOpened():

@@ -14,6 +14,8 @@ Sizes are in mm so the same rule holds at every output resolution.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import cv2
 import numpy as np
 from pydantic import ConfigDict, Field
@@ -25,10 +27,10 @@ class ContactMaskConfig(EquitacConfig):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    threshold_rgb_levels: float = Field(20.0, gt=0.0, le=441.0)
-    blur_sigma_mm: float = Field(0.06, ge=0.0, le=2.0)
-    erosion_mm: float = Field(0.1, ge=0.0, le=5.0)
-    min_area_mm2: float = Field(0.3, ge=0.0)
+    threshold_rgb_levels: float = Field(default=20.0, gt=0.0, le=441.0)
+    blur_sigma_mm: float = Field(default=0.06, ge=0.0, le=2.0)
+    erosion_mm: float = Field(default=0.1, ge=0.0, le=5.0)
+    min_area_mm2: float = Field(default=0.3, ge=0.0)
     flatten_outside: bool = True  # normals outside the mask set to (0, 0, 1)
 
 
@@ -40,18 +42,18 @@ def difference_magnitude(diff_chw: np.ndarray) -> np.ndarray:
 
 def contact_mask(magnitude: np.ndarray, config: ContactMaskConfig, mm_per_px: float) -> np.ndarray:
     """(H, W) float32 difference magnitude -> (H, W) bool contact mask (the input is not modified)."""
-    m = np.asarray(magnitude, dtype=np.float32)
+    m: np.ndarray = np.asarray(magnitude, dtype=np.float32)
     sigma_px = config.blur_sigma_mm / mm_per_px
     if sigma_px >= 0.3:
         m = cv2.GaussianBlur(m, (0, 0), sigma_px)
-    mask = (m > config.threshold_rgb_levels).astype(np.uint8)
+    mask: np.ndarray = (m > config.threshold_rgb_levels).astype(np.uint8)
     mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     min_area_px = config.min_area_mm2 / (mm_per_px * mm_per_px)
     mask[:] = 0
-    kept = [c for c in contours if cv2.contourArea(c) >= min_area_px]
+    kept: list[Any] = [c for c in contours if cv2.contourArea(c) >= min_area_px]
     if kept:
-        cv2.drawContours(mask, kept, -1, 1, thickness=cv2.FILLED)
+        cv2.drawContours(mask, kept, -1, (1, 0, 0, 0), thickness=cv2.FILLED)  # colour 1 (OpenCV Scalar)
     r = int(round(config.erosion_mm / mm_per_px))
     if r > 0:
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))

@@ -115,7 +115,7 @@ class OnnxNormalReconstructor:
         self._model = load_onnx_model(model_path, MODEL_KIND, REQUIRED_KEYS, intra_op_threads=intra_op_threads)
         meta = self._model.metadata
         _validate_metadata(meta, self._model.path)
-        self._input_hw = tuple(int(v) for v in meta["input_hw_px"])
+        self._input_hw = (int(meta["input_hw_px"][0]), int(meta["input_hw_px"][1]))
         self._mm_per_px = float(meta["mm_per_px"])
         self._features = meta["features"]
         self._check_graph()

@@ -57,7 +57,7 @@ class SensorModel(EquitacConfig):
     colour_order: Literal["RGB", "BGR"] = "RGB"
 
     @classmethod
-    def gelsight_mini(cls, colour_order: str = "BGR") -> "SensorModel":
+    def gelsight_mini(cls, colour_order: Literal["RGB", "BGR"] = "BGR") -> "SensorModel":
         """GelSight Mini at its native 3280x2464 stream -> the usual 240x320 frame, 0.0634 mm/px.
 
         gs_sdk crops 1/7 of each border and resizes to 320x240; that crop
@@ -72,12 +72,12 @@ class SensorModel(EquitacConfig):
                    output_hw_px=(240, 320), mm_per_px=0.0634, colour_order=colour_order)
 
     @classmethod
-    def gelsight_mini_processed(cls, colour_order: str = "BGR") -> "SensorModel":
+    def gelsight_mini_processed(cls, colour_order: Literal["RGB", "BGR"] = "BGR") -> "SensorModel":
         """GelSight Mini frames already processed to 240x320 (gs_sdk's camera stream, recordings), 0.0634 mm/px."""
         return cls(name="GelSight Mini", resolution_hw_px=(240, 320), mm_per_px=0.0634, colour_order=colour_order)
 
     @classmethod
-    def digit(cls, colour_order: str = "BGR") -> "SensorModel":
+    def digit(cls, colour_order: Literal["RGB", "BGR"] = "BGR") -> "SensorModel":
         """DIGIT: QVGA 240x320 frames as delivered, no crop.
 
         mm_per_px 0.0595 is nominal (the 19.05 mm wide sensing field over 320 px);
@@ -111,9 +111,9 @@ class SensorModel(EquitacConfig):
     def frame_hw_px(self) -> tuple[int, int]:
         """(H, W) of the frame after cropping and resizing: the size the reconstructor sees."""
         if self.output_hw_px is not None:
-            return tuple(self.output_hw_px)
+            return (self.output_hw_px[0], self.output_hw_px[1])
         if self.crop is None:
-            return tuple(self.resolution_hw_px)
+            return (self.resolution_hw_px[0], self.resolution_hw_px[1])
         return (self.crop.height_px, self.crop.width_px)
 
     def to_rgb(self, camera_image: np.ndarray) -> np.ndarray:

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import ClassVar, Literal, Union
+from typing import ClassVar, Literal, Union, cast
 
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationError, model_validator
@@ -65,7 +65,7 @@ class ObjectSpec(EquitacConfig):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     kind: ClassVar[str] = "object"
-    press_depth_mm: float = Field(0.6, gt=0.0)
+    press_depth_mm: float = Field(default=0.6, gt=0.0)
 
     def __init__(self, **data):
         try:
@@ -162,13 +162,13 @@ class BrushSpec(ObjectSpec):
     """
 
     kind: ClassVar[str] = "brush"
-    handle_diameter_mm: float = Field(4.0, gt=0.0)
-    ferrule_diameter_mm: float = Field(4.4, gt=0.0)
-    ferrule_width_mm: float = Field(3.0, gt=0.0)
-    ferrule_step_mm: float = Field(0.4, gt=0.0)
-    length_mm: float = Field(12.0, gt=0.0)
-    end_round_mm: float = Field(2.0, gt=0.0)
-    press_depth_mm: float = Field(0.6, gt=0.0)
+    handle_diameter_mm: float = Field(default=4.0, gt=0.0)
+    ferrule_diameter_mm: float = Field(default=4.4, gt=0.0)
+    ferrule_width_mm: float = Field(default=3.0, gt=0.0)
+    ferrule_step_mm: float = Field(default=0.4, gt=0.0)
+    length_mm: float = Field(default=12.0, gt=0.0)
+    end_round_mm: float = Field(default=2.0, gt=0.0)
+    press_depth_mm: float = Field(default=0.6, gt=0.0)
 
     @model_validator(mode="after")
     def _check_brush(self):
@@ -232,16 +232,16 @@ class CoinSpec(ObjectSpec):
     """
 
     kind: ClassVar[str] = "coin"
-    diameter_mm: float = Field(11.0, gt=0.0)
-    thickness_mm: float = Field(1.5, gt=0.0)
-    edge_width_mm: float = Field(0.5, gt=0.0)
-    rim_width_mm: float = Field(0.5, gt=0.0)
-    rim_height_mm: float = Field(0.1, ge=0.0)
-    relief_height_mm: float = Field(0.15, gt=0.0)
-    relief_stroke_width_mm: float = Field(0.7, gt=0.0)
-    relief_flank_mm: float = Field(0.2, gt=0.0)
+    diameter_mm: float = Field(default=11.0, gt=0.0)
+    thickness_mm: float = Field(default=1.5, gt=0.0)
+    edge_width_mm: float = Field(default=0.5, gt=0.0)
+    rim_width_mm: float = Field(default=0.5, gt=0.0)
+    rim_height_mm: float = Field(default=0.1, ge=0.0)
+    relief_height_mm: float = Field(default=0.15, gt=0.0)
+    relief_stroke_width_mm: float = Field(default=0.7, gt=0.0)
+    relief_flank_mm: float = Field(default=0.2, gt=0.0)
     relief_strokes_mm: tuple[tuple[float, float, float, float], ...] = COIN_GLYPH_MM
-    press_depth_mm: float = Field(0.6, gt=0.0)
+    press_depth_mm: float = Field(default=0.6, gt=0.0)
 
     @model_validator(mode="after")
     def _check_coin(self):
@@ -303,23 +303,23 @@ class KeySpec(ObjectSpec):
     """
 
     kind: ClassVar[str] = "key"
-    thickness_mm: float = Field(2.0, gt=0.0)
-    edge_width_mm: float = Field(0.4, gt=0.0)
-    bow_diameter_mm: float = Field(5.0, gt=0.0)
-    bow_hole_diameter_mm: float = Field(1.6, ge=0.0)
+    thickness_mm: float = Field(default=2.0, gt=0.0)
+    edge_width_mm: float = Field(default=0.4, gt=0.0)
+    bow_diameter_mm: float = Field(default=5.0, gt=0.0)
+    bow_hole_diameter_mm: float = Field(default=1.6, ge=0.0)
     bow_center_x_mm: float = -3.5
     blade_start_x_mm: float = -1.5
     blade_end_x_mm: float = 5.6
-    blade_width_mm: float = Field(2.6, gt=0.0)
-    tip_chamfer_mm: float = Field(1.0, ge=0.0)
+    blade_width_mm: float = Field(default=2.6, gt=0.0)
+    tip_chamfer_mm: float = Field(default=1.0, ge=0.0)
     bitting_depths_mm: tuple[float, ...] = (0.5, 0.9, 0.3, 0.8, 0.6)
     bitting_start_x_mm: float = 0.4
-    bitting_pitch_mm: float = Field(1.0, gt=0.0)
-    bitting_cut_angle_rad: float = Field(0.5 * math.pi, gt=0.0, lt=math.pi)
-    groove_depth_mm: float = Field(0.3, ge=0.0)
-    groove_width_mm: float = Field(0.5, gt=0.0)
+    bitting_pitch_mm: float = Field(default=1.0, gt=0.0)
+    bitting_cut_angle_rad: float = Field(default=0.5 * math.pi, gt=0.0, lt=math.pi)
+    groove_depth_mm: float = Field(default=0.3, ge=0.0)
+    groove_width_mm: float = Field(default=0.5, gt=0.0)
     groove_y_mm: float = 0.45
-    press_depth_mm: float = Field(0.8, gt=0.0)
+    press_depth_mm: float = Field(default=0.8, gt=0.0)
 
     @model_validator(mode="after")
     def _check_key(self):
@@ -409,19 +409,19 @@ class ScrewSpec(ObjectSpec):
     """
 
     kind: ClassVar[str] = "screw"
-    major_diameter_mm: float = Field(3.0, gt=0.0)
-    pitch_mm: float = Field(0.5, gt=0.0)
-    thread_angle_rad: float = Field(math.radians(60.0), gt=0.0, lt=math.pi)
-    crest_truncation: float = Field(0.125, ge=0.0, lt=1.0)
-    root_truncation: float = Field(0.25, ge=0.0, lt=1.0)
+    major_diameter_mm: float = Field(default=3.0, gt=0.0)
+    pitch_mm: float = Field(default=0.5, gt=0.0)
+    thread_angle_rad: float = Field(default=math.radians(60.0), gt=0.0, lt=math.pi)
+    crest_truncation: float = Field(default=0.125, ge=0.0, lt=1.0)
+    root_truncation: float = Field(default=0.25, ge=0.0, lt=1.0)
     handedness: Literal["right", "left"] = "right"
-    threaded_length_mm: float = Field(7.5, gt=0.0)
-    tip_length_mm: float = Field(1.5, ge=0.0)
-    tip_diameter_mm: float = Field(1.2, gt=0.0)
-    head_diameter_mm: float = Field(3.3, gt=0.0)
-    head_length_mm: float = Field(2.0, gt=0.0)
-    head_chamfer_mm: float = Field(0.3, ge=0.0)
-    press_depth_mm: float = Field(0.5, gt=0.0)
+    threaded_length_mm: float = Field(default=7.5, gt=0.0)
+    tip_length_mm: float = Field(default=1.5, ge=0.0)
+    tip_diameter_mm: float = Field(default=1.2, gt=0.0)
+    head_diameter_mm: float = Field(default=3.3, gt=0.0)
+    head_length_mm: float = Field(default=2.0, gt=0.0)
+    head_chamfer_mm: float = Field(default=0.3, ge=0.0)
+    press_depth_mm: float = Field(default=0.5, gt=0.0)
 
     @model_validator(mode="after")
     def _check_screw(self):
@@ -537,7 +537,7 @@ def get_object(name_or_spec) -> ObjectSpec:
                       "or an ObjectSpec")
 
 
-_KINDS = {cls.kind: cls for cls in (BrushSpec, CoinSpec, KeySpec, ScrewSpec)}
+_KINDS: dict[str, type[ObjectSpec]] = {cls.kind: cls for cls in (BrushSpec, CoinSpec, KeySpec, ScrewSpec)}
 
 
 def object_from_json(text: str) -> ObjectSpec:
@@ -613,17 +613,17 @@ class StemSpec(ObjectSpec):
     """
 
     kind: ClassVar[str] = "stem"
-    stem_diameter_mm: float = Field(3.4, gt=0.0)
-    length_mm: float = Field(11.5, gt=0.0)
-    end_round_mm: float = Field(1.5, gt=0.0)
+    stem_diameter_mm: float = Field(default=3.4, gt=0.0)
+    length_mm: float = Field(default=11.5, gt=0.0)
+    end_round_mm: float = Field(default=1.5, gt=0.0)
     node_x_mm: float = 2.2
-    node_diameter_mm: float = Field(4.0, gt=0.0)
-    node_width_mm: float = Field(1.4, gt=0.0)
+    node_diameter_mm: float = Field(default=4.0, gt=0.0)
+    node_width_mm: float = Field(default=1.4, gt=0.0)
     thorn_x_mm: float = -2.6
     thorn_y_mm: float = 0.6
-    thorn_radius_mm: float = Field(0.7, gt=0.0)
-    thorn_height_mm: float = Field(0.35, gt=0.0)
-    press_depth_mm: float = Field(0.7, gt=0.0)
+    thorn_radius_mm: float = Field(default=0.7, gt=0.0)
+    thorn_height_mm: float = Field(default=0.35, gt=0.0)
+    press_depth_mm: float = Field(default=0.7, gt=0.0)
 
     @model_validator(mode="after")
     def _check_stem(self):
@@ -680,12 +680,12 @@ class StrawSpec(ObjectSpec):
 
     kind: ClassVar[str] = "straw"
     texture: Literal["ribbed", "fluted"] = "ribbed"
-    diameter_mm: float = Field(5.0, gt=0.0)
-    length_mm: float = Field(11.0, gt=0.0)
-    end_round_mm: float = Field(1.5, gt=0.0)
-    texture_pitch_mm: float = Field(1.1, gt=0.0)
-    texture_depth_mm: float = Field(0.15, gt=0.0)
-    press_depth_mm: float = Field(0.7, gt=0.0)
+    diameter_mm: float = Field(default=5.0, gt=0.0)
+    length_mm: float = Field(default=11.0, gt=0.0)
+    end_round_mm: float = Field(default=1.5, gt=0.0)
+    texture_pitch_mm: float = Field(default=1.1, gt=0.0)
+    texture_depth_mm: float = Field(default=0.15, gt=0.0)
+    press_depth_mm: float = Field(default=0.7, gt=0.0)
 
     @model_validator(mode="after")
     def _check_straw(self):
@@ -728,16 +728,16 @@ class TeacupHandleSpec(ObjectSpec):
     """
 
     kind: ClassVar[str] = "teacup_handle"
-    thickness_mm: float = Field(2.0, gt=0.0)
-    edge_width_mm: float = Field(0.5, gt=0.0)
-    half_length_mm: float = Field(5.0, gt=0.0)
-    width_mm: float = Field(4.4, gt=0.0)
+    thickness_mm: float = Field(default=2.0, gt=0.0)
+    edge_width_mm: float = Field(default=0.5, gt=0.0)
+    half_length_mm: float = Field(default=5.0, gt=0.0)
+    width_mm: float = Field(default=4.4, gt=0.0)
     thumb_x_mm: float = -2.8
-    thumb_radius_mm: float = Field(1.1, gt=0.0)
+    thumb_radius_mm: float = Field(default=1.1, gt=0.0)
     ridge_x_mm: tuple[float, ...] = (0.9, 2.6)
-    ridge_height_mm: float = Field(0.2, gt=0.0)
-    ridge_width_mm: float = Field(0.6, gt=0.0)
-    press_depth_mm: float = Field(0.7, gt=0.0)
+    ridge_height_mm: float = Field(default=0.2, gt=0.0)
+    ridge_width_mm: float = Field(default=0.6, gt=0.0)
+    press_depth_mm: float = Field(default=0.7, gt=0.0)
 
     @model_validator(mode="after")
     def _check_handle(self):

@@ -223,7 +223,7 @@ class TaximRenderer:
 
     # -- frames -------------------------------------------------------------------------------
     def _to_uint8(self, img01: np.ndarray, noise_std: float, rng) -> np.ndarray:
-        img = np.asarray(img01, dtype=np.float32)
+        img: np.ndarray = np.asarray(img01, dtype=np.float32)
         if img.shape[:2] != self.out_hw_px:
             img = cv2.resize(img, (self.out_hw_px[1], self.out_hw_px[0]), interpolation=cv2.INTER_AREA)
         img = img * np.float32(255.0)
@@ -312,7 +312,7 @@ class TaximRenderer:
         offset_mm (2,) sensor frame; press_depth_mm defaults to the spec's.
         Returns ((H, W, 3) uint8 RGB, NormalMap at out_hw_px).
         """
-        spec: ObjectSpec = get_object(spec)
+        spec = get_object(spec)
         p = spec.check_press_depth(spec.press_depth_mm if press_depth_mm is None else press_depth_mm)
         hm = sample_height_map(spec, self.render_grid, yaw_rad, offset_mm)
         return self.render_with_ground_truth(hm, p, noise_std=noise_std, rng=rng)

@@ -17,6 +17,8 @@ background colour.
 """
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from equitac_sdk.errors import FrameShapeError, InputError
@@ -119,7 +121,7 @@ def augment_batch(fields: np.ndarray, alpha_t_rad: np.ndarray, angles_rad: np.nd
         if input_kind == "normals":
             a = augment_normals(f[i], angles_rad[i], shifts_xy_px[i])
         else:
-            a = augment_rgb(f[i], angles_rad[i], shifts_xy_px[i], fill_rgb[i])
+            a = augment_rgb(f[i], angles_rad[i], shifts_xy_px[i], cast(np.ndarray, fill_rgb)[i])
         out[i] = a.transpose(2, 0, 1)
     target = encode_double_angle(rotate_label(alpha_t_rad, angles_rad)).astype(np.float32)
     return out, target

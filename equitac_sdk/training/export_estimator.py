@@ -17,6 +17,7 @@ import datetime as _dt
 import io
 import warnings
 from pathlib import Path
+from typing import Any, cast
 
 import torch
 
@@ -66,12 +67,12 @@ def export_estimator_onnx(model: torch.nn.Module, path, config: EstimatorTrainCo
         raise ConfigError(f"model architecture {getattr(model, 'arch', None)} does not match the config's {arch}; "
                           "expected the config the model was trained with")
     model.eval()
-    plain = model.export()
+    plain = cast(Any, model).export()  # the escnn network's export to plain torch modules
     dummy = torch.zeros(1, 3, arch.input_px, arch.input_px, dtype=torch.float32)
     buf = io.BytesIO()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        torch.onnx.export(plain, (dummy,), buf, dynamo=False, input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
+        torch.onnx.export(plain, (dummy,), cast(Any, buf), dynamo=False, input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
                           dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, opset_version=OPSET)
     proto = onnx.load_from_string(buf.getvalue())
     for key, value in encode_metadata(YAW_ESTIMATOR_KIND, estimator_metadata(config, training_object)).items():

@@ -41,6 +41,8 @@ Deviations from the issue's sketch, agreed by documenting them here:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, cast
 
 import gymnasium as gym
 import mujoco
@@ -54,7 +56,7 @@ from equitac_sdk.sim.closed_loop import conditions as cond
 from equitac_sdk.sim.closed_loop.scene import ENV_DT_S, SUBSTEPS_PER_STEP, build_scene, site_pose
 from equitac_sdk.sim.closed_loop.tactile_cache import DEFAULT_STEP_DEG, load_or_build
 from equitac_sdk.sim.closed_loop.tasks import TASKS
-from equitac_sdk.sim.closed_loop.tasks.base import Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState
+from equitac_sdk.sim.closed_loop.tasks.base import Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState, Task
 
 TACTILE_HW_PX = (240, 320)
 #: The poke: a torque pulse on the hinge of this many times the hinge friction (N m),
@@ -111,7 +113,7 @@ class EquitacTaskEnv(gym.Env):
             raise ConfigError(f"task {task!r} is unknown; expected one of {sorted(TASKS)}")
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode {render_mode!r}; expected None or 'rgb_array'")
-        self.task = TASKS[task]()
+        self.task: Task = cast(Callable[[], Task], TASKS[task])()  # a concrete Task subclass
         self.condition = cond.condition_config(condition, **(condition_options or {}))
         self.render_mode = render_mode
         self.dt_s = ENV_DT_S
@@ -136,8 +138,8 @@ class EquitacTaskEnv(gym.Env):
         })
         self.action_space = spaces.Box(np.array([-1.5, -1.5, -0.5, -1, -1, -1, -1, 0.0]),
                                        np.array([1.5, 1.5, 1.5, 1, 1, 1, 1, 1.0]), dtype=np.float64)
-        self.layout = None
-        self._episode = None
+        self.layout: Any = None  # tasks.base.Layout after reset()
+        self._episode: Any = None  # tasks.base.Episode after reset()
 
     # -- episode --------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):

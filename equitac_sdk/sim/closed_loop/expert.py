@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,7 +70,7 @@ class ScriptedExpert:
         if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
             raise ConfigError(f"horizon is {horizon!r}; expected an int >= 1 (steps)")
         self.task_name, self.horizon, self.noise = task, horizon, noise
-        self._plan = None
+        self._plan: Any = None  # list of keyframes after reset()
 
     def reset(self, env, seed: int) -> None:
         """Plan for the episode env was just reset into (reads env.unwrapped's layout and start pose)."""
@@ -126,8 +127,12 @@ def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = D
     """
     obs, info = env.reset(seed=seed)
     expert.reset(env, seed)
-    rec = {k: [] for k in obs}
-    actions, chunks, chunk_steps, yaw, err = [], [], [], [info["in_hand_yaw_rad"]], []
+    rec: dict[str, list] = {k: [] for k in obs}
+    actions: list = []
+    chunks: list = []
+    chunk_steps: list = []
+    yaw: list = [info["in_hand_yaw_rad"]]
+    err: list = []
     chunk, k = None, 0
     done = False
     while not done:
@@ -176,7 +181,8 @@ def collect_demonstrations(task: str, n: int, seed: int = 0, condition: str = "n
 
     env = make_env(task, condition, **env_options) if env is None else env
     expert = make_expert(task, horizon)
-    episodes, failed, s = [], 0, int(seed)
+    episodes: list = []
+    failed, s = 0, int(seed)
     limit = 3 * n if max_attempts is None else int(max_attempts)
     while len(episodes) < n:
         if s - seed >= limit:

@@ -118,9 +118,10 @@ def _floats(text, n=3):
 def _add_arm(spec: mujoco.MjSpec, tcp: TcpConfig):
     """UR5 chain from the shipped URDF; returns the TCP body."""
     root = ET.fromstring(ur5_urdf_text())
-    by_child = {}
+    by_child: dict[str | None, list] = {}
     for j in root.findall("joint"):
-        by_child.setdefault(j.find("parent").get("link"), []).append(j)
+        parent_el = j.find("parent")
+        by_child.setdefault(None if parent_el is None else parent_el.get("link"), []).append(j)
     bodies = {"base_link": spec.worldbody}
     spec.worldbody.add_geom(name="ur5_base", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.06, 0.045, 0],
                             pos=[0, 0, 0.045], rgba=_DARK, contype=0, conaffinity=0, mass=4.0)

@@ -6,6 +6,6 @@ from equitac_sdk.sim.closed_loop.tasks.pour import PourTask
 from equitac_sdk.sim.closed_loop.tasks.straw import StrawTask
 
 #: task name -> Task class; names are the env ids' lower-case stems.
-TASKS = {"draw": DrawTask, "flower": FlowerTask, "straw": StrawTask, "pour": PourTask}
+TASKS: dict[str, type[Task]] = {"draw": DrawTask, "flower": FlowerTask, "straw": StrawTask, "pour": PourTask}
 
 __all__ = ["TASKS", "DrawTask", "FlowerTask", "PourTask", "StrawTask", "Task"]

@@ -108,7 +108,7 @@ class DrawTask(Task):
         kf.append(Keyframe(0.9, np.array([corners[0, 0], corners[0, 1], z_draw])))
         t = 0.9
         for a, b in zip(corners[:-1], corners[1:]):
-            t += np.linalg.norm(b - a) / SPEED_M_S
+            t += float(np.linalg.norm(b - a)) / SPEED_M_S
             kf.append(Keyframe(t, np.array([b[0], b[1], z_draw])))
         # a short overlap past the first corner closes the line, then lift
         kf.append(Keyframe(t + 0.15, np.array([corners[0, 0], corners[0, 1] + 0.01, z_draw])))
