@@ -49,7 +49,7 @@ def test_real_lerobot_policies_are_wrapped_drop_in(name, frames):
     contact, background = frames
     base, batch = EXAMPLE.build_policy(name)
     twin = copy.deepcopy(base)
-    current = {"image": contact}
+    current = {"image": background}  # nothing on the gel yet
     corrector = TactileCorrector.from_bundle()
     corrector.reconstructor.set_background(background)  # the sensor's own background
     policy = EquitacLeRobotPolicy(base, corrector,
@@ -60,7 +60,14 @@ def test_real_lerobot_policies_are_wrapped_drop_in(name, frames):
     twin.reset()
     n = base.config.n_action_steps
     with torch.no_grad():
-        for step in range(n + 1):  # a whole chunk, then a queue refill
+        for step in range(2):  # no contact and no correction so far: the base's actions bit for bit
+            torch.manual_seed(step)
+            a = policy.select_action(dict(batch))
+            torch.manual_seed(step)
+            assert torch.equal(a, twin.select_action(dict(batch)))
+            assert policy.last_reports[0].status == "no_contact"
+        current["image"] = contact
+        for step in range(2, n + 3):  # a whole chunk, then a queue refill
             torch.manual_seed(step)
             a = policy.select_action(dict(batch))
             torch.manual_seed(step)
@@ -72,13 +79,18 @@ def test_real_lerobot_policies_are_wrapped_drop_in(name, frames):
             R_a = se3.axis_angle_to_matrix(a[0, 3:6].double().numpy())
             R_b = se3.axis_angle_to_matrix(b[0, 3:6].double().numpy())
             np.testing.assert_allclose(R_a, R_b @ se3.rot_z(r.correction.alpha_rad), atol=2e-6)
+        assert abs(corrector.alpha_rad) > 1e-3
         current["image"] = background
-        for step in range(n + 1, n + 3):  # no contact: served from the queue, the base's bit for bit
+        for step in range(n + 3, n + 5):  # lifted off: the correction applied so far is kept (refusal contract)
             torch.manual_seed(step)
             a = policy.select_action(dict(batch))
             torch.manual_seed(step)
-            assert torch.equal(a, twin.select_action(dict(batch)))
-            assert policy.last_reports[0].status == "no_contact"
+            b = twin.select_action(dict(batch))
+            r = policy.last_reports[0]
+            assert r.status == "no_contact" and not r.applied
+            assert torch.equal(a[:, :3], b[:, :3]) and torch.equal(a[:, 6], b[:, 6])
+            assert abs(_rotation_turn_rad(a[0], b[0]) - r.correction.alpha_rad) < 2e-6
+            assert abs(r.correction.alpha_rad) > 1e-3
         torch.manual_seed(0)
         chunk = policy.predict_action_chunk(dict(batch))
         assert chunk.ndim == 3 and chunk.shape[0] == 1 and chunk.shape[2] == 7

@@ -13,4 +13,5 @@ rm -rf "$tree/equitac_sdk/assets"
 cp -r "$root/adapters" "$tree/equitac_sdk/adapters"
 find "$tree" -name __pycache__ -prune -exec rm -rf {} +
 cd "$tree"
-"$python" -m mypy --config-file "$root/pyproject.toml" --cache-dir "$root/.cache/mypy" -p equitac_sdk "$@"
+cp "$root/tools/typecheck_user_code.py" "$tree/user_code.py"
+"$python" -m mypy --config-file "$root/pyproject.toml" --cache-dir "$root/.cache/mypy" equitac_sdk user_code.py "$@"
