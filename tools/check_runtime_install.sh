@@ -6,6 +6,7 @@
 #   tools/check_runtime_install.sh [VENV]          default VENV: .venv-runtime
 #   PYTHON=/root/.pyenv/versions/3.13.0/bin/python tools/check_runtime_install.sh .venv-runtime-3.13
 #   RUNTIME_TESTS=0 ...                            install + demo only
+#   SDIST=dist/equitac_sdk-X.tar.gz ...            use this sdist instead of building one
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 python="${PYTHON:-python3}"
@@ -18,9 +19,12 @@ rm -rf "$venv"
 "$python" -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --upgrade pip >/dev/null 2>&1 || true
 
-# 1. The sdist: built by the development venv without isolation when it has `build`, else by an
-#    isolated build in a throw-away venv.
-if [ -x "$root/.venv/bin/python" ] && "$root/.venv/bin/python" -c "import build" 2>/dev/null; then
+# 1. The sdist: SDIST=path when given (CI builds it once for both Pythons), else built by the
+#    development venv without isolation when it has `build`, else by an isolated build.
+if [ -n "${SDIST:-}" ]; then
+  mkdir -p "$work/dist"
+  cp "$SDIST" "$work/dist/"
+elif [ -x "$root/.venv/bin/python" ] && "$root/.venv/bin/python" -c "import build" 2>/dev/null; then
   "$root/.venv/bin/python" -m build --sdist --no-isolation --outdir "$work/dist" "$root" >"$work/build.log" 2>&1 \
     || { cat "$work/build.log"; exit 1; }
 else
