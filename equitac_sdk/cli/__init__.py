@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 
 from equitac_sdk.cli.extras import add_unavailable_command, missing_extras_message, missing_module_message
-from equitac_sdk.errors import MissingDependencyError
+from equitac_sdk.errors import EquitacError, MissingDependencyError
 
 # name -> (module, one-line help)
 SUBCOMMANDS = {
@@ -94,6 +94,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(message, file=sys.stderr)
         return EXIT_MISSING_EXTRA
+    except EquitacError as exc:  # bad input or settings, a sensor or model file problem: one line, no traceback
+        print(f"equitac {_label(args)}: error: " + " ".join(str(exc).split()), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
