@@ -102,12 +102,12 @@ def _rotation_turn_rad(a, b) -> float:
     return math.atan2(R_rel[1, 0], R_rel[0, 0])
 
 
-def _wrapped(name, frames_by_element, background, postprocessor=None, postprocessor_for=None):
+def _wrapped(name, frames_by_element, background, postprocessor=None, postprocessor_for=None, **overrides):
     base, batch = EXAMPLE.build_policy(name)
     twin = copy.deepcopy(base)
     correctors = []
     for _ in frames_by_element:
-        c = TactileCorrector.from_bundle()
+        c = TactileCorrector.from_bundle(**overrides)
         c.reconstructor.set_background(background)
         correctors.append(c)
     # each robot's sensor shows frames_by_element[i] at call time (the test may swap it)
@@ -180,7 +180,8 @@ def test_lerobot_postprocessor_runs_before_the_correction(name, frames):
 @pytest.mark.parametrize("name", ["act", "diffusion"])
 def test_batch_of_two_robots_each_with_its_own_sensor(name, frames):
     contact, background = frames
-    policy, twin, batch, correctors = _wrapped(name, [contact, background], background)
+    # both frames are read at once and corrected one after the other: not a staleness test
+    policy, twin, batch, correctors = _wrapped(name, [contact, background], background, max_frame_age_s=2.0)
     batch2 = {k: torch.cat([v, v + 0.01]) for k, v in batch.items()}
     policy.reset()
     twin.reset()
