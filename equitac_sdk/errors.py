@@ -58,6 +58,10 @@ class BackgroundMissingError(EquitacError, ValueError):
     """A background (no-contact) frame is required but was not given."""
 
 
+class BackgroundMismatchError(EquitacError, ValueError):
+    """The no-contact frame in use does not look like the calibration sensor's (another sensor or lighting)."""
+
+
 class CalibrationError(EquitacError, ValueError):
     """Calibration data cannot be used (too few presses, failed fits, ...)."""
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from equitac_sdk.errors import BackgroundMissingError, ConfigError
+from equitac_sdk.errors import BackgroundMismatchError, BackgroundMissingError, ConfigError
 from equitac_sdk.guards.verdict import GuardVerdict
 from equitac_sdk.reconstruction.background import background_statistics
 from equitac_sdk.tactile import check_rgb_image
@@ -26,10 +26,6 @@ from equitac_sdk.tactile import check_rgb_image
 DEFAULT_MAX_MEAN_SHIFT_LEVELS = 12.0
 #: Contact on more than this fraction of the pad is refused as a background mismatch.
 DEFAULT_MAX_CONTACT_FRACTION = 0.6
-
-
-class BackgroundMismatchError(BackgroundMissingError):
-    """The no-contact frame in use does not look like the calibration sensor's."""
 
 
 class BackgroundMismatchWarning(UserWarning):
