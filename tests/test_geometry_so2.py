@@ -34,7 +34,12 @@ def test_decoding_range_is_exactly_minus_half_pi_to_half_pi_at_the_boundary():
 
 @given(st.floats(-math.pi / 2, math.pi / 2, exclude_max=True))
 def test_double_angle_round_trip_inside_the_range(a):
-    assert math.isclose(float(decode_double_angle(encode_double_angle(a))), a, abs_tol=1e-9)
+    # Equal as axial angles (mod pi): just below +pi/2 the code rounds onto the boundary, which
+    # decodes to -pi/2, the same axis (hypothesis found a = pi/2 - 2e-16).
+    decoded = float(decode_double_angle(encode_double_angle(a)))
+    assert abs(float(wrap_to_half_pi(decoded - a))) < 1e-9
+    if abs(a) < math.pi / 2 - 1e-6:
+        assert math.isclose(decoded, a, abs_tol=1e-9)
 
 
 @given(angles)
