@@ -17,11 +17,12 @@ from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, Non
 MIN_FRAME_PX = 16  # smaller frames cannot hold a contact the estimator could read
 
 
-def check_rgb_image(image, expected_hw=None, name="tactile frame"):
+def check_rgb_image(image, expected_hw=None, name="tactile frame", min_px: int = 1):
     """Validate an (H, W, 3) uint8 RGB image; return it as an ndarray (no copy).
 
     expected_hw: (H, W) in px the consumer was calibrated for, or None.
-    Frames smaller than MIN_FRAME_PX on a side are refused (FrameShapeError).
+    min_px: smallest side accepted; tactile frames entering the corrector use
+    MIN_FRAME_PX (FrameShapeError below it).
     """
     if not isinstance(image, np.ndarray):
         raise FrameDtypeError(f"{name} is a {type(image).__name__}; expected a numpy.ndarray (H, W, 3) uint8")
@@ -29,9 +30,9 @@ def check_rgb_image(image, expected_hw=None, name="tactile frame"):
         raise FrameShapeError(f"{name} has shape {image.shape}; expected (H, W, 3) RGB")
     if image.dtype != np.uint8:
         raise FrameDtypeError(f"{name} has dtype {image.dtype}; expected uint8 (0..255 RGB)")
-    if min(image.shape[:2]) < MIN_FRAME_PX:
+    if min(image.shape[:2]) < min_px:
         raise FrameShapeError(f"{name} is {image.shape[0]}x{image.shape[1]} px; expected at least "
-                              f"{MIN_FRAME_PX} px on each side (a tactile frame, e.g. 240x320)")
+                              f"{min_px} px on each side (a tactile frame, e.g. 240x320)")
     if expected_hw is not None and tuple(image.shape[:2]) != tuple(expected_hw):
         raise FrameShapeError(
             f"{name} is {image.shape[0]}x{image.shape[1]} px; expected "
@@ -52,7 +53,7 @@ class TactileFrame:
     timestamp_s: float = field(default_factory=time.monotonic)
 
     def __post_init__(self):
-        check_rgb_image(self.image)
+        check_rgb_image(self.image, min_px=MIN_FRAME_PX)
         if isinstance(self.timestamp_s, bool) or not isinstance(self.timestamp_s, (int, float, np.floating, np.integer)):
             raise InputError(f"timestamp_s is a {type(self.timestamp_s).__name__}; expected time.monotonic() seconds "
                              "(a number)")

@@ -39,7 +39,7 @@ from equitac_sdk.correction.protocols import NormalReconstructor, ResidualPolicy
 from equitac_sdk.correction.residual import ProportionalResidual, apply_yaw_in_tcp_frame, clamp_increment
 from equitac_sdk.errors import ChunkError, ConcurrencyError, ConfigError, InputError, NonFiniteError
 from equitac_sdk.geometry.so2 import wrap_to_half_pi
-from equitac_sdk.tactile import NormalMap, TactileFrame, check_rgb_image
+from equitac_sdk.tactile import MIN_FRAME_PX, NormalMap, TactileFrame, check_rgb_image
 
 
 class CorrectionStatus(str, enum.Enum):
@@ -264,7 +264,7 @@ class TactileCorrector:
         elif isinstance(tactile_frame, TactileFrame):
             image, stamp = tactile_frame.image, tactile_frame.timestamp_s
         else:
-            image, stamp = check_rgb_image(tactile_frame), now
+            image, stamp = check_rgb_image(tactile_frame, min_px=MIN_FRAME_PX), now
         cfg, state = self._config, self._state
         timings: dict = {}
 

@@ -42,7 +42,7 @@ from equitac_sdk.reconstruction.contact import ContactMaskConfig, contact_mask, 
 from equitac_sdk.reconstruction.sensor import check_sensor_matches_calibration
 from equitac_sdk.reconstruction.resolution import (check_same_aspect, mm_per_px_at, normalised_pixel_coordinates,
                                                    resize_image)
-from equitac_sdk.tactile import NormalMap, check_rgb_image
+from equitac_sdk.tactile import MIN_FRAME_PX, NormalMap, check_rgb_image
 
 MODEL_KIND = "normal_reconstructor"
 RECONSTRUCTOR_VERSION = 2
@@ -287,7 +287,7 @@ class OnnxNormalReconstructor:
         Raises FrameDtypeError / FrameShapeError for a wrong dtype, channel count
         or aspect, BackgroundMissingError without a background. The input is not modified.
         """
-        img = check_rgb_image(image)
+        img = check_rgb_image(image, min_px=MIN_FRAME_PX)
         check_same_aspect(img.shape[:2], self._input_hw, "tactile frame")
         hw = self._output_hw or (int(img.shape[0]), int(img.shape[1]))
         if self._fixed_hw is not None and hw != self._fixed_hw:
