@@ -5,10 +5,12 @@ Cartesian one: its chunk goes through forward kinematics to TCP poses, the
 corrector rotates them about TCP z, and damped least-squares IK brings them
 back, each step seeded from the previous one. Every IK solution is checked
 before anything is sent: it converged, lies within the joint limits,
-reproduces the corrected pose (FK of the solution), moves no joint by more
-than max_joint_step_rad from the previous configuration, and stays within
+reproduces the corrected pose (FK of the solution), stays within
 |alpha| + branch_margin_rad of the base chunk's own joints (a TCP-z rotation
-turns the wrist by about alpha; anything else is another IK branch).
+turns the wrist by about alpha; anything else is another IK branch), and
+moves from one step to the next as the base chunk does, within
+max_joint_step_rad (a branch flip between two steps is a jump of the joints
+that the base chunk does not make).
 
 When the new correction fails those checks, the correction already applied
 is held (the same contract as a refused frame, see TactileCorrector): the
@@ -39,8 +41,8 @@ class JointSpaceConfig(EquitacConfig):
 
     max_joint_step_rad: float = Field(
         default=0.5, gt=0.0, le=2 * np.pi,
-        description="Largest change of any joint between consecutive configurations (q_current -> step 0 -> "
-                    "step 1 ...), rad.")
+        description="Largest difference, for any joint, between the corrected chunk's step-to-step change and "
+                    "the base chunk's own (step k-1 -> k), rad: more is an IK branch jump.")
     branch_margin_rad: float = Field(
         default=0.2, gt=0.0, le=2 * np.pi,
         description="A corrected step may differ from the base step by at most |alpha| + this, per joint (rad).")
@@ -90,7 +92,8 @@ def solve_checked(kinematics, T_world_tcp, q_base, q_current, alpha_rad: float, 
     """
     q, ik = ActionChunk(T_world_tcp, np.zeros(len(T_world_tcp))).to_joint_positions(kinematics, q_current)
     T_reached = kinematics.forward_kinematics_batch(q)
-    prev = np.vstack([q_current[None], q[:-1]])
+    # step-to-step change beyond the base chunk's own change (step 0: bounded by the branch check below)
+    excess = np.vstack([np.zeros((1, q.shape[1])), np.diff(q, axis=0) - np.diff(q_base, axis=0)])
     failed, reasons = [], []
     for i, r in enumerate(ik):
         why = None
@@ -100,13 +103,13 @@ def solve_checked(kinematics, T_world_tcp, q_base, q_current, alpha_rad: float, 
             dp = float(np.linalg.norm(T_reached[i, :3, 3] - T_world_tcp[i, :3, 3]))
             dR = T_reached[i, :3, :3].T @ T_world_tcp[i, :3, :3]
             drot = float(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0)))
-            step = float(np.max(np.abs(q[i] - prev[i])))
+            step = float(np.max(np.abs(excess[i])))
             dev = float(np.max(np.abs(q[i] - q_base[i])))
             if dp > config.pose_tolerance_m or drot > config.rotation_tolerance_rad:
                 why = f"solution misses the corrected pose by {dp * 1e3:.3f} mm / {np.degrees(drot):.3f} deg"
             elif step > config.max_joint_step_rad:
-                why = (f"a joint moves {step:.3f} rad from the previous configuration > max_joint_step_rad "
-                       f"{config.max_joint_step_rad:.3f} (IK branch jump)")
+                why = (f"a joint moves {step:.3f} rad more than the base chunk does from step {i - 1} > "
+                       f"max_joint_step_rad {config.max_joint_step_rad:.3f} (IK branch jump)")
             elif dev > abs(alpha_rad) + config.branch_margin_rad:
                 why = (f"a joint differs {dev:.3f} rad from the base chunk > |alpha| + branch_margin_rad = "
                        f"{abs(alpha_rad) + config.branch_margin_rad:.3f} (another IK branch)")
