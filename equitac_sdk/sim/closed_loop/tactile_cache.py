@@ -21,6 +21,8 @@ hinge 0 (`canonical_frames`), not on `equitac_sdk.sim.canonical_set`
 
 CLI: python -m equitac_sdk.sim.closed_loop.tactile_cache build [--objects ...]
      python -m equitac_sdk.sim.closed_loop.tactile_cache measure --object stem [--json F]
+     python -m equitac_sdk.sim.closed_loop.tactile_cache canonical --object stem --out DIR [--n 5]
+       (PNG frames at hinge 0 + background.png, the input of `equitac train-estimator --frames DIR`)
 """
 from __future__ import annotations
 
@@ -220,6 +222,24 @@ def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, see
     return out
 
 
+def write_canonical_pngs(object_name, out_dir, n: int = 5, seed: int = 0, renderer=None) -> list[Path]:
+    """canonical_frames as <out_dir>/canonical_<i>.png plus background.png (BGR on disk, as cv2 writes)."""
+    import cv2
+
+    from equitac_sdk.training.canonical_frames import BACKGROUND_FILE
+
+    renderer = default_renderer() if renderer is None else renderer
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, f in enumerate(canonical_frames(object_name, n, seed=seed, renderer=renderer)):
+        paths.append(out / f"canonical_{i}.png")
+        cv2.imwrite(str(paths[-1]), np.ascontiguousarray(f[..., ::-1]))
+    paths.append(out / BACKGROUND_FILE)
+    cv2.imwrite(str(paths[-1]), np.ascontiguousarray(renderer.background()[..., ::-1]))
+    return paths
+
+
 def measure_quantisation(cache: TactileYawCache, n: int = 12, seed: int = 0, renderer=None) -> dict:
     """How far a cached frame is from the exact render at off-grid hinge angles.
 
@@ -267,7 +287,16 @@ def main(argv=None) -> int:
     m.add_argument("--half-range-deg", type=float, default=DEFAULT_HALF_RANGE_DEG)
     m.add_argument("--n", type=int, default=12)
     m.add_argument("--json", default=None)
+    c = sub.add_parser("canonical", help="write canonical frames (hinge 0) as PNG for equitac train-estimator")
+    c.add_argument("--object", default="stem")
+    c.add_argument("--out", required=True)
+    c.add_argument("--n", type=int, default=5)
+    c.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
+    if a.cmd == "canonical":
+        for path in write_canonical_pngs(a.object, a.out, n=a.n, seed=a.seed):
+            print(path)
+        return 0
     if a.cmd == "build":
         for name in a.objects:
             c = load_or_build(name, a.step_deg, a.half_range_deg)
