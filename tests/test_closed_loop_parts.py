@@ -50,7 +50,9 @@ def test_unknown_conditions_and_bad_ranges_are_config_errors():
     with pytest.raises(ConfigError):
         cond.condition_config("stormy")
     with pytest.raises(ConfigError):
-        cond.condition_config("pert", poke_duration_s=-1.0)
+        cond.condition_config("pert", poke_push_fraction=-1.0)
+    with pytest.raises(ConfigError):
+        cond.condition_config("pert", poke_strength=3.0)  # unknown field
 
 
 @given(st.floats(0.4, 0.6), st.floats(0.0, 0.2))

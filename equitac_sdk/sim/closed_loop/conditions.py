@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from equitac_sdk.errors import ConfigError
 
@@ -31,7 +31,13 @@ class ConditionConfig(BaseModel):
         default=(15.0, 40.0), description="var_init: |theta_0| uniform in this range, random sign, deg")
     poke_yaw_abs_range_deg: tuple[float, float] = Field(
         default=(15.0, 35.0), description="pert: the poke is sized to turn the object by |delta| in this range, deg")
-    poke_duration_s: float = Field(default=0.08, gt=0.0, description="pert: length of the torque pulse, s")
+    poke_torque_friction_multiple: float = Field(
+        default=2.0, gt=1.0, description="pert: the poke torque as a multiple of the hinge's dry friction")
+    poke_push_fraction: float = Field(
+        default=0.65, gt=0.0, le=1.0,
+        description="pert: the torque acts until the object has turned this fraction of |delta|, then it coasts "
+                    "(calibrated so that the realised turn matches |delta|, EquitacTaskEnv._poke_torque)")
+    poke_max_push_s: float = Field(default=0.3, gt=0.0, description="pert: longest push, s")
 
 
 def condition_config(name: str, **overrides) -> ConditionConfig:
@@ -40,7 +46,7 @@ def condition_config(name: str, **overrides) -> ConditionConfig:
         raise ConfigError(f"condition {name!r} is unknown; expected one of {CONDITION_NAMES}")
     try:
         return ConditionConfig(name=name, **overrides)
-    except Exception as exc:  # pydantic ValidationError -> typed error
+    except (ValidationError, TypeError) as exc:
         raise ConfigError(f"invalid condition options {overrides}: {exc}") from exc
 
 

@@ -57,14 +57,8 @@ from equitac_sdk.sim.closed_loop.tasks import TASKS
 from equitac_sdk.sim.closed_loop.tasks.base import Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState
 
 TACTILE_HW_PX = (240, 320)
-#: The poke: a torque pulse on the hinge of this many times the hinge friction (N m),
-#: pushed for 1 / this of the intended turn (at most POKE_MAX_S), then the object coasts
-#: (EquitacTaskEnv._poke_torque); at rest below POKE_REST_RAD_S the change is recorded.
-POKE_TORQUE_FRICTION_MULTIPLE = 2.0
-POKE_MAX_S = 0.3
+#: After the poke's push the object coasts; at rest (below this hinge speed) its turn is recorded.
 POKE_REST_RAD_S = 0.02
-#: Fraction of the intended turn pushed before the object coasts (calibrated, see _poke_torque).
-POKE_PUSH_FRACTION = 0.65
 #: Tool point samples per env step (every 4th substep), for path-based success tests.
 TOOL_SAMPLES_PER_STEP = 4
 
@@ -171,7 +165,6 @@ class EquitacTaskEnv(gym.Env):
         self._t = 0.0
         self._steps = 0
         self._episode = self.task.new_episode(self.layout)
-        self._done = False
         self.initial_yaw_rad = theta0
         return self._observation(), self._info(success=False, reason="", err=float("nan"), ik_ok=True)
 
@@ -216,8 +209,9 @@ class EquitacTaskEnv(gym.Env):
         object turns m times as far as it was pushed (push acceleration (m - 1) f / I,
         coasting deceleration f / I): without damping a push of |delta| / m would do.
         The hinge damping takes about a quarter of the coast (measured: 77 % of
-        |delta| with m = 2), so the push lasts POKE_PUSH_FRACTION |delta|; gravity
-        on the off-axis teacup changes it further. The recorded yaw change is the
+        |delta| with m = 2), so the push lasts until poke_push_fraction (0.65) |delta|;
+        gravity on the off-axis teacup changes it further. m, the fraction and the
+        longest push are ConditionConfig fields. The recorded yaw change is the
         measured one, once the object is at rest again.
         """
         p = self.poke
@@ -228,9 +222,10 @@ class EquitacTaskEnv(gym.Env):
             p["yaw_before_rad"], p["applied"] = yaw, True
         moved = yaw - p["yaw_before_rad"]
         d = p["intended_delta_rad"]
-        m = POKE_TORQUE_FRICTION_MULTIPLE
+        c = self.condition
+        m = c.poke_torque_friction_multiple
         if p["end_s"] is None:
-            if abs(moved) < POKE_PUSH_FRACTION * abs(d) and t_s - p["start_s"] < POKE_MAX_S:
+            if abs(moved) < c.poke_push_fraction * abs(d) and t_s - p["start_s"] < c.poke_max_push_s:
                 return math.copysign(m * self.task.hinge.frictionloss_nm, d)
             p["end_s"] = t_s
         if abs(float(self.data.qvel[self.scene.hinge_dof_adr])) < POKE_REST_RAD_S or t_s - p["end_s"] > 1.0:

@@ -14,7 +14,6 @@ import argparse
 import math
 from pathlib import Path
 
-import numpy as np
 
 from equitac_sdk.sim.closed_loop import make_env
 from equitac_sdk.sim.closed_loop.expert import make_expert

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from equitac_sdk.errors import InputError, ModelFileError, NonFiniteError
+from equitac_sdk.errors import InputError, NonFiniteError
 from equitac_sdk.sim.cache import default_cache_dir
 from equitac_sdk.sim.dataset import DEFAULT_NOISE_STD, default_renderer
 from equitac_sdk.sim.objects import CLOSED_LOOP_OBJECTS, ObjectSpec, get_object, sample_height_map
