@@ -92,20 +92,18 @@ def test_cached_frames_are_taxim_renders_at_the_grid_angle_and_noise_never_touch
         cache.frame(float("nan"), None)
 
 
-def test_canonical_pngs_are_the_hinge_zero_frames_for_the_training_cli(tmp_path):
+def test_canonical_frames_are_the_hinge_zero_frames_and_save_losslessly_for_the_training_cli(tmp_path):
     import cv2
 
-    from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, write_canonical_pngs
+    from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, save_frames_png
 
-    paths = write_canonical_pngs("stem", tmp_path, n=2, seed=3)
-    assert [p.name for p in paths] == ["canonical_0.png", "canonical_1.png", "background.png"]
     frames = canonical_frames("stem", 2, seed=3)
-    for p, f in zip(paths, frames):
-        d = np.abs(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1].astype(int) - f)
-        # the same frame, RGB in memory and BGR on disk (XLA may round a few pixels differently per run)
-        assert d.max() <= 2 and (d > 0).mean() < 1e-3
     cache = load_or_build("stem", 10.0, 90.0, progress=False)
-    # frame 0 is centred: the cached hinge-0 frame plus noise
+    paths = save_frames_png(frames, cache.background, tmp_path)
+    assert [p.name for p in paths] == ["canonical_0.png", "canonical_1.png", "background.png"]
+    for p, f in zip(paths, list(frames) + [cache.background]):
+        np.testing.assert_array_equal(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1], f)  # RGB in memory, BGR on disk
+    # frame 0 is centred: the cached hinge-0 frame plus noise, not a turned one
     d0 = np.abs(frames[0].astype(int) - cache.clean_frame(0.0)).mean()
     d30 = np.abs(frames[0].astype(int) - cache.clean_frame(math.radians(30))).mean()
     assert d0 < 2.0 and d30 > d0 + 0.5, (d0, d30)  # noise std 2 levels: mean |difference| ~1.6

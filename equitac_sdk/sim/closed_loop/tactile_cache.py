@@ -222,22 +222,27 @@ def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, see
     return out
 
 
-def write_canonical_pngs(object_name, out_dir, n: int = 5, seed: int = 0, renderer=None) -> list[Path]:
-    """canonical_frames as <out_dir>/canonical_<i>.png plus background.png (BGR on disk, as cv2 writes)."""
+def save_frames_png(frames: np.ndarray, background: np.ndarray, out_dir) -> list[Path]:
+    """(n, H, W, 3) uint8 RGB frames -> <out_dir>/canonical_<i>.png, plus background.png (BGR on disk, as cv2
+    writes and `equitac train-estimator` reads). Returns the paths, background last."""
     import cv2
 
     from equitac_sdk.training.canonical_frames import BACKGROUND_FILE
 
-    renderer = default_renderer() if renderer is None else renderer
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for i, f in enumerate(canonical_frames(object_name, n, seed=seed, renderer=renderer)):
-        paths.append(out / f"canonical_{i}.png")
-        cv2.imwrite(str(paths[-1]), np.ascontiguousarray(f[..., ::-1]))
-    paths.append(out / BACKGROUND_FILE)
-    cv2.imwrite(str(paths[-1]), np.ascontiguousarray(renderer.background()[..., ::-1]))
+    paths = [out / f"canonical_{i}.png" for i in range(len(frames))] + [out / BACKGROUND_FILE]
+    for path, img in zip(paths, list(frames) + [background]):
+        if not cv2.imwrite(str(path), np.ascontiguousarray(img[..., ::-1])):
+            raise InputError(f"could not write {path}; expected a writable folder")
     return paths
+
+
+def write_canonical_pngs(object_name, out_dir, n: int = 5, seed: int = 0, renderer=None) -> list[Path]:
+    """canonical_frames of an object saved for `equitac train-estimator --frames out_dir`."""
+    renderer = default_renderer() if renderer is None else renderer
+    return save_frames_png(canonical_frames(object_name, n, seed=seed, renderer=renderer), renderer.background(),
+                           out_dir)
 
 
 def measure_quantisation(cache: TactileYawCache, n: int = 12, seed: int = 0, renderer=None) -> dict:
