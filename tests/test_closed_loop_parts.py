@@ -50,7 +50,9 @@ def test_unknown_conditions_and_bad_ranges_are_config_errors():
     with pytest.raises(ConfigError):
         cond.condition_config("stormy")
     with pytest.raises(ConfigError):
-        cond.condition_config("pert", poke_duration_s=-1.0)
+        cond.condition_config("pert", poke_push_fraction=-1.0)
+    with pytest.raises(ConfigError):
+        cond.condition_config("pert", poke_strength=3.0)  # unknown field
 
 
 @given(st.floats(0.4, 0.6), st.floats(0.0, 0.2))
@@ -88,3 +90,20 @@ def test_cached_frames_are_taxim_renders_at_the_grid_angle_and_noise_never_touch
     assert not cache.frames.flags.writeable
     with pytest.raises(NonFiniteError):
         cache.frame(float("nan"), None)
+
+
+def test_canonical_frames_are_the_hinge_zero_frames_and_save_losslessly_for_the_training_cli(tmp_path):
+    import cv2
+
+    from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, save_frames_png
+
+    frames = canonical_frames("stem", 2, seed=3)
+    cache = load_or_build("stem", 10.0, 90.0, progress=False)
+    paths = save_frames_png(frames, cache.background, tmp_path)
+    assert [p.name for p in paths] == ["canonical_0.png", "canonical_1.png", "background.png"]
+    for p, f in zip(paths, list(frames) + [cache.background]):
+        np.testing.assert_array_equal(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1], f)  # RGB in memory, BGR on disk
+    # frame 0 is centred: the cached hinge-0 frame plus noise, not a turned one
+    d0 = np.abs(frames[0].astype(int) - cache.clean_frame(0.0)).mean()
+    d30 = np.abs(frames[0].astype(int) - cache.clean_frame(math.radians(30))).mean()
+    assert d0 < 2.0 and d30 > d0 + 0.5, (d0, d30)  # noise std 2 levels: mean |difference| ~1.6
