@@ -305,8 +305,8 @@ def main(argv=None) -> int:
         return 0
     if a.cmd == "build":
         for name in a.objects:
-            c = load_or_build(name, a.step_deg, a.half_range_deg)
-            print(f"{name}: {len(c.yaws_rad)} frames, step {a.step_deg} deg, +-{a.half_range_deg} deg")
+            built = load_or_build(name, a.step_deg, a.half_range_deg)
+            print(f"{name}: {len(built.yaws_rad)} frames, step {a.step_deg} deg, +-{a.half_range_deg} deg")
         return 0
     cache = load_or_build(a.object, a.step_deg, a.half_range_deg)
     res = measure_quantisation(cache, n=a.n)
