@@ -17,7 +17,8 @@ from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, Non
 MIN_FRAME_PX = 16  # smaller frames cannot hold a contact the estimator could read
 
 
-def check_rgb_image(image, expected_hw=None, name="tactile frame", min_px: int = 1):
+def check_rgb_image(image: object, expected_hw: tuple[int, int] | None = None, name: str = "tactile frame",
+                    min_px: int = 1) -> np.ndarray:
     """Validate an (H, W, 3) uint8 RGB image; return it as an ndarray (no copy).
 
     expected_hw: (H, W) in px the consumer was calibrated for, or None.
@@ -52,7 +53,7 @@ class TactileFrame:
     image: np.ndarray
     timestamp_s: float = field(default_factory=time.monotonic)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         check_rgb_image(self.image, min_px=MIN_FRAME_PX)
         if isinstance(self.timestamp_s, bool) or not isinstance(self.timestamp_s, (int, float, np.floating, np.integer)):
             raise InputError(f"timestamp_s is a {type(self.timestamp_s).__name__}; expected time.monotonic() seconds "
@@ -66,7 +67,7 @@ class TactileFrame:
         object.__setattr__(self, "timestamp_s", stamp)
 
     @classmethod
-    def from_bgr(cls, image_bgr, timestamp_s=None):
+    def from_bgr(cls, image_bgr: np.ndarray, timestamp_s: float | None = None) -> "TactileFrame":
         """Build from an OpenCV (BGR) image; the stored image is RGB."""
         check_rgb_image(image_bgr, name="BGR frame")
         rgb = np.ascontiguousarray(image_bgr[..., ::-1])
@@ -88,7 +89,7 @@ class NormalMap:
     contact_mask: np.ndarray
     mm_per_px: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         n, m = self.normals, self.contact_mask
         if n.ndim != 3 or n.shape[2] != 3:
             raise FrameShapeError(f"normals have shape {n.shape}; expected (H, W, 3)")

@@ -32,7 +32,7 @@ import json
 import math
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -90,6 +90,7 @@ class TactileYawCache:
     background: np.ndarray
     noise_std: float
     meta: dict
+    _noise: np.ndarray = field(init=False, repr=False, compare=False)  # set in __post_init__
 
     def __post_init__(self):
         self.frames.setflags(write=False)
@@ -304,8 +305,8 @@ def main(argv=None) -> int:
         return 0
     if a.cmd == "build":
         for name in a.objects:
-            c = load_or_build(name, a.step_deg, a.half_range_deg)
-            print(f"{name}: {len(c.yaws_rad)} frames, step {a.step_deg} deg, +-{a.half_range_deg} deg")
+            built = load_or_build(name, a.step_deg, a.half_range_deg)
+            print(f"{name}: {len(built.yaws_rad)} frames, step {a.step_deg} deg, +-{a.half_range_deg} deg")
         return 0
     cache = load_or_build(a.object, a.step_deg, a.half_range_deg)
     res = measure_quantisation(cache, n=a.n)
