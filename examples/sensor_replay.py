@@ -8,8 +8,9 @@ presses, stored BGR as OpenCV captured them); it is written to a folder of
 PNGs and replayed from there at --rate-hz, with monotonic timestamps. Each
 frame goes through TactileCorrector.correct(); the background frame is
 reported as no contact, and the end of the recording (loop off) as a
-SensorError. A ball has no yaw, so the estimator's answer on these presses
-mainly shows its confidence.
+SensorError. A ball is not the object the default bundle's estimator was
+trained on (a key), so its unknown-object guard refuses the presses
+(status unknown_object: no correction from an object it never saw).
 """
 from __future__ import annotations
 

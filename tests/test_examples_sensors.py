@@ -18,11 +18,13 @@ def test_opencv_example_reads_the_real_presses_through_cv2_and_reports_the_end()
 
 def test_replay_example_runs_the_corrector_on_real_frames():
     pytest.importorskip("taxim", reason="the real GelSight recordings ship with taxim (sim extra)")
-    text = run_example("sensor_replay.py", "--frames", "4", "--rate-hz", "60")
+    # 20 Hz: every frame reaches the corrector even on a busy machine (this is not a latency test)
+    text = run_example("sensor_replay.py", "--frames", "4", "--rate-hz", "20")
     assert "frame  0: " in text and "-> no_contact" in text.split("frame  1:")[0], text
+    assert "-> unknown_object" in text, text  # real ball presses vs the key's bundle: refused, not applied
     assert "SensorError at the end of the recording" in text, text
-    m = re.search(r"5 frames at ([\d.]+) Hz", text)
-    assert m and 30.0 < float(m.group(1)) < 90.0, text
+    m = re.search(r"([45]) frames at ([\d.]+) Hz", text)  # a slow first call may drop one frame (newest wins)
+    assert m and 8.0 < float(m.group(2)) < 30.0, text
 
 
 def test_taxim_sim_example_tracks_the_in_hand_yaw():
