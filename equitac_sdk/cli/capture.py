@@ -57,6 +57,10 @@ def run(args) -> int:
                 sensor.read()
             if args.background:
                 out = Path(args.out or "background.png")
+                if out.is_dir() or out.suffix.lower() != ".png":
+                    if out.suffix:
+                        raise ConfigError(f"--out {out} is not a .png file; expected e.g. frames/background.png")
+                    out = out / "background.png"  # a folder: the background goes inside it
                 print(f"capturing the background: median of {args.average} frames from {sensor.name}; do not touch "
                       "the gel", flush=True)
                 bg = sensor.capture_background(args.average)
