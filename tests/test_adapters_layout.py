@@ -49,7 +49,7 @@ def test_position_units_are_converted_to_metres_and_back():
     layout = ActionLayout(ActionLayoutConfig(position_unit_m=0.001, gripper_index=None))
     chunk = layout.to_chunk(mm)
     np.testing.assert_allclose(chunk.T_world_tcp[:, :3, 3], T[:, :3, 3], atol=1e-12)
-    values = layout._pose_values(chunk, mm)
+    values = layout.pose_values(chunk, mm)
     np.testing.assert_allclose(values, mm, atol=1e-9)
 
 
@@ -59,7 +59,7 @@ def test_quaternion_outputs_keep_the_base_policys_hemisphere():
     q[::2, 3:] *= -1.0  # the base uses both signs (w < 0 on some steps)
     layout = ActionLayout({"pose_format": "pos_quat_xyzw", "gripper_index": None})
     turned = ActionChunk.from_matrices(apply_yaw_in_tcp_frame(T, 0.05))
-    values = layout._pose_values(turned, q)
+    values = layout.pose_values(turned, q)
     assert np.all(np.sum(values[:, 3:] * q[:, 3:], axis=1) > 0)
     np.testing.assert_allclose(ActionChunk.from_array(values, "pos_quat_xyzw").T_world_tcp,
                                turned.T_world_tcp, atol=1e-12)
@@ -77,7 +77,7 @@ def test_axis_angle_outputs_do_not_jump_at_the_half_turn():
             T = ActionChunk.from_pos_axis_angle(base).T_world_tcp
             turned = ActionChunk.from_matrices(apply_yaw_in_tcp_frame(T, 0.03))
             naive_jumps += np.linalg.norm(turned.to_pos_axis_angle()[0, 3:] - r) > 1.0
-            values = layout._pose_values(turned, base)
+            values = layout.pose_values(turned, base)
             assert np.linalg.norm(values[0, 3:] - r) < 0.1, (r, values)
             np.testing.assert_allclose(ActionChunk.from_pos_axis_angle(values).T_world_tcp, turned.T_world_tcp,
                                        atol=1e-9)

@@ -113,7 +113,7 @@ class ActionLayout:
             poses[:, :3] *= cfg.position_unit_m
         return ActionChunk.from_array(poses, cfg.pose_format, self._gripper(a))
 
-    def _pose_values(self, chunk: ActionChunk, base: np.ndarray) -> np.ndarray:
+    def pose_values(self, chunk: ActionChunk, base: np.ndarray) -> np.ndarray:
         """Corrected chunk -> (m, width) values for the pose dims, in the base's units and conventions."""
         cfg = self.config
         values = chunk.to_array(cfg.pose_format)
@@ -152,7 +152,7 @@ class ActionLayout:
         result = corrector.correct(self.to_chunk(actions_2d), frame)
         if not result.applied:
             return None, ActionCorrectionReport(False, result.status.value, result, (), result.message)
-        return self._pose_values(result.chunk, base), ActionCorrectionReport(True, "applied", result, (), result.message)
+        return self.pose_values(result.chunk, base), ActionCorrectionReport(True, "applied", result, (), result.message)
 
     def correct(self, actions, correctors, frames, *, per_step: bool = False):
         """Correct a base policy's output; returns (output, [ActionCorrectionReport per element]).

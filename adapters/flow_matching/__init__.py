@@ -4,7 +4,7 @@ configuration_flow_matching  FlowMatchingConfig (pydantic; no torch)
 demonstrations               the draw-a-rectangle demonstration set (numpy; no torch)
 modeling_flow_matching       FlowMatchingPolicy: velocity field, N-step Euler sampling,
                              LeRobot interface (select_action / predict_action_chunk / reset)
-training                     train_flow_matching: the velocity-matching objective
+training                     train_flow_matching / train_on_arrays: the velocity-matching objective
 
 This is a base policy for training and benchmarks, not a runtime adapter:
 it needs torch (the `train` extra). Importing this package does not import
@@ -16,6 +16,7 @@ from equitac_sdk.adapters.flow_matching.demonstrations import DemonstrationSet, 
 _LAZY = {
     "FlowMatchingPolicy": "equitac_sdk.adapters.flow_matching.modeling_flow_matching",
     "train_flow_matching": "equitac_sdk.adapters.flow_matching.training",
+    "train_on_arrays": "equitac_sdk.adapters.flow_matching.training",
     "evaluate_reproduction": "equitac_sdk.adapters.flow_matching.training",
 }
 

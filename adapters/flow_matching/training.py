@@ -35,9 +35,20 @@ def train_flow_matching(demos: DemonstrationSet, config: FlowMatchingConfig | No
     log: callable(str) for progress lines, or None.
     """
     cfg = config if config is not None else FlowMatchingConfig()
+    return train_on_arrays(demos.training_arrays(cfg.chunk_size), cfg, log)
+
+
+def train_on_arrays(arrays: dict, config: FlowMatchingConfig, log=None) -> tuple[FlowMatchingPolicy, TrainReport]:
+    """Train on (observation, chunk) pairs given as arrays, keys as in a batch (any demonstration source).
+
+    arrays: "observation.state" (N, state_dim), "action" (N, m, D), and the
+    feature entries the config uses ("observation.image_features" (N, k),
+    "observation.tactile_features" (N, k)); numpy or tensors, physical units.
+    """
+    cfg = config
     torch.manual_seed(cfg.seed)
     gen = torch.Generator().manual_seed(cfg.seed)
-    arrays = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in demos.training_arrays(cfg.chunk_size).items()}
+    arrays = {k: torch.as_tensor(v, dtype=torch.float32) for k, v in arrays.items()}
     policy = FlowMatchingPolicy(cfg)
     policy.set_normalization(arrays)
     opt = torch.optim.Adam(policy.parameters(), lr=cfg.learning_rate)

@@ -28,6 +28,7 @@ from equitac_sdk.adapters.action_layout.configuration_action_layout import Actio
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
+from equitac_sdk.adapters.proprioception import StatePresenter
 from equitac_sdk.correction.corrector import TactileCorrector
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.configuration import coerce_config
@@ -67,6 +68,9 @@ class EquitacLeRobotPolicy:
     kinematics: RobotKinematics for joint-space actions.
     postprocessor: callable applied to the base's actions before correcting
         (lerobot >= 0.4 unnormaliser), or None.
+    `last_base_actions`: the base policy's actions of the last call, before
+    correction (a two-rate loop re-corrects their not-yet-executed rest at
+    sensor rate); `last_reports`: one ActionCorrectionReport per element.
     """
 
     def __init__(self, policy, corrector, config: LeRobotAdapterConfig | dict | None = None, frame_source=None,
@@ -85,16 +89,18 @@ class EquitacLeRobotPolicy:
         self.__dict__["layout"] = ActionLayout(self.adapter_config.layout, kinematics)
         cfg = self.adapter_config
         self.__dict__["feed"] = FrameFeed(frame_source, cfg.tactile_key, cfg.tactile_timestamp_key)
+        self.__dict__["presenter"] = StatePresenter(cfg.state_layout, cfg.proprioception, cfg.state_key)
+        self.__dict__["last_base_actions"] = None
 
     # -- the LeRobot interface ---------------------------------------------------------------
     def select_action(self, batch, *args, **kwargs):
         """The base's select_action(batch) (B, D), corrected as B 1-step chunks."""
-        actions = self.base_policy.select_action(batch, *args, **kwargs)
+        actions = self.base_policy.select_action(self._present(batch), *args, **kwargs)
         return self._correct(actions, batch, per_step=True, enabled=self.adapter_config.correct_select_action)
 
     def predict_action_chunk(self, batch, *args, **kwargs):
         """The base's predict_action_chunk(batch) (B, m, D), corrected."""
-        actions = self.base_policy.predict_action_chunk(batch, *args, **kwargs)
+        actions = self.base_policy.predict_action_chunk(self._present(batch), *args, **kwargs)
         return self._correct(actions, batch, per_step=False, enabled=self.adapter_config.correct_predict_action_chunk)
 
     def reset(self):
@@ -103,12 +109,18 @@ class EquitacLeRobotPolicy:
         for c in self.correctors:
             c.reset()
         self.__dict__["last_reports"] = []
+        self.__dict__["last_base_actions"] = None
         return out
 
     # -- internals ------------------------------------------------------------------------------
+    def _present(self, batch):
+        """The batch the base policy sees: proprioception with the correction removed (config), else itself."""
+        return self.presenter.present(batch, [c.alpha_rad for c in self.correctors])
+
     def _correct(self, actions, batch, *, per_step: bool, enabled: bool):
         if self.postprocessor is not None:
             actions = self.postprocessor(actions)
+        self.__dict__["last_base_actions"] = actions
         if not enabled:
             self.__dict__["last_reports"] = []
             return actions

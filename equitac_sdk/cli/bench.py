@@ -12,6 +12,7 @@ BENCHES = {
     "estimator-latency": "equitac_sdk.bench.estimator_latency",
     "latency": "equitac_sdk.bench.end_to_end_latency",
     "angles": "equitac_sdk.bench.angles",
+    "closed-loop": "equitac_sdk.bench.closed_loop",
 }
 
 

@@ -6,7 +6,8 @@ DIR holds canonical frames: tactile .png frames (turned into normal maps by
 the normal reconstructor, --reconstructor, default the shipped calibration;
 an optional background.png in DIR is its no-contact frame) and/or .npy
 (H, W, 3) float unit normals (sensor frame, y up). --labels JSON gives
-alpha_t (rad) per file name, default 0.
+alpha_t (rad) per file name, default 0. `--input rgb` trains the RGB-input
+ablation on the .png frames themselves (no reconstruction).
 Torch and escnn are imported only when the command runs.
 """
 from __future__ import annotations
@@ -34,6 +35,8 @@ def register(subparsers):
     p.add_argument("--labels", default=None, help="JSON {file name: alpha_t_rad}; unlisted frames get 0")
     p.add_argument("--preset", default="fast", help="architecture preset (fast, reference)")
     p.add_argument("--variant", default="equivariant", choices=["equivariant", "plain"], help="network (plain = ablation)")
+    p.add_argument("--input", default="normals", choices=["normals", "rgb"],
+                   help="what the network sees: normal maps, or raw tactile RGB of the .png frames (ablation)")
     p.add_argument("--no-augment", action="store_true", help="ablation: no rotation augmentation")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=None, help="default: the config's")
@@ -54,7 +57,8 @@ def _config(args):
     overrides = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch,
                                    "batch_size": args.batch_size, "lr": args.lr}.items() if v is not None}
     try:
-        return EstimatorTrainConfig(preset=args.preset, variant=args.variant, augment=not args.no_augment,
+        return EstimatorTrainConfig(preset=args.preset, variant=args.variant, input_kind=args.input,
+                                    augment=not args.no_augment,
                                     seed=args.seed, threads=args.threads, training_object=args.object, **overrides)
     except ValidationError as exc:
         raise ConfigError(f"invalid training options: {exc}") from exc
@@ -66,6 +70,10 @@ def frame_sources(args):
                                                        ReconstructedPngSource)
 
     folder = Path(args.frames)
+    if args.input == "rgb":
+        from equitac_sdk.training.canonical_frames import RgbPngSource
+
+        return (RgbPngSource(),)
     if not any(p.suffix.lower() == ".png" and p.name != BACKGROUND_FILE for p in folder.glob("*")):
         return (NpyNormalSource(),)
     import cv2

@@ -77,6 +77,20 @@ class ReconstructedPngSource:
         return self.reconstructor.reconstruct(np.ascontiguousarray(bgr[..., ::-1])).normals.astype(np.float32)
 
 
+class RgbPngSource:
+    """Tactile `.png` frames as raw RGB in [0, 1] (H, W, 3) float32: the RGB-input ablation's training input."""
+
+    suffixes = (".png",)
+
+    def load(self, path: Path) -> np.ndarray:
+        import cv2
+
+        bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise InputError(f"{path} could not be read as an image; expected an RGB tactile frame saved as PNG")
+        return np.ascontiguousarray(bgr[..., ::-1]).astype(np.float32) / np.float32(255.0)
+
+
 BACKGROUND_FILE = "background.png"
 
 DEFAULT_SOURCES: tuple = (NpyNormalSource(),)

@@ -1,0 +1,328 @@
+"""Runs the closed-loop protocol: demonstrations -> policies and correctors -> seeded episodes -> report.
+
+Per task: collect the canonical demonstrations with the scripted expert,
+train FM and FM w/T on them, train and bundle EquiTac's estimator(s) with
+the public CLI, then run every cell (condition x method) on the same seeds.
+EquiTac is FM wrapped by the SDK's EquitacLeRobotPolicy (the adapter a real
+robot uses) with the task's TactileCorrector; "equitac_as_measured" is the
+same with the base policy seeing the measured (corrected) TCP pose.
+Progress lines go to `progress` throughout, with a rough time left.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from equitac_sdk.bench.closed_loop_protocol import ClosedLoopProtocol
+from equitac_sdk.bench.closed_loop_schema import (SCHEMA_VERSION, CellResult, ClosedLoopReport, EpisodeRecord,
+                                                  MachineInfo, SampleEfficiencyPoint, TrainingRecord)
+from equitac_sdk.bench.closed_loop_stats import wilson_interval
+
+
+class Progress:
+    """Prints `[closed-loop +elapsed s] message` (flushed), or nothing when disabled."""
+
+    def __init__(self, enabled: bool = True, stream=None):
+        self.enabled, self.stream, self.t0 = enabled, stream, time.perf_counter()
+
+    def __call__(self, message: str) -> None:
+        if self.enabled:
+            print(f"[closed-loop +{time.perf_counter() - self.t0:7.1f} s] {message}", file=self.stream or sys.stdout,
+                  flush=True)
+
+
+def _load_average() -> tuple[float, float, float]:
+    try:
+        return tuple(round(v, 2) for v in os.getloadavg())
+    except OSError:
+        return (0.0, 0.0, 0.0)
+
+
+def adapter_config(proprioception: str = "correction_removed"):
+    """The wrapper's settings for the closed-loop action (8,) and state (9,) layouts."""
+    from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
+    from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
+
+    return LeRobotAdapterConfig(
+        layout=ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7, action_dim=8),
+        state_layout=ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7,
+                                        action_dim=9),
+        proprioception=proprioception)
+
+
+def make_runner(env, base_policy, replan_every_steps: int, bundle=None, proprioception: str = "correction_removed",
+                render_every_steps: int = 0, **corrector_overrides):
+    """A ClosedLoopRunner for a bare policy (bundle None) or EquiTac = base wrapped with the bundle's corrector."""
+    from equitac_sdk.adapters.lerobot.modeling_lerobot import EquitacLeRobotPolicy
+    from equitac_sdk.bench.closed_loop_estimator import load_corrector
+    from equitac_sdk.bench.closed_loop_policies import observation_batch
+    from equitac_sdk.bench.closed_loop_runner import ClosedLoopRunner, LatestFrame, SimClock
+
+    q_ref = base_policy.q_reference_xyzw
+
+    def batch_fn(obs):
+        return observation_batch(obs, q_ref)
+
+    if bundle is None:
+        return ClosedLoopRunner(env, base_policy, batch_fn, replan_every_steps=replan_every_steps,
+                                render_every_steps=render_every_steps)
+    clock, frames = SimClock(), LatestFrame()
+    corrector = load_corrector(bundle, clock, **corrector_overrides)
+    policy = EquitacLeRobotPolicy(base_policy, corrector, adapter_config(proprioception), frame_source=frames)
+    return ClosedLoopRunner(env, policy, batch_fn, clock=clock, frames=frames, replan_every_steps=replan_every_steps,
+                            render_every_steps=render_every_steps)
+
+
+def episode_record(task, condition, method, index, outcome, every: int) -> EpisodeRecord:
+    """EpisodeOutcome -> EpisodeRecord, traces sampled every `every` steps."""
+    sl = slice(0, None, every)
+    yaw_deg = np.degrees(outcome.yaw_rad) if len(outcome.yaw_rad) else np.zeros(1)
+    world = np.degrees(outcome.yaw_rad + outcome.alpha_rad) if len(outcome.yaw_rad) else np.zeros(1)
+    err = outcome.task_error
+    return EpisodeRecord(
+        task=task, condition=condition, method=method, episode=index, seed=outcome.seed, success=outcome.success,
+        failure_reason=outcome.failure_reason, steps=outcome.steps, sim_time_s=outcome.sim_time_s,
+        wall_s=outcome.wall_s, final_task_error=float(err[-1]) if len(err) else float("nan"),
+        initial_yaw_deg=float(np.degrees(outcome.initial_yaw_rad)), max_abs_yaw_deg=float(np.abs(yaw_deg).max()),
+        max_abs_world_yaw_error_deg=float(np.abs(world).max()), statuses=outcome.statuses,
+        trace_time_s=[float(v) for v in outcome.time_s[sl]], trace_yaw_rad=[float(v) for v in outcome.yaw_rad[sl]],
+        trace_alpha_rad=[float(v) for v in outcome.alpha_rad[sl]],
+        trace_task_error=[float(v) for v in err[sl]])
+
+
+def cell_result(task, condition, method, records, paper) -> CellResult:
+    n = len(records)
+    k = sum(r.success for r in records)
+    lo, hi = wilson_interval(k, n)
+    reasons = Counter(r.failure_reason for r in records if not r.success)
+    return CellResult(task=task, condition=condition, method=method, n=n, successes=k, success_rate=k / n,
+                      wilson_low=lo, wilson_high=hi, failure_reasons=dict(sorted(reasons.items())),
+                      paper_success_rate=paper, mean_episode_wall_s=float(np.mean([r.wall_s for r in records])))
+
+
+class ClosedLoopBenchmark:
+    """State of one run: trained parts per task, cells done, episode records, progress with time left."""
+
+    def __init__(self, protocol: ClosedLoopProtocol, out_dir, progress=None):
+        self.protocol = protocol
+        self.out_dir = Path(out_dir)
+        self.progress = progress or Progress()
+        self.records: list[EpisodeRecord] = []
+        self.cells: dict = {}
+        self.training: list[TrainingRecord] = []
+        self.env_notes: dict = {}
+        self.parts: dict = {}  # task -> (fm, bundle): what the GIFs replay
+        self._episodes_done = 0
+        self._episode_wall = 0.0
+        self.total_episodes = self._planned_episodes()
+
+    def _planned_episodes(self) -> int:
+        p = self.protocol
+        per_task = len(p.conditions) * len(p.methods) + len(p.table_iv_conditions) + len(p.proprioception_conditions)
+        per_task += len([c for c in p.table_iv_conditions if c not in p.conditions or "equitac" not in p.methods])
+        cells = len(p.tasks) * per_task
+        if p.sample_efficiency is not None:
+            cells += len(p.sample_efficiency.demo_counts) + 1
+        return cells * p.episodes
+
+    def _eta(self) -> str:
+        if not self._episodes_done:
+            return ""
+        left = max(self.total_episodes - self._episodes_done, 0) * self._episode_wall / self._episodes_done
+        return f", ~{left / 60:.0f} min of episodes left"
+
+    def run_cell(self, task, condition, method, runner, paper) -> CellResult:
+        """Run protocol.episodes seeded episodes with `runner`; cached under (task, condition, method)."""
+        key = (task, condition, method)
+        if key in self.cells:
+            return self.cells[key]
+        p = self.protocol
+        records = []
+        for i in range(p.episodes):
+            outcome = runner.run_episode(p.episode_seed + i)
+            rec = episode_record(task, condition, method, i, outcome, p.replan_every_steps)
+            records.append(rec)
+            self._episodes_done += 1
+            self._episode_wall += outcome.wall_s
+        self.records.extend(records)
+        cell = cell_result(task, condition, method, records, paper)
+        self.cells[key] = cell
+        reasons = ", ".join(f"{k} {v}" for k, v in cell.failure_reasons.items()) or "-"
+        self.progress(f"{task:6s} {condition:8s} {method:20s} success {cell.successes}/{cell.n} "
+                      f"[{cell.wilson_low:.2f}, {cell.wilson_high:.2f}] failures: {reasons}; "
+                      f"{cell.mean_episode_wall_s:.1f} s/episode{self._eta()}")
+        return cell
+
+    # -- training ---------------------------------------------------------------------------------
+    def train_policy(self, task, demos, with_tactile: bool, what: str):
+        from equitac_sdk.bench.closed_loop_policies import train_task_policy
+
+        self.progress(f"{task}: train {what} on {len(demos)} demonstrations "
+                      f"({self.protocol.policy.training_steps} steps)")
+        policy, report = train_task_policy(demos, self.protocol.policy, with_tactile, self.protocol.training_seed)
+        self.progress(f"{task}: {what} trained in {report.wall_s:.0f} s, loss {report.first_loss:.3f} -> "
+                      f"{report.final_loss:.3f}")
+        self.training.append(TrainingRecord(task=task, what=what, n_demos=len(demos), n_frames=None,
+                                            train_s=report.wall_s, final_loss=report.final_loss, command=None,
+                                            eval_mean_error_deg=None))
+        return policy
+
+    def train_bundle(self, task, object_name, input_kind: str):
+        from equitac_sdk.bench.closed_loop_estimator import build_task_bundle
+
+        self.progress(f"{task}: train the {input_kind} estimator on {self.protocol.estimator.canonical_frames} "
+                      f"canonical frames of {object_name}")
+        b = build_task_bundle(object_name, self.out_dir / "models" / task, self.protocol.estimator,
+                              self.protocol.training_seed, input_kind, progress=self.progress)
+        self.training.append(TrainingRecord(task=task, what=f"estimator_{input_kind}", n_demos=None,
+                                            n_frames=b.n_frames, train_s=b.train_s, final_loss=None,
+                                            command=b.command, eval_mean_error_deg=b.eval_mean_error_deg))
+        return b
+
+    def collect(self, task, n, condition):
+        from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
+
+        t0 = time.perf_counter()
+        demos = collect_demonstrations(task, n, seed=self.protocol.demo_seed, condition=condition)
+        self.progress(f"{task}: {len(demos)} {condition} demonstrations by the scripted expert in "
+                      f"{time.perf_counter() - t0:.0f} s")
+        return demos
+
+    # -- the run ------------------------------------------------------------------------------------
+    def run(self) -> None:
+        from equitac_sdk.bench.closed_loop_paper import paper_table_iii, paper_table_iv
+        from equitac_sdk.sim.closed_loop import make_env
+
+        p = self.protocol
+        self.progress(f"{p.mode} run: tasks {list(p.tasks)}, conditions {list(p.conditions)}, methods "
+                      f"{list(p.methods)}, {p.episodes} episodes per cell, ~{self.total_episodes} episodes")
+        for task in p.tasks:
+            demos = self.collect(task, p.demos[task], "no_var")
+            fm = self.train_policy(task, demos, False, "fm")
+            fmt = self.train_policy(task, demos, True, "fm_tactile") if "fm_tactile" in p.methods else None
+            del demos
+            probe = make_env(task, "no_var")
+            object_name = held_object_name(probe)
+            self.env_notes[task] = env_note(probe)
+            probe.close()
+            bundle = self.train_bundle(task, object_name, "normals")
+            bundle_rgb = self.train_bundle(task, object_name, "rgb") if p.table_iv_conditions else None
+            self.parts[task] = (fm, bundle)
+            conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.proprioception_conditions]))
+            for condition in conditions:
+                env = make_env(task, condition)
+                plan = []
+                if condition in p.conditions:
+                    plan += [(m, paper_table_iii(m, task, condition)) for m in p.methods]
+                if condition in p.table_iv_conditions:
+                    plan += [("equitac", paper_table_iv("equitac", task, condition)),
+                             ("equitac_rgb", paper_table_iv("equitac_rgb", task, condition))]
+                if condition in p.proprioception_conditions:
+                    plan += [("equitac", None), ("equitac_as_measured", None)]
+                for method, paper in plan:
+                    if (task, condition, method) in self.cells:
+                        continue
+                    runner = self._runner(env, method, fm, fmt, bundle, bundle_rgb)
+                    self.run_cell(task, condition, method, runner, paper)
+                env.close()
+        se = p.sample_efficiency
+        if se is not None and se.task in p.tasks:
+            self.run_sample_efficiency()
+
+    def _runner(self, env, method, fm, fmt, bundle, bundle_rgb):
+        r = self.protocol.replan_every_steps
+        if method == "fm":
+            return make_runner(env, fm, r)
+        if method == "fm_tactile":
+            return make_runner(env, fmt, r)
+        if method == "equitac":
+            return make_runner(env, fm, r, bundle)
+        if method == "equitac_rgb":
+            return make_runner(env, fm, r, bundle_rgb)
+        if method == "equitac_as_measured":
+            return make_runner(env, fm, r, bundle, proprioception="as_measured")
+        raise ValueError(method)
+
+    def run_sample_efficiency(self) -> None:
+        """FM w/T on demo_counts reorientation demos vs EquiTac on equitac_demos canonical ones."""
+        from equitac_sdk.bench.closed_loop_estimator import TaskBundle
+        from equitac_sdk.sim.closed_loop import make_env
+
+        p, se = self.protocol, self.protocol.sample_efficiency
+        self.sample_efficiency: list[SampleEfficiencyPoint] = []
+        env = make_env(se.task, se.eval_condition)
+        for n in se.demo_counts:
+            demos = self.collect(se.task, n, se.demo_condition)
+            policy = self.train_policy(se.task, demos, True, f"fm_tactile@{n}")
+            del demos
+            cell = self.run_cell(se.task, se.eval_condition, f"fm_tactile@{n}",
+                                 make_runner(env, policy, p.replan_every_steps), None)
+            self.sample_efficiency.append(SampleEfficiencyPoint(method="fm_tactile", n_demos=n,
+                                                                demo_condition=se.demo_condition, cell=cell))
+        key = (se.task, se.eval_condition, "equitac")
+        if se.equitac_demos == p.demos[se.task] and key in self.cells:
+            cell = self.cells[key]
+        else:
+            demos = self.collect(se.task, se.equitac_demos, "no_var")
+            fm = self.train_policy(se.task, demos, False, f"fm@{se.equitac_demos}")
+            folder = self.out_dir / "models" / se.task / "bundle_normals"
+            bundle = TaskBundle(folder, "normals", "", 0, 0.0, "", 0.0)
+            cell = self.run_cell(se.task, se.eval_condition, f"equitac@{se.equitac_demos}",
+                                 make_runner(env, fm, p.replan_every_steps, bundle), None)
+        self.sample_efficiency.append(SampleEfficiencyPoint(method="equitac", n_demos=se.equitac_demos,
+                                                            demo_condition="no_var", cell=cell))
+        env.close()
+
+    def report(self, wall_s: float, load_start, command) -> ClosedLoopReport:
+        p = self.protocol
+        t3 = [c for (t, cond, m), c in self.cells.items() if cond in p.conditions and m in p.methods]
+        t4 = [c for (t, cond, m), c in self.cells.items()
+              if cond in p.table_iv_conditions and m in ("equitac", "equitac_rgb")]
+        pr = [c for (t, cond, m), c in self.cells.items()
+              if cond in p.proprioception_conditions and m in ("equitac", "equitac_as_measured")]
+        return ClosedLoopReport(
+            schema_version=SCHEMA_VERSION, mode=p.mode, protocol=p, table_iii=t3, table_iv=t4, proprioception=pr,
+            sample_efficiency=getattr(self, "sample_efficiency", []), training=self.training, episodes=self.records,
+            env_notes=self.env_notes,
+            machine=MachineInfo(cpu=platform.processor() or platform.machine(), cores=os.cpu_count() or 0,
+                                load_average_start=load_start, load_average_end=_load_average()),
+            wall_s=wall_s, command=list(command))
+
+
+def held_object_name(env) -> str:
+    """The sim object the task's gripper holds (the estimator is trained on it)."""
+    u = env.unwrapped
+    for attr in ("held_object_name", "object_name"):
+        if hasattr(u, attr):
+            return str(getattr(u, attr))
+    task = getattr(u, "task", None)
+    for attr in ("held_object_name", "object_name", "held_object"):
+        if task is not None and hasattr(task, attr):
+            return str(getattr(task, attr))
+    raise AttributeError("the env does not say which object it holds (expected env.unwrapped.held_object_name)")
+
+
+def env_note(env) -> str:
+    """One paragraph on what the env's scene state holds and its success test (from the task's docstring)."""
+    u = env.unwrapped
+    task = getattr(u, "task", u)
+    doc = (type(task).__doc__ or "").strip()
+    return " ".join(doc.split())
+
+
+def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=None, command=None):
+    """Run a protocol; returns the ClosedLoopReport (figures are drawn by closed_loop_plots)."""
+    import torch
+
+    torch.set_num_threads(protocol.policy.threads)
+    load_start = _load_average()
+    t0 = time.perf_counter()
+    bench = ClosedLoopBenchmark(protocol, out_dir, progress)
+    bench.run()
+    return bench.report(time.perf_counter() - t0, load_start, command if command is not None else sys.argv), bench

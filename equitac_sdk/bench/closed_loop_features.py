@@ -1,0 +1,99 @@
+"""What the base policies see: observation dicts of the closed-loop envs -> policy inputs (numpy).
+
+State (9,) float64, the LeRobot "observation.state":
+    [x, y, z (m, world), qx, qy, qz, qw (measured T_world_tcp), gripper (0..1), time_s (s)]
+The quaternion is put in the hemisphere of a reference orientation (the
+task's demonstrated TCP orientation): q and -q are the same rotation, and a
+TCP pointing down sits right at qw = 0, where "w >= 0" flips sign at random.
+Scene (k,): the env's "scene" entry, what a camera-based tracker gives
+(positions of the task's targets and objects, m; never the in-hand yaw).
+Tactile features (FM w/T): a linear encoder (PCA) of the tactile RGB frame,
+fitted on the training demonstrations' frames.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from equitac_sdk.errors import InputError
+
+#: state layout for the adapters' proprioception option: pose pos_quat_xyzw at 0, gripper at 7
+STATE_DIM = 9
+ACTION_DIM = 8
+
+
+def align_quaternions(q_xyzw, q_reference_xyzw) -> np.ndarray:
+    """(..., 4) quaternions with the sign that has a non-negative dot with the reference (4,). New array."""
+    q = np.array(q_xyzw, dtype=np.float64, copy=True)
+    ref = np.asarray(q_reference_xyzw, dtype=np.float64)
+    flip = np.sum(q * ref, axis=-1) < 0
+    q[flip] *= -1.0
+    return q
+
+
+def state_vector(tcp_pose, gripper, time_s, q_reference_xyzw) -> np.ndarray:
+    """tcp_pose (7,) [pos m, quat xyzw], gripper (1,), time_s (1,) -> (9,) float64 state."""
+    pose = np.asarray(tcp_pose, dtype=np.float64).reshape(-1)
+    if pose.shape != (7,):
+        raise InputError(f"tcp_pose has shape {pose.shape}; expected (7,) [x, y, z, qx, qy, qz, qw]")
+    q = align_quaternions(pose[3:7], q_reference_xyzw)
+    return np.concatenate([pose[:3], q, np.asarray(gripper, np.float64).reshape(1),
+                           np.asarray(time_s, np.float64).reshape(1)])
+
+
+def align_actions(actions, q_reference_xyzw) -> np.ndarray:
+    """(..., 8) [pos, quat xyzw, gripper] actions with quaternions in the reference hemisphere. New array."""
+    a = np.array(actions, dtype=np.float64, copy=True)
+    a[..., 3:7] = align_quaternions(a[..., 3:7], q_reference_xyzw)
+    return a
+
+
+def normalize_action_quaternions(actions) -> np.ndarray:
+    """(..., 8) actions with unit quaternions (a policy's raw output is only close to unit). New array."""
+    a = np.array(actions, dtype=np.float64, copy=True)
+    n = np.linalg.norm(a[..., 3:7], axis=-1, keepdims=True)
+    if np.any(n < 1e-6):
+        raise InputError("an action quaternion has norm ~0; expected the policy to emit near-unit quaternions")
+    a[..., 3:7] /= n
+    return a
+
+
+def downsample_frame(frames, factor: int = 8) -> np.ndarray:
+    """(N, H, W, 3) uint8 frames -> (N, H/f * W/f * 3) float32 block means in [0, 1]."""
+    f = np.asarray(frames)
+    if f.ndim != 4 or f.shape[-1] != 3:
+        raise InputError(f"tactile frames have shape {f.shape}; expected (N, H, W, 3)")
+    n, h, w, _ = f.shape
+    h2, w2 = h // factor, w // factor
+    x = f[:, :h2 * factor, :w2 * factor].astype(np.float32) / 255.0
+    return x.reshape(n, h2, factor, w2, factor, 3).mean(axis=(2, 4)).reshape(n, -1)
+
+
+class TactilePCAEncoder:
+    """Linear tactile encoder: block-mean downsampled RGB frame -> top `dim` principal components.
+
+    fit(frames) learns the mean and components from training frames (N, H, W, 3)
+    uint8; transform(frames) -> (N, dim) float64. Scikit-learn style: nothing
+    is learned in __init__.
+    """
+
+    def __init__(self, dim: int = 8, factor: int = 8, max_fit_frames: int = 3000, seed: int = 0):
+        self.dim, self.factor, self.max_fit_frames, self.seed = int(dim), int(factor), int(max_fit_frames), int(seed)
+        self.mean_ = None
+        self.components_ = None
+
+    def fit(self, frames) -> "TactilePCAEncoder":
+        x = downsample_frame(frames, self.factor)
+        if len(x) > self.max_fit_frames:
+            x = x[np.random.default_rng(self.seed).choice(len(x), self.max_fit_frames, replace=False)]
+        self.mean_ = x.mean(axis=0)
+        _, _, vt = np.linalg.svd(x - self.mean_, full_matrices=False)
+        comps = vt[: self.dim]
+        if len(comps) < self.dim:  # fewer frames than components: pad with zeros (constant features)
+            comps = np.concatenate([comps, np.zeros((self.dim - len(comps), comps.shape[1]), comps.dtype)])
+        self.components_ = comps
+        return self
+
+    def transform(self, frames) -> np.ndarray:
+        if self.components_ is None:
+            raise InputError("TactilePCAEncoder is not fitted; call fit(frames) on training frames first")
+        return ((downsample_frame(frames, self.factor) - self.mean_) @ self.components_.T).astype(np.float64)

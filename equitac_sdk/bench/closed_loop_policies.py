@@ -1,0 +1,148 @@
+"""The closed-loop base policies: FM and FM w/T, trained on demonstrations (torch).
+
+FM ("fm"): the reference flow-matching policy (equitac_sdk.adapters.flow_matching)
+conditioned on the state (closed_loop_features.state_vector) and the scene
+state; FM w/T ("fm_tactile"): the same plus a PCA encoding of the tactile
+frame. Both predict (H, 8) chunks [x, y, z, qx, qy, qz, qw, gripper] of future
+TCP targets spaced dt_s, as offsets from the current pose (relative_dims 8).
+TaskFlowPolicy gives them the LeRobot interface, so the SDK's own wrapper
+(EquitacLeRobotPolicy) turns FM into EquiTac without knowing what it is.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from equitac_sdk.adapters.flow_matching import FlowMatchingConfig
+from equitac_sdk.adapters.flow_matching.modeling_flow_matching import ACTION, IMAGE, STATE, TACTILE
+from equitac_sdk.adapters.flow_matching.training import TrainReport, train_on_arrays
+from equitac_sdk.bench.closed_loop_features import (ACTION_DIM, STATE_DIM, TactilePCAEncoder, align_actions,
+                                                    normalize_action_quaternions, state_vector)
+from equitac_sdk.errors import InputError
+
+#: batch key of the raw tactile frame (B, H, W, 3) uint8 (LeRobot-style image key)
+TACTILE_IMAGE = "observation.images.tactile"
+
+
+def observation_batch(obs: dict, q_reference_xyzw) -> dict:
+    """One env observation -> a B = 1 batch (numpy): state (1, 9), scene (1, k), tactile image (1, H, W, 3)."""
+    state = state_vector(obs["tcp_pose"], obs["gripper"], obs["time_s"], q_reference_xyzw)
+    return {STATE: state[None], IMAGE: np.asarray(obs["scene"], dtype=np.float64)[None],
+            TACTILE_IMAGE: np.asarray(obs["tactile"])[None]}
+
+
+@dataclass(frozen=True)
+class EpisodeArrays:
+    """One demonstration as arrays over its T steps (float64 unless noted)."""
+
+    tcp_pose: np.ndarray   # (T, 7)
+    gripper: np.ndarray    # (T, 1)
+    time_s: np.ndarray     # (T, 1)
+    scene: np.ndarray      # (T, k)
+    tactile: np.ndarray    # (T, H, W, 3) uint8
+    actions: np.ndarray    # (T, 8) executed TCP targets
+
+
+def episode_arrays(episode: dict) -> EpisodeArrays:
+    """A demonstration from expert.collect_demonstrations -> EpisodeArrays (checked)."""
+    obs = episode.get("obs", episode)
+    try:
+        arrays = EpisodeArrays(
+            np.asarray(obs["tcp_pose"], np.float64), np.asarray(obs["gripper"], np.float64).reshape(-1, 1),
+            np.asarray(obs["time_s"], np.float64).reshape(-1, 1), np.asarray(obs["scene"], np.float64),
+            np.asarray(obs["tactile"]), np.asarray(episode["actions"], np.float64))
+    except KeyError as exc:
+        raise InputError(f"demonstration lacks {exc}; expected obs arrays tcp_pose, gripper, time_s, scene, tactile "
+                         "and the executed actions") from exc
+    t = len(arrays.actions)
+    for name in ("tcp_pose", "gripper", "time_s", "scene", "tactile"):
+        if len(getattr(arrays, name)) != t:
+            raise InputError(f"demonstration {name} has {len(getattr(arrays, name))} steps, actions {t}; "
+                             "expected one observation per executed action")
+    return arrays
+
+
+def training_arrays(episodes: list, chunk_size: int, q_reference_xyzw, encoder: TactilePCAEncoder | None) -> dict:
+    """Every (observation at t, executed actions t .. t + H - 1) pair, padded with the last action."""
+    states, scenes, tactile, chunks = [], [], [], []
+    for ep in episodes:
+        t_steps = len(ep.actions)
+        idx = np.minimum(np.arange(t_steps)[:, None] + np.arange(chunk_size)[None], t_steps - 1)
+        chunks.append(align_actions(ep.actions[idx], q_reference_xyzw))
+        states.append(np.stack([state_vector(ep.tcp_pose[t], ep.gripper[t], ep.time_s[t], q_reference_xyzw)
+                                for t in range(t_steps)]))
+        scenes.append(ep.scene)
+        if encoder is not None:
+            tactile.append(encoder.transform(ep.tactile))
+    arrays = {STATE: np.concatenate(states), IMAGE: np.concatenate(scenes), ACTION: np.concatenate(chunks)}
+    if encoder is not None:
+        arrays[TACTILE] = np.concatenate(tactile)
+    return arrays
+
+
+class TaskFlowPolicy:
+    """A trained FlowMatchingPolicy with the LeRobot interface on closed-loop batches (observation_batch).
+
+    predict_action_chunk(batch) -> (B, H, 8) float64 numpy, unit quaternions.
+    set_seed(seed): the sampling noise generator (episodes are reproducible).
+    """
+
+    def __init__(self, model, q_reference_xyzw, encoder: TactilePCAEncoder | None = None):
+        self.model, self.encoder = model, encoder
+        self.q_reference_xyzw = np.asarray(q_reference_xyzw, dtype=np.float64)
+        self.config = model.config
+        self._generator = torch.Generator().manual_seed(0)
+        self._queue: deque = deque()
+
+    def set_seed(self, seed: int) -> None:
+        self._generator = torch.Generator().manual_seed(int(seed))
+
+    def _model_batch(self, batch) -> dict:
+        out = {STATE: batch[STATE], IMAGE: batch[IMAGE]}
+        if self.encoder is not None:
+            out[TACTILE] = self.encoder.transform(batch[TACTILE_IMAGE])
+        return out
+
+    def predict_action_chunk(self, batch) -> np.ndarray:
+        chunk = self.model.predict_action_chunk(self._model_batch(batch), generator=self._generator)
+        return normalize_action_quaternions(chunk.double().numpy())
+
+    def select_action(self, batch) -> np.ndarray:
+        if not self._queue:
+            chunk = self.predict_action_chunk(batch)
+            self._queue.extend(chunk[:, : self.config.n_action_steps].transpose(1, 0, 2))
+        return self._queue.popleft()
+
+    def reset(self) -> None:
+        self._queue.clear()
+
+
+def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, log=None
+                      ) -> tuple[TaskFlowPolicy, TrainReport]:
+    """FM (with_tactile False) or FM w/T on demonstrations (list of dicts from collect_demonstrations).
+
+    cfg: closed_loop_protocol.PolicyTraining. The reference orientation is the
+    first demonstration's first TCP quaternion (the canonical grasp's).
+    """
+    eps = [episode_arrays(e) for e in episodes]
+    if not eps:
+        raise InputError("no demonstrations; expected at least one episode")
+    q_ref = eps[0].tcp_pose[0, 3:7]
+    encoder = None
+    if with_tactile:
+        total = sum(len(e.tactile) for e in eps)
+        stride = max(1, total // 3000)  # fit on at most ~3000 frames, spread over every demonstration
+        encoder = TactilePCAEncoder(cfg.tactile_feature_dim, seed=seed).fit(
+            np.concatenate([e.tactile[::stride] for e in eps]))
+    arrays = training_arrays(eps, cfg.chunk_size, q_ref, encoder)
+    fm_cfg = FlowMatchingConfig(
+        state_dim=STATE_DIM, action_dim=ACTION_DIM, chunk_size=cfg.chunk_size,
+        image_feature_dim=arrays[IMAGE].shape[1], tactile_feature_dim=cfg.tactile_feature_dim if with_tactile else 0,
+        hidden_dim=cfg.hidden_dim, n_layers=cfg.n_layers, n_euler_steps=cfg.n_euler_steps,
+        n_action_steps=min(3, cfg.chunk_size), relative_dims=ACTION_DIM, learning_rate=cfg.learning_rate,
+        batch_size=cfg.batch_size, training_steps=cfg.training_steps, seed=seed)
+    model, report = train_on_arrays(arrays, fm_cfg, log)
+    return TaskFlowPolicy(model, q_ref, encoder), report
