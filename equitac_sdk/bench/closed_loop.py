@@ -25,6 +25,8 @@ def register(subparsers):
     p.add_argument("--episodes", type=int, metavar="N", help="episodes per cell (default: the protocol's, 20)")
     p.add_argument("--out-dir", default="closed_loop_out", metavar="DIR",
                    help="models, figures and GIFs go here (default closed_loop_out)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="processes (one task per job; results do not depend on N)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--gifs", action="store_true", help="also record one GIF per task (bare FM vs EquiTac, Pert.)")
     p.add_argument("--from-json", metavar="PATH", help="do not run: validate a saved run and re-print its tables")
@@ -56,17 +58,16 @@ def run(args) -> int:
     from equitac_sdk.bench.closed_loop_bench import Progress, run_closed_loop_benchmark
 
     protocol = (QUICK_PROTOCOL if args.quick else FULL_PROTOCOL).with_selection(args.tasks, args.episodes)
+    if args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}; expected >= 1")
     progress = Progress()
-    report, bench = run_closed_loop_benchmark(protocol, args.out_dir, progress, command=list(sys.argv))
-    plots = []
+    report, gifs = run_closed_loop_benchmark(protocol, args.out_dir, progress, command=list(sys.argv),
+                                             workers=args.workers, gifs=args.gifs)
+    plots = list(gifs)
     if not args.no_plots:
         from equitac_sdk.bench.closed_loop_plots import write_plots
 
         plots += write_plots(report, args.out_dir)
-    if args.gifs:
-        from equitac_sdk.bench.closed_loop_plots import write_gifs
-
-        plots += write_gifs(report, bench, args.out_dir, progress)
     report = report.model_copy(update={"plots": plots})
     for path in plots:
         progress(f"wrote {path}")

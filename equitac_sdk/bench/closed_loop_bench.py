@@ -114,6 +114,7 @@ class ClosedLoopBenchmark:
         self.out_dir = Path(out_dir)
         self.progress = progress or Progress()
         self.records: list[EpisodeRecord] = []
+        self.sample_efficiency: list[SampleEfficiencyPoint] = []
         self.cells: dict = {}
         self.training: list[TrainingRecord] = []
         self.env_notes: dict = {}
@@ -122,12 +123,13 @@ class ClosedLoopBenchmark:
         self._episode_wall = 0.0
         self.total_episodes = self._planned_episodes()
 
-    def _planned_episodes(self) -> int:
+    def _planned_episodes(self, tasks=None, with_se: bool = True) -> int:
         p = self.protocol
+        tasks = p.tasks if tasks is None else tasks
         per_task = len(p.conditions) * len(p.methods) + len(p.table_iv_conditions) + len(p.proprioception_conditions)
         per_task += len([c for c in p.table_iv_conditions if c not in p.conditions or "equitac" not in p.methods])
-        cells = len(p.tasks) * per_task
-        if p.sample_efficiency is not None:
+        cells = len(tasks) * per_task
+        if p.sample_efficiency is not None and with_se:
             cells += len(p.sample_efficiency.demo_counts) + 1
         return cells * p.episodes
 
@@ -177,7 +179,7 @@ class ClosedLoopBenchmark:
         from equitac_sdk.bench.closed_loop_estimator import build_task_bundle
 
         self.progress(f"{task}: train the {input_kind} estimator on {self.protocol.estimator.canonical_frames} "
-                      f"canonical frames of {object_name}")
+                      f"canonical frames of each of {object_name}")
         b = build_task_bundle(object_name, self.out_dir / "models" / task, self.protocol.estimator,
                               self.protocol.training_seed, input_kind, progress=self.progress)
         self.training.append(TrainingRecord(task=task, what=f"estimator_{input_kind}", n_demos=None,
@@ -196,44 +198,46 @@ class ClosedLoopBenchmark:
 
     # -- the run ------------------------------------------------------------------------------------
     def run(self) -> None:
+        """Every task, then the sample-efficiency study, in this process."""
+        for task in self.protocol.tasks:
+            self.run_task(task)
+        se = self.protocol.sample_efficiency
+        if se is not None and se.task in self.protocol.tasks:
+            self.run_sample_efficiency()
+
+    def run_task(self, task: str) -> None:
+        """Demonstrations, training and every cell of one task (Table III, IV, proprioception)."""
         from equitac_sdk.bench.closed_loop_paper import paper_table_iii, paper_table_iv
         from equitac_sdk.sim.closed_loop import make_env
 
         p = self.protocol
-        self.progress(f"{p.mode} run: tasks {list(p.tasks)}, conditions {list(p.conditions)}, methods "
-                      f"{list(p.methods)}, {p.episodes} episodes per cell, ~{self.total_episodes} episodes")
-        for task in p.tasks:
-            demos = self.collect(task, p.demos[task], "no_var")
-            fm = self.train_policy(task, demos, False, "fm")
-            fmt = self.train_policy(task, demos, True, "fm_tactile") if "fm_tactile" in p.methods else None
-            del demos
-            probe = make_env(task, "no_var")
-            object_name = held_object_name(probe)
-            self.env_notes[task] = env_note(probe)
-            probe.close()
-            bundle = self.train_bundle(task, object_name, "normals")
-            bundle_rgb = self.train_bundle(task, object_name, "rgb") if p.table_iv_conditions else None
-            self.parts[task] = (fm, bundle)
-            conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.proprioception_conditions]))
-            for condition in conditions:
-                env = make_env(task, condition)
-                plan = []
-                if condition in p.conditions:
-                    plan += [(m, paper_table_iii(m, task, condition)) for m in p.methods]
-                if condition in p.table_iv_conditions:
-                    plan += [("equitac", paper_table_iv("equitac", task, condition)),
-                             ("equitac_rgb", paper_table_iv("equitac_rgb", task, condition))]
-                if condition in p.proprioception_conditions:
-                    plan += [("equitac", None), ("equitac_as_measured", None)]
-                for method, paper in plan:
-                    if (task, condition, method) in self.cells:
-                        continue
-                    runner = self._runner(env, method, fm, fmt, bundle, bundle_rgb)
-                    self.run_cell(task, condition, method, runner, paper)
-                env.close()
-        se = p.sample_efficiency
-        if se is not None and se.task in p.tasks:
-            self.run_sample_efficiency()
+        demos = self.collect(task, p.demos[task], "no_var")
+        fm = self.train_policy(task, demos, False, "fm")
+        fmt = self.train_policy(task, demos, True, "fm_tactile") if "fm_tactile" in p.methods else None
+        del demos
+        probe = make_env(task, "no_var")
+        objects = held_object_names(probe)
+        self.env_notes[task] = env_note(probe)
+        probe.close()
+        bundle = self.train_bundle(task, objects, "normals")
+        bundle_rgb = self.train_bundle(task, objects, "rgb") if p.table_iv_conditions else None
+        self.parts[task] = (fm, bundle)
+        conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.proprioception_conditions]))
+        for condition in conditions:
+            env = make_env(task, condition)
+            plan = []
+            if condition in p.conditions:
+                plan += [(m, paper_table_iii(m, task, condition)) for m in p.methods]
+            if condition in p.table_iv_conditions:
+                plan += [("equitac", paper_table_iv("equitac", task, condition)),
+                         ("equitac_rgb", paper_table_iv("equitac_rgb", task, condition))]
+            if condition in p.proprioception_conditions:
+                plan += [("equitac", None), ("equitac_as_measured", None)]
+            for method, paper in plan:
+                if (task, condition, method) in self.cells:
+                    continue
+                self.run_cell(task, condition, method, self._runner(env, method, fm, fmt, bundle, bundle_rgb), paper)
+            env.close()
 
     def _runner(self, env, method, fm, fmt, bundle, bundle_rgb):
         r = self.protocol.replan_every_steps
@@ -255,7 +259,6 @@ class ClosedLoopBenchmark:
         from equitac_sdk.sim.closed_loop import make_env
 
         p, se = self.protocol, self.protocol.sample_efficiency
-        self.sample_efficiency: list[SampleEfficiencyPoint] = []
         env = make_env(se.task, se.eval_condition)
         for n in se.demo_counts:
             demos = self.collect(se.task, n, se.demo_condition)
@@ -295,17 +298,9 @@ class ClosedLoopBenchmark:
             wall_s=wall_s, command=list(command))
 
 
-def held_object_name(env) -> str:
-    """The sim object the task's gripper holds (the estimator is trained on it)."""
-    u = env.unwrapped
-    for attr in ("held_object_name", "object_name"):
-        if hasattr(u, attr):
-            return str(getattr(u, attr))
-    task = getattr(u, "task", None)
-    for attr in ("held_object_name", "object_name", "held_object"):
-        if task is not None and hasattr(task, attr):
-            return str(getattr(task, attr))
-    raise AttributeError("the env does not say which object it holds (expected env.unwrapped.held_object_name)")
+def held_object_names(env) -> list[str]:
+    """The sim objects the task's gripper may hold (the estimator is trained on canonical frames of each)."""
+    return list(env.unwrapped.task.held_objects)
 
 
 def env_note(env) -> str:
@@ -316,13 +311,75 @@ def env_note(env) -> str:
     return " ".join(doc.split())
 
 
-def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=None, command=None):
-    """Run a protocol; returns the ClosedLoopReport (figures are drawn by closed_loop_plots)."""
+def _job(args):
+    """One worker's share: some tasks (and the sample-efficiency study); returns its results as plain data."""
     import torch
 
-    torch.set_num_threads(protocol.policy.threads)
+    protocol_json, tasks, with_se, out_dir, gifs = args
+    torch.set_num_threads(1)
+    protocol = ClosedLoopProtocol.model_validate_json(protocol_json)
+    bench = ClosedLoopBenchmark(protocol, out_dir, Progress())
+    bench.total_episodes = bench._planned_episodes(tasks, with_se)
+    for task in tasks:
+        bench.run_task(task)
+    if with_se:
+        bench.run_sample_efficiency()
+    gif_paths = []
+    if gifs:
+        from equitac_sdk.bench.closed_loop_plots import write_gifs
+
+        gif_paths = write_gifs(protocol, bench, out_dir, bench.progress)
+    return {"cells": [(k, c.model_dump()) for k, c in bench.cells.items()],
+            "records": [r.model_dump() for r in bench.records],
+            "training": [t.model_dump() for t in bench.training], "env_notes": bench.env_notes,
+            "sample_efficiency": [pt.model_dump() for pt in getattr(bench, "sample_efficiency", [])],
+            "gifs": gif_paths}
+
+
+def plan_jobs(protocol: ClosedLoopProtocol) -> list[tuple[list[str], bool]]:
+    """(tasks, run sample efficiency) per job: one task each, the study with its task (it reuses its cell)."""
+    se = protocol.sample_efficiency
+    se_task = se.task if se is not None and se.task in protocol.tasks else None
+    return [([t], t == se_task) for t in protocol.tasks]
+
+
+def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=None, command=None, workers: int = 1,
+                              gifs: bool = False):
+    """Run a protocol in `workers` processes (one task per job); returns (ClosedLoopReport, GIF paths).
+
+    Results do not depend on the number of workers: every task's training and
+    episodes are seeded and independent of the others.
+    """
+    progress = progress or Progress()
     load_start = _load_average()
     t0 = time.perf_counter()
-    bench = ClosedLoopBenchmark(protocol, out_dir, progress)
-    bench.run()
-    return bench.report(time.perf_counter() - t0, load_start, command if command is not None else sys.argv), bench
+    jobs = [(protocol.model_dump_json(), tasks, se, str(out_dir), gifs) for tasks, se in plan_jobs(protocol)]
+    total = ClosedLoopBenchmark(protocol, out_dir, progress)
+    progress(f"{protocol.mode} run: tasks {list(protocol.tasks)}, conditions {list(protocol.conditions)}, methods "
+             f"{list(protocol.methods)}, {protocol.episodes} episodes per cell, ~{total.total_episodes} episodes, "
+             f"{workers} worker(s)")
+    if workers <= 1:
+        results = [_job(j) for j in jobs]
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(min(workers, len(jobs))) as pool:
+            results = list(pool.imap_unordered(_job, jobs))
+    order = {t: i for i, t in enumerate(protocol.tasks)}
+    gif_paths = []
+    cells = {}
+    for res in results:
+        for key, c in res["cells"]:
+            cells[tuple(key)] = CellResult.model_validate(c)
+        total.records += [EpisodeRecord.model_validate(r) for r in res["records"]]
+        total.training += [TrainingRecord.model_validate(t) for t in res["training"]]
+        total.env_notes.update(res["env_notes"])
+        if res["sample_efficiency"]:
+            total.sample_efficiency = [SampleEfficiencyPoint.model_validate(pt) for pt in res["sample_efficiency"]]
+        gif_paths += res["gifs"]
+    total.cells = dict(sorted(cells.items(), key=lambda kv: order[kv[0][0]]))
+    total.records.sort(key=lambda r: (order[r.task], r.condition, r.method, r.episode))
+    total.training.sort(key=lambda t: order[t.task])
+    total.env_notes = dict(sorted(total.env_notes.items(), key=lambda kv: order[kv[0]]))
+    report = total.report(time.perf_counter() - t0, load_start, command if command is not None else sys.argv)
+    return report, sorted(gif_paths)

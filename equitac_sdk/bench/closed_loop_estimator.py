@@ -34,7 +34,7 @@ class TaskBundle:
 
     folder: Path
     input_kind: str
-    object_name: str
+    object_name: str  # held objects, "+"-joined (Straw: two straws, frames of each)
     n_frames: int
     train_s: float
     command: str
@@ -54,22 +54,45 @@ def _reconstructor(background, reconstruct_hw_px):
     return OnnxNormalReconstructor(path, background=background, contact_config=contact, output_hw_px=hw), path
 
 
-def build_task_bundle(object_name: str, out_dir, cfg, seed: int, input_kind: str = "normals", progress=print,
+def build_task_bundle(object_names, out_dir, cfg, seed: int, input_kind: str = "normals", progress=print,
                       eval_frames: int = 24) -> TaskBundle:
-    """Train and bundle the estimator for one object; cfg: closed_loop_protocol.EstimatorTraining."""
+    """Train and bundle the estimator for a task's held object(s); cfg: closed_loop_protocol.EstimatorTraining.
+
+    object_names: the objects the task's gripper may hold (canonical_frames
+    frames of each, all labelled 0: the demonstrations' grasp). The accuracy
+    check uses the env's own tactile cache at random hinge angles in [-60, 60] deg.
+    """
+    from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, load_or_build
+
+    names = [object_names] if isinstance(object_names, str) else list(object_names)
+    caches = [load_or_build(name, progress=False) for name in names]
+    frames = np.concatenate([canonical_frames(name, n=cfg.canonical_frames, seed=seed) for name in names])
+    rng = np.random.default_rng([seed, 99])
+    thetas, tests = [], []
+    for c in caches:
+        for theta in rng.uniform(-np.pi / 3, np.pi / 3, eval_frames):
+            thetas.append(theta)
+            tests.append(c.frame(theta, rng))
+    return bundle_from_frames(frames, np.asarray(caches[0].background), "+".join(names), out_dir, cfg, seed,
+                              input_kind, progress, np.stack(tests), np.array(thetas))
+
+
+def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed: int, input_kind: str,
+                       progress, test_frames, test_yaws_rad) -> TaskBundle:
+    """Canonical frames (n, H, W, 3) uint8 + no-contact frame -> CLI training -> bundle, checked on test frames.
+
+    test_frames (k, H, W, 3) uint8 at in-hand yaws test_yaws_rad (k,): the check is
+    mean |alpha_t + yaw| (deg, double-angle period) through the corrector's stages.
+    """
     import cv2
 
     from equitac_sdk.bundle import BundleManifest, write_bundle
     from equitac_sdk.cli import main as equitac_main
     from equitac_sdk.correction.config import CorrectorConfig
-    from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, load_or_build
 
     out = Path(out_dir)
     frames_dir = out / f"frames_{input_kind}"
     frames_dir.mkdir(parents=True, exist_ok=True)
-    cache = load_or_build(object_name, progress=False)
-    background = np.asarray(cache.background)
-    frames = canonical_frames(object_name, n=cfg.canonical_frames, seed=seed)
     reconstructor, rec_path = _reconstructor(background, cfg.reconstruct_hw_px)
     for i, f in enumerate(frames):
         if input_kind == "normals":
@@ -95,15 +118,16 @@ def build_task_bundle(object_name: str, out_dir, cfg, seed: int, input_kind: str
     progress(f"  {last[-1] if last else 'trained'}")
     manifest = BundleManifest(
         name=f"{object_name}-{input_kind}-{cfg.preset}", frame_hw_px=tuple(background.shape[:2]),
-        reconstruct_hw_px=reconstructor.output_hw_px if hasattr(reconstructor, "output_hw_px") else None,
-        contact_mask=reconstructor.contact_config, corrector=CorrectorConfig(),
+        reconstruct_hw_px=reconstructor.output_hw_px, contact_mask=reconstructor.contact_config,
+        corrector=CorrectorConfig(),
         training={"object": object_name, "input": input_kind, "canonical_frames": int(len(frames)),
                   "command": command, "seed": seed, "train_seconds": train_s,
                   "sim": "Taxim (JAX), real GelSight calibration, hinge 0 (closed-loop tactile cache)"})
     folder = write_bundle(out / f"bundle_{input_kind}", manifest, rec_path, est_path, background=background)
-    err = evaluate_bundle(folder, input_kind, cache, eval_frames, seed)
-    progress(f"  {object_name} {input_kind} estimator: mean |alpha_t + yaw| {err:.2f} deg on {eval_frames} "
-             "frames at random in-hand yaws in [-60, 60] deg")
+    bundle = TaskBundle(folder, input_kind, object_name, int(len(frames)), train_s, command, float("nan"))
+    err = evaluate_bundle(bundle, test_frames, test_yaws_rad)
+    progress(f"  {object_name} {input_kind} estimator: mean |alpha_t + yaw| {err:.2f} deg on {len(test_frames)} "
+             "frames at random in-hand yaws")
     return TaskBundle(folder, input_kind, object_name, int(len(frames)), train_s, command, err)
 
 
@@ -119,17 +143,11 @@ def load_corrector(bundle: TaskBundle, clock, **overrides):
                             corrector.config, clock=clock, provenance=corrector.provenance)
 
 
-def evaluate_bundle(folder, input_kind: str, cache, n: int, seed: int) -> float:
-    """Mean |alpha_t + theta| (deg, double-angle period) over n cached frames at random hinge angles theta."""
+def evaluate_bundle(bundle: TaskBundle, frames, yaws_rad) -> float:
+    """Mean |alpha_t + yaw| (deg, double-angle period) of the bundle's stages over frames at yaws_rad."""
     from equitac_sdk.geometry.so2 import wrap_to_half_pi
 
-    clock = [0.0]
-    corrector = load_corrector(TaskBundle(Path(folder), input_kind, "", 0, 0.0, "", 0.0), lambda: clock[0])
-    rng = np.random.default_rng([seed, 99])
-    thetas = rng.uniform(-np.pi / 3, np.pi / 3, n)
-    errs = []
-    for theta in thetas:
-        nm = corrector.reconstructor.reconstruct(cache.frame(theta, rng))
-        est = corrector.estimator.estimate(nm)
-        errs.append(abs(float(wrap_to_half_pi(est.alpha_t_rad + theta))))
+    corrector = load_corrector(bundle, lambda: 0.0)
+    errs = [abs(float(wrap_to_half_pi(corrector.estimator.estimate(corrector.reconstructor.reconstruct(f)).alpha_t_rad
+                                      + theta))) for f, theta in zip(frames, yaws_rad)]
     return float(np.degrees(np.mean(errs)))

@@ -4,7 +4,7 @@ write_plots(report, out_dir) redraws everything from the JSON alone:
     closed_loop_table_iii.png     success rate per task x condition x method, Wilson 95 % bars, paper ticks
     closed_loop_traces_TASK.png   one Pert. episode (same seed) per method: in-hand yaw, alpha, task error
     closed_loop_sample_efficiency.png
-write_gifs(report, bench, out_dir) replays one Pert. episode per task with the
+write_gifs(protocol, bench, out_dir) replays one Pert. episode per task with the
 bare FM and with EquiTac (same seed, rendered offscreen) side by side.
 """
 from __future__ import annotations
@@ -138,7 +138,7 @@ def _label(frame: np.ndarray, text: str) -> np.ndarray:
     return img
 
 
-def write_gifs(report, bench, out_dir, progress=print, condition: str = "pert", fps: int = 10) -> list[str]:
+def write_gifs(protocol, bench, out_dir, progress=print, condition: str = "pert", fps: int = 10) -> list[str]:
     """One GIF per task: bare FM | EquiTac on the same Pert. seed, rendered every 3rd step (10 Hz)."""
     import imageio.v2 as imageio
 
@@ -148,8 +148,8 @@ def write_gifs(report, bench, out_dir, progress=print, condition: str = "pert", 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    seed = report.protocol.episode_seed
-    r = report.protocol.replan_every_steps
+    seed = protocol.episode_seed
+    r = protocol.replan_every_steps
     for task, (fm, bundle) in bench.parts.items():
         env = make_env(task, condition, render_mode="rgb_array")
         bare = make_runner(env, fm, r, render_every_steps=r).run_episode(seed)

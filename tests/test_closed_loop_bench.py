@@ -1,0 +1,96 @@
+"""`equitac bench closed-loop` on the real MuJoCo envs: the quick run's JSON against the schema, and
+an episode with the corrector disabled is bit for bit the bare policy's episode.
+
+Real parts: the MuJoCo tasks with Taxim frames (equitac_sdk.sim.closed_loop), the scripted
+expert's demonstrations, the reference flow-matching policy trained on them, estimators trained
+with `equitac train-estimator`, the SDK's EquitacLeRobotPolicy and TactileCorrector.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco", reason="the closed-loop envs need the sim extra (mujoco, gymnasium)")
+pytest.importorskip("gymnasium")
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
+
+from equitac_sdk.bench.closed_loop_protocol import QUICK_PROTOCOL  # noqa: E402
+from equitac_sdk.bench.closed_loop_schema import SCHEMA_VERSION, ClosedLoopReport  # noqa: E402
+from equitac_sdk.bench.closed_loop_stats import wilson_interval  # noqa: E402
+from equitac_sdk.cli import main  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("closed_loop")
+    rc = main(["bench", "closed-loop", "--quick", "--json", str(out / "q.json"), "--out-dir", str(out)])
+    assert rc == 0
+    return out, json.loads((out / "q.json").read_text())
+
+
+def test_quick_run_json_validates_against_the_schema(quick):
+    out, raw = quick
+    report = ClosedLoopReport.model_validate(raw)
+    p = QUICK_PROTOCOL
+    assert report.schema_version == SCHEMA_VERSION and report.mode == "quick"
+    assert {(c.task, c.condition, c.method) for c in report.table_iii} == {
+        (t, c, m) for t in p.tasks for c in p.conditions for m in p.methods}
+    assert {c.method for c in report.table_iv} == {"equitac", "equitac_rgb"}
+    assert {c.method for c in report.proprioception} == {"equitac", "equitac_as_measured"}
+    assert [pt.n_demos for pt in report.sample_efficiency if pt.method == "fm_tactile"] == list(
+        p.sample_efficiency.demo_counts)
+    # every cell is computed from its own episode records
+    for cell in report.table_iii + report.table_iv + report.proprioception:
+        recs = [r for r in report.episodes if (r.task, r.condition, r.method) == (cell.task, cell.condition, cell.method)]
+        assert len(recs) == cell.n == p.episodes
+        assert [r.seed for r in recs] == [p.episode_seed + i for i in range(p.episodes)]
+        assert cell.successes == sum(r.success for r in recs)
+        assert (cell.wilson_low, cell.wilson_high) == pytest.approx(wilson_interval(cell.successes, cell.n))
+        assert sum(cell.failure_reasons.values()) == cell.n - cell.successes
+    for r in report.episodes:
+        n = len(r.trace_time_s)
+        assert n > 0 and len(r.trace_yaw_rad) == len(r.trace_alpha_rad) == len(r.trace_task_error) == n
+        assert r.success == (r.failure_reason == "")
+        if r.method.startswith("fm"):
+            assert r.statuses == {} and not any(r.trace_alpha_rad)
+        else:
+            assert sum(r.statuses.values()) == r.steps  # one correct() per env step
+    # the estimators were trained by the public CLI
+    commands = [t.command for t in report.training if t.what.startswith("estimator")]
+    assert commands and all(c.startswith("equitac train-estimator --frames") for c in commands)
+    assert any("--input rgb" in c for c in commands)
+    for path in report.plots:
+        assert (out / path.split("/")[-1]).is_file()
+
+
+def test_saved_run_reprints_from_json(quick, capsys):
+    out, _ = quick
+    assert main(["bench", "closed-loop", "--from-json", str(out / "q.json"), "--no-plots"]) == 0
+    text = capsys.readouterr().out
+    assert "Table III" in text and "Table IV" in text and "Sample efficiency" in text
+
+
+def test_disabled_corrector_episode_is_the_bare_policy_episode(quick):
+    """FM wrapped by EquitacLeRobotPolicy with a disabled corrector replays the bare FM episode exactly."""
+    from equitac_sdk.bench.closed_loop_bench import make_runner
+    from equitac_sdk.bench.closed_loop_estimator import TaskBundle
+    from equitac_sdk.bench.closed_loop_policies import train_task_policy
+    from equitac_sdk.sim.closed_loop import make_env
+    from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
+
+    out, _ = quick
+    demos = collect_demonstrations("flower", 2, seed=0, condition="no_var")
+    fm, _ = train_task_policy(demos, QUICK_PROTOCOL.policy, False, seed=0)
+    bundle = TaskBundle(out / "models" / "flower" / "bundle_normals", "normals", "", 0, 0.0, "", 0.0)
+    env = make_env("flower", "pert")
+    bare = make_runner(env, fm, 3).run_episode(7)
+    wrapped = make_runner(env, fm, 3, bundle, enabled=False).run_episode(7)
+    env.close()
+    assert wrapped.statuses == {"disabled": wrapped.steps}
+    assert (bare.steps, bare.success, bare.failure_reason) == (wrapped.steps, wrapped.success, wrapped.failure_reason)
+    for name in ("time_s", "yaw_rad", "task_error"):
+        np.testing.assert_array_equal(getattr(bare, name), getattr(wrapped, name))
+    assert not np.any(wrapped.alpha_rad)
