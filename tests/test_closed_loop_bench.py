@@ -14,6 +14,7 @@ import pytest
 
 pytest.importorskip("mujoco", reason="the closed-loop envs need the sim extra (mujoco, gymnasium)")
 pytest.importorskip("gymnasium")
+pytest.importorskip("equitac_sdk.sim.closed_loop.expert", reason="TEMPORARY until issue-9-sim is merged")
 torch = pytest.importorskip("torch")
 torch.set_num_threads(1)
 
