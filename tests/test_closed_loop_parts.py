@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from equitac_sdk.adapters.action_layout import ActionLayoutConfig
 from equitac_sdk.adapters.proprioception import StatePresenter, remove_correction
 from equitac_sdk.bench.closed_loop_features import (TactilePCAEncoder, align_quaternions,
-                                                    normalize_action_quaternions, state_vector)
+                                                    normalize_action_quaternions, state_vector, tactile_thumbnail)
 from equitac_sdk.bench.closed_loop_protocol import FULL_PROTOCOL, QUICK_PROTOCOL
 from equitac_sdk.bench.closed_loop_stats import wilson_interval
 from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
@@ -147,12 +147,16 @@ def test_pca_encoder_separates_rotated_contacts_and_needs_fitting():
         d = np.abs((xx - 32) * math.sin(ang) - (yy - 24) * math.cos(ang))
         frames[i][d < 3] = 200
     frames = np.clip(frames + rng.integers(-3, 4, frames.shape), 0, 255).astype(np.uint8)
+    thumbs = tactile_thumbnail(frames, factor=4)
+    assert thumbs.shape == (40, 12, 16, 3) and thumbs.dtype == np.uint8
+    np.testing.assert_allclose(thumbs[3, 0, 0], frames[3, :4, :4].reshape(-1, 3).mean(0), atol=0.5)
     with pytest.raises(InputError):
-        TactilePCAEncoder(4).transform(frames)
-    enc = TactilePCAEncoder(4, factor=4).fit(frames)
-    z = enc.transform(frames)
+        TactilePCAEncoder(4).transform(thumbs)
+    enc = TactilePCAEncoder(4).fit(thumbs)
+    z = enc.transform(thumbs)
     assert z.shape == (40, 4)
-    assert np.std(z[:, 0]) > 10 * np.std(enc.transform(frames[:1].repeat(5, 0))[:, 0] + 1e-9)
+    # the features follow the bar's angle: neighbouring angles are closer than far ones
+    assert np.linalg.norm(z[0] - z[1]) < np.linalg.norm(z[0] - z[20])
 
 
 # -- protocol ------------------------------------------------------------------------------------------

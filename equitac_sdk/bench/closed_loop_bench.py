@@ -187,12 +187,19 @@ class ClosedLoopBenchmark:
                                             command=b.command, eval_mean_error_deg=b.eval_mean_error_deg))
         return b
 
-    def collect(self, task, n, condition):
+    def collect(self, task, n, condition, reorienting: bool = False):
+        """n successful demonstrations (tactile frames kept as thumbnails); reorienting: see ReorientingExpert."""
+        from equitac_sdk.bench.closed_loop_features import tactile_thumbnail
         from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
 
         t0 = time.perf_counter()
-        demos = collect_demonstrations(task, n, seed=self.protocol.demo_seed, condition=condition)
-        self.progress(f"{task}: {len(demos)} {condition} demonstrations by the scripted expert in "
+        if reorienting:
+            demos = collect_reorienting_demonstrations(task, n, self.protocol.demo_seed, condition)
+        else:
+            demos = collect_demonstrations(task, n, seed=self.protocol.demo_seed, condition=condition,
+                                           keep_tactile=tactile_thumbnail, progress=False)
+        who = "reorienting expert" if reorienting else "scripted expert"
+        self.progress(f"{task}: {len(demos)} {condition} demonstrations by the {who} in "
                       f"{time.perf_counter() - t0:.0f} s")
         return demos
 
@@ -261,7 +268,7 @@ class ClosedLoopBenchmark:
         p, se = self.protocol, self.protocol.sample_efficiency
         env = make_env(se.task, se.eval_condition)
         for n in se.demo_counts:
-            demos = self.collect(se.task, n, se.demo_condition)
+            demos = self.collect(se.task, n, se.demo_condition, reorienting=True)
             policy = self.train_policy(se.task, demos, True, f"fm_tactile@{n}")
             del demos
             cell = self.run_cell(se.task, se.eval_condition, f"fm_tactile@{n}",
@@ -296,6 +303,64 @@ class ClosedLoopBenchmark:
             machine=MachineInfo(cpu=platform.processor() or platform.machine(), cores=os.cpu_count() or 0,
                                 load_average_start=load_start, load_average_end=_load_average()),
             wall_s=wall_s, command=list(command))
+
+
+def collect_reorienting_demonstrations(task: str, n: int, seed: int, condition: str, max_attempts=None) -> list:
+    """n successful episodes of the ReorientingExpert (seeds seed, seed + 1, ...), thumbnails kept."""
+    from equitac_sdk.bench.closed_loop_features import tactile_thumbnail
+    from equitac_sdk.errors import InputError
+    from equitac_sdk.sim.closed_loop import make_env
+    from equitac_sdk.sim.closed_loop.expert import run_episode
+
+    env = make_env(task, condition)
+    expert = ReorientingExpert(task)
+    episodes, s, limit = [], int(seed), 3 * n if max_attempts is None else int(max_attempts)
+    while len(episodes) < n:
+        if s - seed >= limit:
+            raise InputError(f"only {len(episodes)} of {n} reorienting {task} demonstrations succeeded in {limit} "
+                             "attempts")
+        ep = run_episode(env, expert, s, keep_tactile=tactile_thumbnail)
+        s += 1
+        if ep["success"]:
+            episodes.append(ep)
+    env.close()
+    return episodes
+
+
+def _reorienting_expert_class():
+    from equitac_sdk.sim.closed_loop.env import action_to_pose, pose_to_action
+    from equitac_sdk.sim.closed_loop.expert import ScriptedExpert
+    from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
+
+    class _ReorientingExpert(ScriptedExpert):
+        """The scripted operator who also watches the object and turns the gripper back by the in-hand yaw.
+
+        The paper's sample-efficiency demonstrations "explicitly demonstrate
+        reorientation"; this operator sees the in-hand yaw theta (privileged,
+        as a human sees the object) and sends plan @ Rot_z(-theta), following
+        a change of theta with a first-order lag of REACTION_S (a person reacts).
+        """
+
+        REACTION_S = 0.15
+
+        def reset(self, env, seed):
+            super().reset(env, seed)
+            self._env, self._turn = env.unwrapped, None
+
+        def act(self, obs):
+            chunk = super().act(obs)
+            theta = self._env.in_hand_yaw_rad
+            a = min(1.0, 3 * self._env.dt_s / self.REACTION_S)  # act() runs every 3 steps
+            self._turn = -theta if self._turn is None else self._turn + a * (-theta - self._turn)
+            T = np.stack([action_to_pose(c)[0] for c in chunk])
+            return np.stack([pose_to_action(t, c[7]) for t, c in zip(apply_yaw_in_tcp_frame(T, self._turn), chunk)])
+
+    return _ReorientingExpert
+
+
+def ReorientingExpert(task: str):
+    """A ScriptedExpert that compensates the in-hand yaw (see _ReorientingExpert); built lazily (sim extra)."""
+    return _reorienting_expert_class()(task)
 
 
 def held_object_names(env) -> list[str]:

@@ -7,8 +7,8 @@ task's demonstrated TCP orientation): q and -q are the same rotation, and a
 TCP pointing down sits right at qw = 0, where "w >= 0" flips sign at random.
 Scene (k,): the env's "scene" entry, what a camera-based tracker gives
 (positions of the task's targets and objects, m; never the in-hand yaw).
-Tactile features (FM w/T): a linear encoder (PCA) of the tactile RGB frame,
-fitted on the training demonstrations' frames.
+Tactile features (FM w/T): a linear encoder (PCA) of the tactile RGB frame's
+30x40 thumbnail, fitted on the training demonstrations' frames.
 """
 from __future__ import annotations
 
@@ -57,32 +57,46 @@ def normalize_action_quaternions(actions) -> np.ndarray:
     return a
 
 
-def downsample_frame(frames, factor: int = 8) -> np.ndarray:
-    """(N, H, W, 3) uint8 frames -> (N, H/f * W/f * 3) float32 block means in [0, 1]."""
+THUMBNAIL_FACTOR = 8
+
+
+def tactile_thumbnail(frames, factor: int = THUMBNAIL_FACTOR) -> np.ndarray:
+    """(..., H, W, 3) uint8 frames -> (..., H/f, W/f, 3) uint8 block means (what FM w/T's encoder reads).
+
+    Demonstrations store thumbnails instead of full frames (a 240x320 frame is
+    230 kB, its 30x40 thumbnail 3.6 kB).
+    """
     f = np.asarray(frames)
-    if f.ndim != 4 or f.shape[-1] != 3:
-        raise InputError(f"tactile frames have shape {f.shape}; expected (N, H, W, 3)")
-    n, h, w, _ = f.shape
-    h2, w2 = h // factor, w // factor
-    x = f[:, :h2 * factor, :w2 * factor].astype(np.float32) / 255.0
-    return x.reshape(n, h2, factor, w2, factor, 3).mean(axis=(2, 4)).reshape(n, -1)
+    if f.ndim < 3 or f.shape[-1] != 3:
+        raise InputError(f"tactile frames have shape {f.shape}; expected (..., H, W, 3)")
+    h, w = f.shape[-3] // factor, f.shape[-2] // factor
+    x = f[..., :h * factor, :w * factor, :].astype(np.float32)
+    x = x.reshape(*f.shape[:-3], h, factor, w, factor, 3).mean(axis=(-4, -2))
+    return np.rint(x).astype(np.uint8)
 
 
 class TactilePCAEncoder:
-    """Linear tactile encoder: block-mean downsampled RGB frame -> top `dim` principal components.
+    """Linear tactile encoder: thumbnail (tactile_thumbnail) -> top `dim` principal components.
 
-    fit(frames) learns the mean and components from training frames (N, H, W, 3)
-    uint8; transform(frames) -> (N, dim) float64. Scikit-learn style: nothing
-    is learned in __init__.
+    fit(thumbnails) learns the mean and components from training thumbnails
+    (N, h, w, 3) uint8; transform(thumbnails) -> (N, dim) float64. Scikit-learn
+    style: nothing is learned in __init__.
     """
 
-    def __init__(self, dim: int = 8, factor: int = 8, max_fit_frames: int = 3000, seed: int = 0):
-        self.dim, self.factor, self.max_fit_frames, self.seed = int(dim), int(factor), int(max_fit_frames), int(seed)
+    def __init__(self, dim: int = 8, max_fit_frames: int = 3000, seed: int = 0):
+        self.dim, self.max_fit_frames, self.seed = int(dim), int(max_fit_frames), int(seed)
         self.mean_ = None
         self.components_ = None
 
-    def fit(self, frames) -> "TactilePCAEncoder":
-        x = downsample_frame(frames, self.factor)
+    @staticmethod
+    def _flat(thumbnails) -> np.ndarray:
+        t = np.asarray(thumbnails)
+        if t.ndim != 4 or t.shape[-1] != 3:
+            raise InputError(f"thumbnails have shape {t.shape}; expected (N, h, w, 3)")
+        return t.reshape(len(t), -1).astype(np.float64) / 255.0
+
+    def fit(self, thumbnails) -> "TactilePCAEncoder":
+        x = self._flat(thumbnails)
         if len(x) > self.max_fit_frames:
             x = x[np.random.default_rng(self.seed).choice(len(x), self.max_fit_frames, replace=False)]
         self.mean_ = x.mean(axis=0)
@@ -93,7 +107,7 @@ class TactilePCAEncoder:
         self.components_ = comps
         return self
 
-    def transform(self, frames) -> np.ndarray:
+    def transform(self, thumbnails) -> np.ndarray:
         if self.components_ is None:
-            raise InputError("TactilePCAEncoder is not fitted; call fit(frames) on training frames first")
-        return ((downsample_frame(frames, self.factor) - self.mean_) @ self.components_.T).astype(np.float64)
+            raise InputError("TactilePCAEncoder is not fitted; call fit(thumbnails) on training frames first")
+        return (self._flat(thumbnails) - self.mean_) @ self.components_.T

@@ -20,7 +20,7 @@ from equitac_sdk.adapters.flow_matching import FlowMatchingConfig
 from equitac_sdk.adapters.flow_matching.modeling_flow_matching import ACTION, IMAGE, STATE, TACTILE
 from equitac_sdk.adapters.flow_matching.training import TrainReport, train_on_arrays
 from equitac_sdk.bench.closed_loop_features import (ACTION_DIM, STATE_DIM, TactilePCAEncoder, align_actions,
-                                                    normalize_action_quaternions, state_vector)
+                                                    normalize_action_quaternions, state_vector, tactile_thumbnail)
 from equitac_sdk.errors import InputError
 
 #: batch key of the raw tactile frame (B, H, W, 3) uint8 (LeRobot-style image key)
@@ -42,7 +42,7 @@ class EpisodeArrays:
     gripper: np.ndarray    # (T, 1)
     time_s: np.ndarray     # (T, 1)
     scene: np.ndarray      # (T, k)
-    tactile: np.ndarray    # (T, H, W, 3) uint8
+    tactile: np.ndarray    # (T, h, w, 3) uint8 thumbnails (tactile_thumbnail), or full frames
     actions: np.ndarray    # (T, 8) executed TCP targets
 
 
@@ -76,11 +76,16 @@ def training_arrays(episodes: list, chunk_size: int, q_reference_xyzw, encoder: 
                                 for t in range(t_steps)]))
         scenes.append(ep.scene)
         if encoder is not None:
-            tactile.append(encoder.transform(ep.tactile))
+            tactile.append(encoder.transform(_thumbnails(ep.tactile)))
     arrays = {STATE: np.concatenate(states), IMAGE: np.concatenate(scenes), ACTION: np.concatenate(chunks)}
     if encoder is not None:
         arrays[TACTILE] = np.concatenate(tactile)
     return arrays
+
+
+def _thumbnails(tactile: np.ndarray) -> np.ndarray:
+    """Demonstration tactile entries as thumbnails (full 240x320 frames are reduced here)."""
+    return tactile if tactile.shape[-3] <= 60 else tactile_thumbnail(tactile)
 
 
 class TaskFlowPolicy:
@@ -103,7 +108,7 @@ class TaskFlowPolicy:
     def _model_batch(self, batch) -> dict:
         out = {STATE: batch[STATE], IMAGE: batch[IMAGE]}
         if self.encoder is not None:
-            out[TACTILE] = self.encoder.transform(batch[TACTILE_IMAGE])
+            out[TACTILE] = self.encoder.transform(tactile_thumbnail(batch[TACTILE_IMAGE]))
         return out
 
     def predict_action_chunk(self, batch) -> np.ndarray:
@@ -136,7 +141,7 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, log=No
         total = sum(len(e.tactile) for e in eps)
         stride = max(1, total // 3000)  # fit on at most ~3000 frames, spread over every demonstration
         encoder = TactilePCAEncoder(cfg.tactile_feature_dim, seed=seed).fit(
-            np.concatenate([e.tactile[::stride] for e in eps]))
+            np.concatenate([_thumbnails(e.tactile[::stride]) for e in eps]))
     arrays = training_arrays(eps, cfg.chunk_size, q_ref, encoder)
     fm_cfg = FlowMatchingConfig(
         state_dim=STATE_DIM, action_dim=ACTION_DIM, chunk_size=cfg.chunk_size,
