@@ -14,7 +14,6 @@ import pytest
 
 pytest.importorskip("mujoco", reason="the closed-loop envs need the sim extra (mujoco, gymnasium)")
 pytest.importorskip("gymnasium")
-pytest.importorskip("equitac_sdk.sim.closed_loop.expert", reason="TEMPORARY until issue-9-sim is merged")
 torch = pytest.importorskip("torch")
 torch.set_num_threads(1)
 
@@ -84,7 +83,7 @@ def test_disabled_corrector_episode_is_the_bare_policy_episode(quick):
 
     out, _ = quick
     demos = collect_demonstrations("flower", 2, seed=0, condition="no_var")
-    fm, _ = train_task_policy(demos, QUICK_PROTOCOL.policy, False, seed=0)
+    fm, _ = train_task_policy(demos, QUICK_PROTOCOL.policy, False, 0, ("vase_x_m", "vase_y_m", "rim_z_m"))
     bundle = TaskBundle(out / "models" / "flower" / "bundle_normals", "normals", "", 0, 0.0, "", 0.0)
     env = make_env("flower", "pert")
     bare = make_runner(env, fm, 3).run_episode(7)

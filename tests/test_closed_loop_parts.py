@@ -185,7 +185,7 @@ def test_wrapped_policy_sees_the_pose_without_the_correction():
     model = FlowMatchingPolicy(FlowMatchingConfig(state_dim=9, action_dim=8, chunk_size=4, image_feature_dim=3,
                                                   relative_dims=8, n_action_steps=2, hidden_dim=16))
     q_ref = np.array([1.0, 0.0, 0.0, 0.0])
-    base = TaskFlowPolicy(model, q_ref)
+    base = TaskFlowPolicy(model, q_ref, (0, 1, 2))
     T = apply_yaw_in_tcp_frame(_pose([math.pi, 0, 0], [0.4, 0.0, 0.2]), 0.3)
     batch = {"observation.state": _state_of(T)[None], "observation.image_features": np.zeros((1, 3))}
     outs = {}
@@ -217,3 +217,18 @@ def test_rgb_stages_carry_the_frame_and_refuse_normal_models():
     assert nm.image is frame and nm.contact_fraction == c.reconstructor.reconstruct(frame).contact_fraction
     with pytest.raises(ConfigError):
         RgbYawEstimator(c.estimator)  # a normal-map model
+
+
+def test_scene_is_given_relative_to_the_tcp_by_field_name():
+    from equitac_sdk.bench.closed_loop_features import scene_axes, scene_relative_to_tcp
+
+    axes = scene_axes(("cup_a_x_m", "cup_a_y_m", "cup_b_x_m", "cup_b_y_m", "rim_z_m"))
+    assert axes == (0, 1, 0, 1, 2)
+    scene = np.array([0.5, 0.1, 0.4, -0.1, 0.09])
+    rel = scene_relative_to_tcp(scene, [0.45, 0.0, 0.3], axes)
+    np.testing.assert_allclose(rel, [0.05, 0.1, -0.05, -0.1, -0.21])
+    assert scene[0] == 0.5
+    with pytest.raises(InputError):
+        scene_axes(("colour",))
+    with pytest.raises(InputError):
+        scene_relative_to_tcp(scene, [0, 0, 0], axes[:2])

@@ -64,10 +64,10 @@ def make_runner(env, base_policy, replan_every_steps: int, bundle=None, proprioc
     from equitac_sdk.bench.closed_loop_policies import observation_batch
     from equitac_sdk.bench.closed_loop_runner import ClosedLoopRunner, LatestFrame, SimClock
 
-    q_ref = base_policy.q_reference_xyzw
+    q_ref, axes = base_policy.q_reference_xyzw, base_policy.scene_axes
 
     def batch_fn(obs):
-        return observation_batch(obs, q_ref)
+        return observation_batch(obs, q_ref, axes)
 
     if bundle is None:
         return ClosedLoopRunner(env, base_policy, batch_fn, replan_every_steps=replan_every_steps,
@@ -167,7 +167,10 @@ class ClosedLoopBenchmark:
 
         self.progress(f"{task}: train {what} on {len(demos)} demonstrations "
                       f"({self.protocol.policy.training_steps} steps)")
-        policy, report = train_task_policy(demos, self.protocol.policy, with_tactile, self.protocol.training_seed)
+        from equitac_sdk.sim.closed_loop.tasks import TASKS
+
+        policy, report = train_task_policy(demos, self.protocol.policy, with_tactile, self.protocol.training_seed,
+                                           TASKS[task].scene_fields)
         self.progress(f"{task}: {what} trained in {report.wall_s:.0f} s, loss {report.first_loss:.3f} -> "
                       f"{report.final_loss:.3f}")
         self.training.append(TrainingRecord(task=task, what=what, n_demos=len(demos), n_frames=None,
@@ -220,7 +223,8 @@ class ClosedLoopBenchmark:
         p = self.protocol
         demos = self.collect(task, p.demos[task], "no_var")
         fm = self.train_policy(task, demos, False, "fm")
-        fmt = self.train_policy(task, demos, True, "fm_tactile") if "fm_tactile" in p.methods else None
+        needs_fmt = "fm_tactile" in p.methods or p.equitac_base.get(task) == "fm_tactile"
+        fmt = self.train_policy(task, demos, True, "fm_tactile") if needs_fmt else None
         del demos
         probe = make_env(task, "no_var")
         objects = held_object_names(probe)
@@ -228,7 +232,7 @@ class ClosedLoopBenchmark:
         probe.close()
         bundle = self.train_bundle(task, objects, "normals")
         bundle_rgb = self.train_bundle(task, objects, "rgb") if p.table_iv_conditions else None
-        self.parts[task] = (fm, bundle)
+        self.parts[task] = (fmt if p.equitac_base.get(task) == "fm_tactile" else fm, bundle)
         conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.proprioception_conditions]))
         for condition in conditions:
             env = make_env(task, condition)
@@ -243,21 +247,23 @@ class ClosedLoopBenchmark:
             for method, paper in plan:
                 if (task, condition, method) in self.cells:
                     continue
-                self.run_cell(task, condition, method, self._runner(env, method, fm, fmt, bundle, bundle_rgb), paper)
+                self.run_cell(task, condition, method, self._runner(env, task, method, fm, fmt, bundle, bundle_rgb),
+                              paper)
             env.close()
 
-    def _runner(self, env, method, fm, fmt, bundle, bundle_rgb):
+    def _runner(self, env, task, method, fm, fmt, bundle, bundle_rgb):
         r = self.protocol.replan_every_steps
+        base = fmt if self.protocol.equitac_base.get(task, "fm") == "fm_tactile" else fm
         if method == "fm":
             return make_runner(env, fm, r)
         if method == "fm_tactile":
             return make_runner(env, fmt, r)
         if method == "equitac":
-            return make_runner(env, fm, r, bundle)
+            return make_runner(env, base, r, bundle)
         if method == "equitac_rgb":
-            return make_runner(env, fm, r, bundle_rgb)
+            return make_runner(env, base, r, bundle_rgb)
         if method == "equitac_as_measured":
-            return make_runner(env, fm, r, bundle, proprioception="as_measured")
+            return make_runner(env, base, r, bundle, proprioception="as_measured")
         raise ValueError(method)
 
     def run_sample_efficiency(self) -> None:
@@ -370,9 +376,8 @@ def held_object_names(env) -> list[str]:
 
 def env_note(env) -> str:
     """One paragraph on what the env's scene state holds and its success test (from the task's docstring)."""
-    u = env.unwrapped
-    task = getattr(u, "task", u)
-    doc = (type(task).__doc__ or "").strip()
+    task = env.unwrapped.task
+    doc = type(task).__doc__ or sys.modules[type(task).__module__].__doc__ or ""
     return " ".join(doc.split())
 
 

@@ -6,7 +6,11 @@ The quaternion is put in the hemisphere of a reference orientation (the
 task's demonstrated TCP orientation): q and -q are the same rotation, and a
 TCP pointing down sits right at qw = 0, where "w >= 0" flips sign at random.
 Scene (k,): the env's "scene" entry, what a camera-based tracker gives
-(positions of the task's targets and objects, m; never the in-hand yaw).
+(positions of the task's targets and objects, m; never the in-hand yaw),
+expressed relative to the TCP position (scene_relative_to_tcp: field
+"glass_x_m" becomes glass x - TCP x), the way a wrist camera sees the scene.
+A policy then learns "move towards the vase" once instead of for every vase
+position, which 10 demonstrations cannot cover.
 Tactile features (FM w/T): a linear encoder (PCA) of the tactile RGB frame's
 30x40 thumbnail, fitted on the training demonstrations' frames.
 """
@@ -38,6 +42,28 @@ def state_vector(tcp_pose, gripper, time_s, q_reference_xyzw) -> np.ndarray:
     q = align_quaternions(pose[3:7], q_reference_xyzw)
     return np.concatenate([pose[:3], q, np.asarray(gripper, np.float64).reshape(1),
                            np.asarray(time_s, np.float64).reshape(1)])
+
+
+def scene_axes(field_names) -> tuple[int, ...]:
+    """Per scene field, the TCP axis (0 x, 1 y, 2 z) its value is a coordinate along; from names '*_x_m' etc."""
+    axes = []
+    for name in field_names:
+        for axis, suffix in enumerate(("_x_m", "_y_m", "_z_m")):
+            if name.endswith(suffix):
+                axes.append(axis)
+                break
+        else:
+            raise InputError(f"scene field {name!r} is not a coordinate; expected names ending in _x_m, _y_m or _z_m")
+    return tuple(axes)
+
+
+def scene_relative_to_tcp(scene, tcp_position_m, axes) -> np.ndarray:
+    """(k,) scene coordinates (m, world) minus the TCP's coordinate along each field's axis. New array."""
+    s = np.asarray(scene, dtype=np.float64).reshape(-1)
+    p = np.asarray(tcp_position_m, dtype=np.float64).reshape(-1)
+    if len(axes) != len(s):
+        raise InputError(f"scene has {len(s)} fields and {len(axes)} axes; expected one axis per field")
+    return s - p[list(axes)]
 
 
 def align_actions(actions, q_reference_xyzw) -> np.ndarray:

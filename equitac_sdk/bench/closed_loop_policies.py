@@ -20,17 +20,21 @@ from equitac_sdk.adapters.flow_matching import FlowMatchingConfig
 from equitac_sdk.adapters.flow_matching.modeling_flow_matching import ACTION, IMAGE, STATE, TACTILE
 from equitac_sdk.adapters.flow_matching.training import TrainReport, train_on_arrays
 from equitac_sdk.bench.closed_loop_features import (ACTION_DIM, STATE_DIM, TactilePCAEncoder, align_actions,
-                                                    normalize_action_quaternions, state_vector, tactile_thumbnail)
+                                                    normalize_action_quaternions, scene_relative_to_tcp, state_vector,
+                                                    tactile_thumbnail)
 from equitac_sdk.errors import InputError
 
 #: batch key of the raw tactile frame (B, H, W, 3) uint8 (LeRobot-style image key)
 TACTILE_IMAGE = "observation.images.tactile"
 
 
-def observation_batch(obs: dict, q_reference_xyzw) -> dict:
-    """One env observation -> a B = 1 batch (numpy): state (1, 9), scene (1, k), tactile image (1, H, W, 3)."""
+def observation_batch(obs: dict, q_reference_xyzw, axes) -> dict:
+    """One env observation -> a B = 1 batch (numpy): state (1, 9), scene relative to the TCP (1, k), tactile (1, H, W, 3).
+
+    axes: closed_loop_features.scene_axes of the env's scene fields.
+    """
     state = state_vector(obs["tcp_pose"], obs["gripper"], obs["time_s"], q_reference_xyzw)
-    return {STATE: state[None], IMAGE: np.asarray(obs["scene"], dtype=np.float64)[None],
+    return {STATE: state[None], IMAGE: scene_relative_to_tcp(obs["scene"], state[:3], axes)[None],
             TACTILE_IMAGE: np.asarray(obs["tactile"])[None]}
 
 
@@ -65,7 +69,8 @@ def episode_arrays(episode: dict) -> EpisodeArrays:
     return arrays
 
 
-def training_arrays(episodes: list, chunk_size: int, q_reference_xyzw, encoder: TactilePCAEncoder | None) -> dict:
+def training_arrays(episodes: list, chunk_size: int, q_reference_xyzw, axes, encoder: TactilePCAEncoder | None
+                    ) -> dict:
     """Every (observation at t, executed actions t .. t + H - 1) pair, padded with the last action."""
     states, scenes, tactile, chunks = [], [], [], []
     for ep in episodes:
@@ -74,7 +79,7 @@ def training_arrays(episodes: list, chunk_size: int, q_reference_xyzw, encoder: 
         chunks.append(align_actions(ep.actions[idx], q_reference_xyzw))
         states.append(np.stack([state_vector(ep.tcp_pose[t], ep.gripper[t], ep.time_s[t], q_reference_xyzw)
                                 for t in range(t_steps)]))
-        scenes.append(ep.scene)
+        scenes.append(np.stack([scene_relative_to_tcp(ep.scene[t], ep.tcp_pose[t, :3], axes) for t in range(t_steps)]))
         if encoder is not None:
             tactile.append(encoder.transform(_thumbnails(ep.tactile)))
     arrays = {STATE: np.concatenate(states), IMAGE: np.concatenate(scenes), ACTION: np.concatenate(chunks)}
@@ -95,8 +100,10 @@ class TaskFlowPolicy:
     set_seed(seed): the sampling noise generator (episodes are reproducible).
     """
 
-    def __init__(self, model, q_reference_xyzw, encoder: TactilePCAEncoder | None = None):
-        self.model, self.encoder = model, encoder
+    def __init__(self, model, q_reference_xyzw, scene_axes, encoder: TactilePCAEncoder | None = None,
+                 noise_scale: float = 1.0):
+        self.model, self.encoder, self.noise_scale = model, encoder, float(noise_scale)
+        self.scene_axes = tuple(scene_axes)
         self.q_reference_xyzw = np.asarray(q_reference_xyzw, dtype=np.float64)
         self.config = model.config
         self._generator = torch.Generator().manual_seed(0)
@@ -112,7 +119,8 @@ class TaskFlowPolicy:
         return out
 
     def predict_action_chunk(self, batch) -> np.ndarray:
-        chunk = self.model.predict_action_chunk(self._model_batch(batch), generator=self._generator)
+        chunk = self.model.predict_action_chunk(self._model_batch(batch), generator=self._generator,
+                                                noise_scale=self.noise_scale)
         return normalize_action_quaternions(chunk.double().numpy())
 
     def select_action(self, batch) -> np.ndarray:
@@ -125,13 +133,17 @@ class TaskFlowPolicy:
         self._queue.clear()
 
 
-def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, log=None
+def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, scene_fields, log=None
                       ) -> tuple[TaskFlowPolicy, TrainReport]:
     """FM (with_tactile False) or FM w/T on demonstrations (list of dicts from collect_demonstrations).
 
-    cfg: closed_loop_protocol.PolicyTraining. The reference orientation is the
-    first demonstration's first TCP quaternion (the canonical grasp's).
+    cfg: closed_loop_protocol.PolicyTraining; scene_fields: the env task's
+    scene_fields (names say which TCP axis each is a coordinate along). The
+    reference orientation is the first demonstration's first TCP quaternion.
     """
+    from equitac_sdk.bench.closed_loop_features import scene_axes
+
+    axes = scene_axes(scene_fields)
     eps = [episode_arrays(e) for e in episodes]
     if not eps:
         raise InputError("no demonstrations; expected at least one episode")
@@ -142,7 +154,7 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, log=No
         stride = max(1, total // 3000)  # fit on at most ~3000 frames, spread over every demonstration
         encoder = TactilePCAEncoder(cfg.tactile_feature_dim, seed=seed).fit(
             np.concatenate([_thumbnails(e.tactile[::stride]) for e in eps]))
-    arrays = training_arrays(eps, cfg.chunk_size, q_ref, encoder)
+    arrays = training_arrays(eps, cfg.chunk_size, q_ref, axes, encoder)
     fm_cfg = FlowMatchingConfig(
         state_dim=STATE_DIM, action_dim=ACTION_DIM, chunk_size=cfg.chunk_size,
         image_feature_dim=arrays[IMAGE].shape[1], tactile_feature_dim=cfg.tactile_feature_dim if with_tactile else 0,
@@ -150,4 +162,4 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, log=No
         n_action_steps=min(3, cfg.chunk_size), relative_dims=ACTION_DIM, learning_rate=cfg.learning_rate,
         batch_size=cfg.batch_size, training_steps=cfg.training_steps, seed=seed)
     model, report = train_on_arrays(arrays, fm_cfg, log)
-    return TaskFlowPolicy(model, q_ref, encoder), report
+    return TaskFlowPolicy(model, q_ref, axes, encoder, cfg.sampling_noise_scale), report

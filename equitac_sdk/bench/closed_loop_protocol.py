@@ -55,6 +55,8 @@ class PolicyTraining(BaseModel):
     batch_size: int = Field(default=256, ge=1, description="minibatch of (observation, chunk) pairs")
     learning_rate: float = Field(default=2e-3, gt=0, description="Adam learning rate (cosine-decayed)")
     tactile_feature_dim: int = Field(default=8, ge=1, description="FM w/T: PCA components of the tactile frame")
+    sampling_noise_scale: float = Field(default=0.0, ge=0.0,
+                                        description="x0 ~ N(0, (s sigma)^2 I) at sampling; 0 integrates from the mean")
     threads: int = Field(default=1, ge=1, description="torch threads while training and sampling")
 
 
@@ -65,8 +67,8 @@ class EstimatorTraining(BaseModel):
 
     canonical_frames: int = Field(default=5, ge=1, description="frames captured in the canonical grasp (paper: 5)")
     preset: Literal["fast", "reference"] = Field(default="fast", description="architecture preset")
-    epochs: int = Field(default=20, ge=1, description="training epochs")
-    steps_per_epoch: int = Field(default=20, ge=1, description="batches per epoch")
+    epochs: int = Field(default=8, ge=1, description="training epochs")
+    steps_per_epoch: int = Field(default=15, ge=1, description="batches per epoch")
     reconstruct_hw_px: tuple[int, int] = Field(default=(240, 320), description="normal reconstruction size (H, W) px")
 
 
@@ -99,6 +101,10 @@ class ClosedLoopProtocol(BaseModel):
     demos: dict[str, int] = Field(default_factory=lambda: dict(PAPER_DEMOS),
                                   description="canonical demonstrations per task")
     replan_every_steps: int = Field(default=3, ge=1, description="base policy period in env steps (3 x 1/30 s = 10 Hz)")
+    equitac_base: dict[str, Literal["fm", "fm_tactile"]] = Field(
+        default_factory=lambda: {"draw": "fm", "flower": "fm", "straw": "fm_tactile", "pour": "fm"},
+        description="base policy EquiTac wraps, per task: FM, except Straw, whose straw is known only by touch "
+                    "(the paper's base policy sees tactile images)")
     policy: PolicyTraining = Field(default_factory=PolicyTraining)
     estimator: EstimatorTraining = Field(default_factory=EstimatorTraining)
     table_iv_conditions: tuple[Condition, ...] = Field(default=("no_var", "pert"),
@@ -139,6 +145,6 @@ QUICK_PROTOCOL = ClosedLoopProtocol(
     policy=PolicyTraining(hidden_dim=64, n_layers=2, training_steps=150, batch_size=128, tactile_feature_dim=4),
     estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3),
     table_iv_conditions=("pert",), proprioception_conditions=("pert",),
-    sample_efficiency=SampleEfficiency(demo_counts=(4,), equitac_demos=4),
-    demos={"draw": 4, "flower": 4, "straw": 4, "pour": 4},
+    sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2),
+    demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2},
 )
