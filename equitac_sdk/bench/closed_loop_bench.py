@@ -410,7 +410,8 @@ def plan_jobs(protocol: ClosedLoopProtocol) -> list[tuple[list[str], bool]]:
     """(tasks, run sample efficiency) per job: one task each, the study with its task (it reuses its cell)."""
     se = protocol.sample_efficiency
     se_task = se.task if se is not None and se.task in protocol.tasks else None
-    return [([t], t == se_task) for t in protocol.tasks]
+    jobs = [([t], t == se_task) for t in protocol.tasks]
+    return sorted(jobs, key=lambda j: not j[1])  # the longest job (with the study) first
 
 
 def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=None, command=None, workers: int = 1,

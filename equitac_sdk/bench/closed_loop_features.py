@@ -48,12 +48,12 @@ def scene_axes(field_names) -> tuple[int, ...]:
     """Per scene field, the TCP axis (0 x, 1 y, 2 z) its value is a coordinate along; from names '*_x_m' etc."""
     axes = []
     for name in field_names:
-        for axis, suffix in enumerate(("_x_m", "_y_m", "_z_m")):
+        for axis, suffix in enumerate(("x_m", "y_m", "z_m")):  # vase_x_m, rect_cx_m, rim_z_m
             if name.endswith(suffix):
                 axes.append(axis)
                 break
         else:
-            raise InputError(f"scene field {name!r} is not a coordinate; expected names ending in _x_m, _y_m or _z_m")
+            raise InputError(f"scene field {name!r} is not a coordinate; expected names ending in x_m, y_m or z_m")
     return tuple(axes)
 
 
