@@ -30,6 +30,8 @@ def register(subparsers):
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--gifs", action="store_true", help="also record one GIF per task (bare FM vs EquiTac, Pert.)")
     p.add_argument("--from-json", metavar="PATH", help="do not run: validate a saved run and re-print its tables")
+    p.add_argument("--from-partial", metavar="DIR", help="do not run: the report of the cells a run (full protocol, "
+                   "or --quick / --tasks / --episodes as given) finished in DIR/partial.jsonl, e.g. one cut short")
     p.set_defaults(func=run)
 
 
@@ -55,9 +57,18 @@ def run(args) -> int:
         print_closed_loop_tables(report)
         write_json(args.json, report.model_dump(mode="json"))
         return 0
-    from equitac_sdk.bench.closed_loop_bench import Progress, run_closed_loop_benchmark
+    from equitac_sdk.bench.closed_loop_bench import Progress, report_from_partial, run_closed_loop_benchmark
 
     protocol = (QUICK_PROTOCOL if args.quick else FULL_PROTOCOL).with_selection(args.tasks, args.episodes)
+    if args.from_partial:
+        report = report_from_partial(protocol, args.from_partial, list(sys.argv))
+        if not args.no_plots:
+            from equitac_sdk.bench.closed_loop_plots import write_plots
+
+            report = report.model_copy(update={"plots": write_plots(report, args.out_dir)})
+        print_closed_loop_tables(report)
+        write_json(args.json, report.model_dump(mode="json"))
+        return 0
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}; expected >= 1")
     progress = Progress()

@@ -155,11 +155,20 @@ class ClosedLoopBenchmark:
         self.records.extend(records)
         cell = cell_result(task, condition, method, records, paper)
         self.cells[key] = cell
+        self._log_line({"cell": cell.model_dump(), "episodes": [r.model_dump() for r in records]})
         reasons = ", ".join(f"{k} {v}" for k, v in cell.failure_reasons.items()) or "-"
         self.progress(f"{task:6s} {condition:8s} {method:20s} success {cell.successes}/{cell.n} "
                       f"[{cell.wilson_low:.2f}, {cell.wilson_high:.2f}] failures: {reasons}; "
                       f"{cell.mean_episode_wall_s:.1f} s/episode{self._eta()}")
         return cell
+
+    def _log_line(self, item: dict) -> None:
+        """Append one finished item to out_dir/partial.jsonl: a run cut short still has its finished cells."""
+        import json
+
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        with open(self.out_dir / "partial.jsonl", "a") as f:
+            f.write(json.dumps(item) + "\n")
 
     # -- training ---------------------------------------------------------------------------------
     def train_policy(self, task, demos, with_tactile: bool, what: str):
@@ -176,6 +185,7 @@ class ClosedLoopBenchmark:
         self.training.append(TrainingRecord(task=task, what=what, n_demos=len(demos), n_frames=None,
                                             train_s=report.wall_s, final_loss=report.final_loss, command=None,
                                             eval_mean_error_deg=None))
+        self._log_line({"training": self.training[-1].model_dump()})
         return policy
 
     def train_bundle(self, task, object_name, input_kind: str):
@@ -188,6 +198,7 @@ class ClosedLoopBenchmark:
         self.training.append(TrainingRecord(task=task, what=f"estimator_{input_kind}", n_demos=None,
                                             n_frames=b.n_frames, train_s=b.train_s, final_loss=None,
                                             command=b.command, eval_mean_error_deg=b.eval_mean_error_deg))
+        self._log_line({"training": self.training[-1].model_dump()})
         return b
 
     def collect(self, task, n, condition, reorienting: bool = False):
@@ -229,6 +240,7 @@ class ClosedLoopBenchmark:
         probe = make_env(task, "no_var")
         objects = held_object_names(probe)
         self.env_notes[task] = env_note(probe)
+        self._log_line({"env_note": [task, self.env_notes[task]]})
         probe.close()
         bundle = self.train_bundle(task, objects, "normals")
         bundle_rgb = self.train_bundle(task, objects, "rgb") if p.table_iv_conditions else None
@@ -281,6 +293,7 @@ class ClosedLoopBenchmark:
                                  make_runner(env, policy, p.replan_every_steps), None)
             self.sample_efficiency.append(SampleEfficiencyPoint(method="fm_tactile", n_demos=n,
                                                                 demo_condition=se.demo_condition, cell=cell))
+            self._log_line({"sample_efficiency": self.sample_efficiency[-1].model_dump()})
         key = (se.task, se.eval_condition, "equitac")
         if se.equitac_demos == p.demos[se.task] and key in self.cells:
             cell = self.cells[key]
@@ -293,6 +306,7 @@ class ClosedLoopBenchmark:
                                  make_runner(env, fm, p.replan_every_steps, bundle), None)
         self.sample_efficiency.append(SampleEfficiencyPoint(method="equitac", n_demos=se.equitac_demos,
                                                             demo_condition="no_var", cell=cell))
+        self._log_line({"sample_efficiency": self.sample_efficiency[-1].model_dump()})
         env.close()
 
     def report(self, wall_s: float, load_start, command) -> ClosedLoopReport:
@@ -414,6 +428,28 @@ def plan_jobs(protocol: ClosedLoopProtocol) -> list[tuple[list[str], bool]]:
     return sorted(jobs, key=lambda j: not j[1])  # the longest job (with the study) first
 
 
+def report_from_partial(protocol: ClosedLoopProtocol, out_dir, command) -> ClosedLoopReport:
+    """The report of whatever finished so far (out_dir/partial.jsonl), e.g. of a run cut short."""
+    import json
+
+    bench = ClosedLoopBenchmark(protocol, out_dir, Progress(enabled=False))
+    for line in (Path(out_dir) / "partial.jsonl").read_text().splitlines():
+        item = json.loads(line)
+        if "cell" in item:
+            c = CellResult.model_validate(item["cell"])
+            bench.cells[(c.task, c.condition, c.method)] = c
+            bench.records += [EpisodeRecord.model_validate(r) for r in item["episodes"]]
+        elif "training" in item:
+            bench.training.append(TrainingRecord.model_validate(item["training"]))
+        elif "sample_efficiency" in item:
+            bench.sample_efficiency.append(SampleEfficiencyPoint.model_validate(item["sample_efficiency"]))
+        elif "env_note" in item:
+            bench.env_notes[item["env_note"][0]] = item["env_note"][1]
+    order = {t: i for i, t in enumerate(protocol.tasks)}
+    bench.cells = dict(sorted(bench.cells.items(), key=lambda kv: order[kv[0][0]]))
+    return bench.report(0.0, _load_average(), command)
+
+
 def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=None, command=None, workers: int = 1,
                               gifs: bool = False):
     """Run a protocol in `workers` processes (one task per job); returns (ClosedLoopReport, GIF paths).
@@ -425,6 +461,9 @@ def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=No
     load_start = _load_average()
     t0 = time.perf_counter()
     jobs = [(protocol.model_dump_json(), tasks, se, str(out_dir), gifs) for tasks, se in plan_jobs(protocol)]
+    partial = Path(out_dir) / "partial.jsonl"
+    if partial.exists():
+        partial.unlink()
     total = ClosedLoopBenchmark(protocol, out_dir, progress)
     progress(f"{protocol.mode} run: tasks {list(protocol.tasks)}, conditions {list(protocol.conditions)}, methods "
              f"{list(protocol.methods)}, {protocol.episodes} episodes per cell, ~{total.total_episodes} episodes, "

@@ -52,7 +52,7 @@ class PolicyTraining(BaseModel):
     n_layers: int = Field(default=3, ge=1, description="velocity MLP depth")
     n_euler_steps: int = Field(default=10, ge=1, description="Euler steps at sampling time")
     training_steps: int = Field(default=2000, ge=1, description="Adam steps")
-    batch_size: int = Field(default=256, ge=1, description="minibatch of (observation, chunk) pairs")
+    batch_size: int = Field(default=128, ge=1, description="minibatch of (observation, chunk) pairs")
     learning_rate: float = Field(default=2e-3, gt=0, description="Adam learning rate (cosine-decayed)")
     tactile_feature_dim: int = Field(default=8, ge=1, description="FM w/T: PCA components of the tactile frame")
     sampling_noise_scale: float = Field(default=0.0, ge=0.0,
