@@ -94,3 +94,17 @@ def test_disabled_corrector_episode_is_the_bare_policy_episode(quick):
     for name in ("time_s", "yaw_rad", "task_error"):
         np.testing.assert_array_equal(getattr(bare, name), getattr(wrapped, name))
     assert not np.any(wrapped.alpha_rad)
+
+
+def test_partial_log_rebuilds_the_finished_cells(quick):
+    """A run cut short keeps its finished cells: --from-partial rebuilds the same tables from partial.jsonl."""
+    out, raw = quick
+    assert main(["bench", "closed-loop", "--quick", "--from-partial", str(out), "--json", str(out / "p.json"),
+                 "--no-plots"]) == 0
+    partial = ClosedLoopReport.model_validate_json((out / "p.json").read_text())
+    full = ClosedLoopReport.model_validate(raw)
+    key = lambda c: (c.task, c.condition, c.method)  # noqa: E731
+    assert sorted(map(key, partial.table_iii)) == sorted(map(key, full.table_iii))
+    assert {key(c): c.successes for c in partial.table_iii} == {key(c): c.successes for c in full.table_iii}
+    assert len(partial.episodes) == len(full.episodes)
+    assert len(partial.sample_efficiency) == len(full.sample_efficiency)

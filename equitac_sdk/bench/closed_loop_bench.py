@@ -67,7 +67,7 @@ def make_runner(env, base_policy, replan_every_steps: int, bundle=None, proprioc
     q_ref, axes = base_policy.q_reference_xyzw, base_policy.scene_axes
 
     def batch_fn(obs):
-        return observation_batch(obs, q_ref, axes)
+        return {**observation_batch(obs, q_ref, axes), "obs": obs}
 
     if bundle is None:
         return ClosedLoopRunner(env, base_policy, batch_fn, replan_every_steps=replan_every_steps,

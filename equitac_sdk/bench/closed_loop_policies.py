@@ -163,3 +163,37 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, scene_
         batch_size=cfg.batch_size, training_steps=cfg.training_steps, seed=seed)
     model, report = train_on_arrays(arrays, fm_cfg, log)
     return TaskFlowPolicy(model, q_ref, axes, encoder, cfg.sampling_noise_scale), report
+
+
+class ExpertChunkPolicy:
+    """The scripted expert as a LeRobot-interface base policy (a base policy that does not fail in No Var.).
+
+    It plans from the layout and the time like the operator it stands for, and
+    assumes the canonical grasp, so it fails when the object sits rotated in
+    the hand: the cleanest base policy to see what the corrector alone adds.
+    predict_action_chunk(batch) reads batch["obs"] (the env observation) and
+    returns (1, H, 8) float64. env: the env it drives (the expert reads its layout at reset).
+    """
+
+    def __init__(self, task: str, env, q_reference_xyzw, scene_axes):
+        from equitac_sdk.sim.closed_loop.expert import make_expert
+
+        self.expert, self.env = make_expert(task), env
+        self.q_reference_xyzw = np.asarray(q_reference_xyzw, dtype=np.float64)
+        self.scene_axes = tuple(scene_axes)
+        self._seed, self._planned = 0, False
+
+    def set_seed(self, seed: int) -> None:
+        self._seed = int(seed)
+
+    def reset(self) -> None:
+        self._planned = False
+
+    def predict_action_chunk(self, batch) -> np.ndarray:
+        if not self._planned:  # the first call of an episode comes right after env.reset(seed)
+            self.expert.reset(self.env, self._seed)
+            self._planned = True
+        return self.expert.act(batch["obs"])[None]
+
+    def select_action(self, batch) -> np.ndarray:
+        return self.predict_action_chunk(batch)[:, 0]
