@@ -1,6 +1,6 @@
 """EquiTac around the scripted expert: what the corrector alone adds when the base policy itself is sound.
 
-    python tools/closed_loop_expert_check.py --task flower --bundle DIR --episodes 10 --json F
+    python tools/closed_loop_expert_check.py --task flower --bundle DIR --episodes 10 --json F [--plot P.png]
 
 The expert (equitac_sdk.sim.closed_loop.expert) plans for the canonical grasp;
 wrapped by EquitacLeRobotPolicy with the task's corrector bundle (as
@@ -27,6 +27,7 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (the bench's episode_seed)")
     p.add_argument("--json", default=None)
+    p.add_argument("--plot", default=None, help="PNG of episode 0 under Pert.: in-hand yaw, yaw + alpha, task error")
     args = p.parse_args(argv)
 
     from pathlib import Path
@@ -59,6 +60,12 @@ def main(argv=None) -> int:
             cells.append(cell)
             records += recs
         env.close()
+    if args.plot:
+        from types import SimpleNamespace
+
+        from equitac_sdk.bench.closed_loop_plots import plot_traces
+
+        plot_traces(SimpleNamespace(episodes=records), args.task, args.plot, "pert", 0, ("expert", "expert+equitac"))
     if args.json:
         Path(args.json).write_text(json.dumps({"cells": [c.model_dump() for c in cells],
                                                "episodes": [r.model_dump() for r in records]}, indent=1))

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from equitac_sdk.bench.closed_loop_protocol import CONDITION_LABELS, METHOD_LABELS, TASK_LABELS  # noqa: E402
 
-_COLORS = {"fm": "tab:gray", "fm_tactile": "tab:orange", "equitac": "tab:blue", "equitac_rgb": "tab:purple",
+_COLORS = {"expert": "tab:red", "expert+equitac": "tab:cyan", "fm": "tab:gray", "fm_tactile": "tab:orange", "equitac": "tab:blue", "equitac_rgb": "tab:purple",
            "equitac_as_measured": "tab:green"}
 
 
@@ -56,9 +56,11 @@ def plot_table_iii(report, path) -> Path:
     return Path(path)
 
 
-def plot_traces(report, task, path, condition: str = "pert", episode: int = 0) -> Path | None:
+def plot_traces(report, task, path, condition: str = "pert", episode: int = 0,
+                methods=("fm", "fm_tactile", "equitac")) -> Path | None:
+    """report: anything with .episodes (EpisodeRecord list)."""
     recs = [r for r in report.episodes if r.task == task and r.condition == condition and r.episode == episode
-            and r.method in ("fm", "fm_tactile", "equitac")]
+            and r.method in methods]
     if not recs:
         return None
     fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
