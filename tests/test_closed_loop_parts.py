@@ -1,234 +1,109 @@
-"""The closed-loop harness's pure parts: Wilson intervals, proprioception without the correction,
-quaternion hemispheres, the tactile PCA encoder, the RGB-input stages, the protocol and schema.
-
-The episode runner, the trained policies and the CLI run on the real MuJoCo envs in
-test_closed_loop_bench.py.
-"""
-from __future__ import annotations
-
+"""Pure parts of the closed-loop sim: yaw grid, conditions, task geometry, tactile cache frames."""
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
-from equitac_sdk.adapters.action_layout import ActionLayoutConfig
-from equitac_sdk.adapters.proprioception import StatePresenter, remove_correction
-from equitac_sdk.bench.closed_loop_features import (TactilePCAEncoder, align_quaternions,
-                                                    normalize_action_quaternions, state_vector, tactile_thumbnail)
-from equitac_sdk.bench.closed_loop_protocol import FULL_PROTOCOL, QUICK_PROTOCOL
-from equitac_sdk.bench.closed_loop_stats import wilson_interval
-from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
-from equitac_sdk.errors import ConfigError, InputError
-from equitac_sdk.geometry import se3
-
-STATE_LAYOUT = ActionLayoutConfig(pose_format="pos_quat_xyzw", gripper_index=7, action_dim=9)
-angles = st.floats(-math.pi, math.pi, allow_nan=False)
+from equitac_sdk.errors import ConfigError, InputError, NonFiniteError
+from equitac_sdk.sim.closed_loop import conditions as cond
+from equitac_sdk.sim.closed_loop.tactile_cache import (
+    SENSOR_YAW_AT_HINGE_ZERO_RAD, load_or_build, nearest_index, yaw_grid_rad)
+from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL, rot_tcp_z
+from equitac_sdk.sim.closed_loop.tasks.draw import distance_to_path, perimeter_samples, rectangle_corners
+from equitac_sdk.sim.closed_loop.tasks.pour import SPOUT_IN_HELD_M, tcp_position_for_spout
 
 
-# -- Wilson ---------------------------------------------------------------------------------------
-@given(st.integers(1, 200).flatmap(lambda n: st.tuples(st.integers(0, n), st.just(n))))
-def test_wilson_interval_contains_the_rate_and_stays_in_unit_interval(kn):
-    k, n = kn
-    lo, hi = wilson_interval(k, n)
-    assert 0.0 <= lo <= k / n <= hi <= 1.0
-
-
-def test_wilson_interval_known_values():
-    # 20 / 20 successes: the interval is [0.839, 1] (textbook value), 0 / 20: [0, 0.161]
-    assert wilson_interval(20, 20) == pytest.approx((0.8389, 1.0), abs=1e-4)
-    assert wilson_interval(0, 20) == pytest.approx((0.0, 0.1611), abs=1e-4)
-    assert wilson_interval(10, 20) == pytest.approx((0.2993, 0.7007), abs=1e-4)
-
-
-@given(st.integers(2, 100))
-def test_wilson_interval_narrows_with_more_episodes(n):
-    lo1, hi1 = wilson_interval(n // 2, n)
-    lo2, hi2 = wilson_interval(2 * (n // 2), 2 * n)
-    assert hi2 - lo2 < hi1 - lo1
-
-
-def test_wilson_interval_rejects_bad_counts():
+def test_yaw_grid_covers_the_range_in_equal_steps():
+    g = yaw_grid_rad(0.5, 90.0)
+    assert g.shape == (361,) and g[0] == pytest.approx(-math.pi / 2) and g[-1] == pytest.approx(math.pi / 2)
+    np.testing.assert_allclose(np.diff(g), math.radians(0.5))
     with pytest.raises(InputError):
-        wilson_interval(3, 2)
+        yaw_grid_rad(0.7, 90.0)
     with pytest.raises(InputError):
-        wilson_interval(0, 0)
+        yaw_grid_rad(0.0, 90.0)
 
 
-# -- proprioception --------------------------------------------------------------------------------
-def _pose(rotvec, pos):
-    return se3.homogeneous(se3.axis_angle_to_matrix(np.asarray(rotvec, float)[None]), np.asarray(pos, float)[None])
+@given(st.floats(-1.6, 1.6), st.sampled_from([0.5, 2.0, 10.0]))
+def test_the_nearest_grid_angle_is_within_half_a_step(theta, step_deg):
+    g = yaw_grid_rad(step_deg, 90.0)
+    i = nearest_index(theta, g[0], g[1] - g[0], len(g))
+    if g[0] <= theta <= g[-1]:
+        assert abs(g[i] - theta) <= 0.5 * math.radians(step_deg) + 1e-12
+    else:
+        assert i in (0, len(g) - 1)
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.tuples(angles, angles, angles), angles)
-def test_removing_the_correction_undoes_it(rv, alpha):
-    T = _pose(np.asarray(rv) * 0.5, [0.4, -0.1, 0.3])
-    back = remove_correction(apply_yaw_in_tcp_frame(T, alpha), alpha)
-    np.testing.assert_allclose(back, T, atol=1e-12)
+@settings(max_examples=50)
+@given(st.integers(0, 10_000))
+def test_condition_draws_stay_in_their_ranges(seed):
+    rng = np.random.default_rng(seed)
+    no_var, var_init, pert = (cond.condition_config(n) for n in cond.CONDITION_NAMES)
+    assert abs(math.degrees(cond.initial_yaw_rad(no_var, rng))) <= 2.0
+    assert 15.0 <= abs(math.degrees(cond.initial_yaw_rad(var_init, rng))) <= 40.0
+    assert cond.poke_plan(no_var, (0.4, 1.0), rng) is None and cond.poke_plan(var_init, (0.4, 1.0), rng) is None
+    t, d = cond.poke_plan(pert, (0.4, 1.0), rng)
+    assert 0.4 <= t <= 1.0 and 15.0 <= abs(math.degrees(d)) <= 35.0
 
 
-def _state_of(T, gripper=0.7, t=1.5):
-    return state_vector(np.concatenate([T[0, :3, 3], se3.matrix_to_quat_xyzw(T[0, :3, :3])]), [gripper], [t],
-                        [1.0, 0.0, 0.0, 0.0])
-
-
-@settings(max_examples=30, deadline=None)
-@given(angles, st.floats(-1.2, 1.2, allow_nan=False))
-def test_presenter_shows_the_pose_without_the_correction(yaw0, alpha):
-    """The robot went to base @ Rot_z(alpha); the base policy is shown base again (gripper, time untouched)."""
-    T_base = \
-        apply_yaw_in_tcp_frame(_pose([math.pi, 0.0, 0.0], [0.45, 0.05, 0.2]), yaw0)
-    measured = _state_of(apply_yaw_in_tcp_frame(T_base, alpha))[None]
-    batch = {"observation.state": measured, "other": np.ones(2)}
-    frozen = measured.copy()
-    out = StatePresenter(STATE_LAYOUT).present(batch, [alpha])
-    np.testing.assert_array_equal(measured, frozen)  # input never modified
-    shown = out["observation.state"][0]
-    T_shown = se3.homogeneous(se3.quat_xyzw_to_matrix(shown[3:7][None]), shown[None, :3])
-    np.testing.assert_allclose(T_shown, T_base, atol=1e-9)
-    np.testing.assert_array_equal(shown[7:], measured[0, 7:])
-    assert out["other"] is batch["other"]
-
-
-def test_presenter_returns_the_batch_itself_while_alpha_is_zero_or_mode_as_measured():
-    batch = {"observation.state": _state_of(_pose([math.pi, 0, 0], [0.4, 0, 0.2]))[None]}
-    assert StatePresenter(STATE_LAYOUT).present(batch, [0.0]) is batch
-    assert StatePresenter(STATE_LAYOUT, "as_measured").present(batch, [0.3]) is batch
-    assert StatePresenter(None).present(batch, [0.3]) is batch
-
-
-def test_presenter_keeps_torch_tensors_and_dtype():
-    torch = pytest.importorskip("torch")
-    s = torch.tensor(_state_of(_pose([math.pi, 0, 0], [0.4, 0, 0.2]))[None], dtype=torch.float32)
-    out = StatePresenter(STATE_LAYOUT).present({"observation.state": s}, [0.2])["observation.state"]
-    assert isinstance(out, torch.Tensor) and out.dtype == torch.float32 and out.shape == s.shape
-    assert not torch.equal(out[:, 3:7], s[:, 3:7]) and torch.equal(out[:, :3], s[:, :3])
-
-
-def test_presenter_rejects_joint_layouts_bad_modes_and_missing_state():
+def test_unknown_conditions_and_bad_ranges_are_config_errors():
     with pytest.raises(ConfigError):
-        StatePresenter(ActionLayoutConfig.ur5_joints())
+        cond.condition_config("stormy")
     with pytest.raises(ConfigError):
-        StatePresenter(STATE_LAYOUT, "sideways")
-    with pytest.raises(InputError):
-        StatePresenter(STATE_LAYOUT).present({"obs": np.zeros((1, 9))}, [0.1])
-    with pytest.raises(InputError):
-        StatePresenter(STATE_LAYOUT).present({"observation.state": np.zeros((2, 9))}, [0.1])
-
-
-# -- features ----------------------------------------------------------------------------------------
-@settings(max_examples=50, deadline=None)
-@given(st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(lambda v: np.linalg.norm(v) > 0.1))
-def test_aligned_quaternions_are_the_same_rotation_in_the_reference_hemisphere(v):
-    q = np.asarray(v) / np.linalg.norm(v)
-    ref = np.array([1.0, 0.0, 0.0, 0.0])
-    a = align_quaternions(q, ref)
-    assert a @ ref >= 0
-    np.testing.assert_allclose(se3.quat_xyzw_to_matrix(a), se3.quat_xyzw_to_matrix(q), atol=1e-12)
-
-
-def test_normalized_action_quaternions_are_unit_and_input_untouched():
-    a = np.array([[0.1, 0.2, 0.3, 0.0, 0.0, 0.0, 2.0, 1.0]])
-    out = normalize_action_quaternions(a)
-    np.testing.assert_allclose(out[0, 3:7], [0, 0, 0, 1])
-    assert a[0, 6] == 2.0
-    with pytest.raises(InputError):
-        normalize_action_quaternions(np.zeros((1, 8)))
-
-
-def test_pca_encoder_separates_rotated_contacts_and_needs_fitting():
-    rng = np.random.default_rng(0)
-    frames = np.full((40, 48, 64, 3), 120, np.uint8)
-    for i in range(40):  # a bar whose angle changes: the first component must follow it
-        ang = i / 40 * math.pi / 2
-        yy, xx = np.mgrid[:48, :64]
-        d = np.abs((xx - 32) * math.sin(ang) - (yy - 24) * math.cos(ang))
-        frames[i][d < 3] = 200
-    frames = np.clip(frames + rng.integers(-3, 4, frames.shape), 0, 255).astype(np.uint8)
-    thumbs = tactile_thumbnail(frames, factor=4)
-    assert thumbs.shape == (40, 12, 16, 3) and thumbs.dtype == np.uint8
-    np.testing.assert_allclose(thumbs[3, 0, 0], frames[3, :4, :4].reshape(-1, 3).mean(0), atol=0.5)
-    with pytest.raises(InputError):
-        TactilePCAEncoder(4).transform(thumbs)
-    enc = TactilePCAEncoder(4).fit(thumbs)
-    z = enc.transform(thumbs)
-    assert z.shape == (40, 4)
-    # the features follow the bar's angle: neighbouring angles are closer than far ones
-    assert np.linalg.norm(z[0] - z[1]) < np.linalg.norm(z[0] - z[20])
-
-
-# -- protocol ------------------------------------------------------------------------------------------
-def test_protocols_match_the_paper_and_selection_is_checked():
-    assert FULL_PROTOCOL.episodes == 20 and FULL_PROTOCOL.demos == {"draw": 20, "flower": 10, "straw": 40, "pour": 10}
-    assert FULL_PROTOCOL.conditions == ("no_var", "var_init", "pert")
-    assert FULL_PROTOCOL.sample_efficiency.demo_counts == (10, 20, 40, 60)
-    assert QUICK_PROTOCOL.episodes == 2 and len(QUICK_PROTOCOL.tasks) == 1
-    p = FULL_PROTOCOL.with_selection(["pour"], 3)
-    assert p.tasks == ("pour",) and p.episodes == 3 and p.sample_efficiency is None
+        cond.condition_config("pert", poke_push_fraction=-1.0)
     with pytest.raises(ConfigError):
-        FULL_PROTOCOL.with_selection(["juggle"])
-    with pytest.raises(ConfigError):
-        FULL_PROTOCOL.with_selection(None, 0)
+        cond.condition_config("pert", poke_strength=3.0)  # unknown field
 
 
-def test_wrapped_policy_sees_the_pose_without_the_correction():
-    """EquitacLeRobotPolicy with a state layout: the real FM base policy is given T_tcp @ Rot_z(-alpha)."""
-    pytest.importorskip("torch")
-    from equitac_sdk import TactileCorrector
-    from equitac_sdk.adapters.flow_matching import FlowMatchingConfig, FlowMatchingPolicy
-    from equitac_sdk.adapters.lerobot import EquitacLeRobotPolicy
-    from equitac_sdk.bench.closed_loop_bench import adapter_config
-    from equitac_sdk.bench.closed_loop_policies import TaskFlowPolicy
-
-    model = FlowMatchingPolicy(FlowMatchingConfig(state_dim=9, action_dim=8, chunk_size=4, image_feature_dim=3,
-                                                  relative_dims=8, n_action_steps=2, hidden_dim=16))
-    q_ref = np.array([1.0, 0.0, 0.0, 0.0])
-    base = TaskFlowPolicy(model, q_ref, (0, 1, 2))
-    T = apply_yaw_in_tcp_frame(_pose([math.pi, 0, 0], [0.4, 0.0, 0.2]), 0.3)
-    batch = {"observation.state": _state_of(T)[None], "observation.image_features": np.zeros((1, 3))}
-    outs = {}
-    for mode in ("correction_removed", "as_measured"):
-        corrector = TactileCorrector.from_bundle()
-        corrector.reset(alpha_rad=0.3)
-        wrapped = EquitacLeRobotPolicy(base, corrector, adapter_config(mode), frame_source=lambda: None)
-        base.set_seed(1)
-        outs[mode] = wrapped.predict_action_chunk(batch)
-        assert wrapped.last_base_actions is outs[mode]  # no frame: passed through, and kept as the base chunk
-    base.set_seed(1)
-    expected = base.predict_action_chunk(StatePresenter(STATE_LAYOUT).present(batch, [0.3]))
-    base.set_seed(1)
-    raw = base.predict_action_chunk(batch)
-    np.testing.assert_array_equal(outs["correction_removed"], expected)
-    np.testing.assert_array_equal(outs["as_measured"], raw)
-    assert not np.array_equal(expected, raw)
+@given(st.floats(0.4, 0.6), st.floats(0.0, 0.2))
+def test_the_rectangle_perimeter_lies_on_the_rectangle(cx, cy):
+    corners = rectangle_corners(cx, cy)
+    pts = perimeter_samples(corners)
+    assert distance_to_path(pts, corners).max() < 1e-12
+    assert distance_to_path(np.array([[cx, cy]]), corners)[0] == pytest.approx(0.02)  # half the 0.04 m side
 
 
-def test_rgb_stages_carry_the_frame_and_refuse_normal_models():
-    from equitac_sdk import TactileCorrector
-    from equitac_sdk.estimation.rgb_input import RgbCarryingReconstructor, RgbYawEstimator
-
-    c = TactileCorrector.from_bundle()
-    from equitac_sdk.bundle import DEFAULT_BUNDLE
-
-    frame = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][0]
-    nm = RgbCarryingReconstructor(c.reconstructor).reconstruct(frame)
-    assert nm.image is frame and nm.contact_fraction == c.reconstructor.reconstruct(frame).contact_fraction
-    with pytest.raises(ConfigError):
-        RgbYawEstimator(c.estimator)  # a normal-map model
+@given(st.floats(0.0, 1.7), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(0.0, 0.5))
+def test_the_pour_pose_puts_the_spout_where_asked(phi, x, y, z):
+    target = np.array([x, y, z])
+    p = tcp_position_for_spout(target, phi)
+    spout = p + R_WORLD_TCP_CANONICAL @ rot_tcp_z(phi) @ SPOUT_IN_HELD_M
+    np.testing.assert_allclose(spout, target, atol=1e-12)
 
 
-def test_scene_is_given_relative_to_the_tcp_by_field_name():
-    from equitac_sdk.bench.closed_loop_features import scene_axes, scene_relative_to_tcp
+def test_cached_frames_are_taxim_renders_at_the_grid_angle_and_noise_never_touches_the_cache():
+    from equitac_sdk.sim.dataset import default_renderer
+    from equitac_sdk.sim.objects import OBJECTS, sample_height_map
 
-    axes = scene_axes(("cup_a_x_m", "cup_a_y_m", "cup_b_x_m", "cup_b_y_m", "rim_z_m"))
-    assert axes == (0, 1, 0, 1, 2)
-    scene = np.array([0.5, 0.1, 0.4, -0.1, 0.09])
-    rel = scene_relative_to_tcp(scene, [0.45, 0.0, 0.3], axes)
-    np.testing.assert_allclose(rel, [0.05, 0.1, -0.05, -0.1, -0.21])
-    assert scene[0] == 0.5
-    with pytest.raises(InputError):
-        scene_axes(("colour",))
-    with pytest.raises(InputError):
-        scene_relative_to_tcp(scene, [0, 0, 0], axes[:2])
+    cache = load_or_build("stem", 10.0, 90.0, progress=False)
+    r = default_renderer()
+    theta = cache.yaws_rad[11]  # +20 deg
+    spec = OBJECTS["stem"]
+    exact = r.render(sample_height_map(spec, r.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta), spec.press_depth_mm)
+    # nearest grid angle; XLA on the CPU may round a few pixels differently from run to run
+    d = np.abs(cache.clean_frame(theta + math.radians(4.0)).astype(int) - exact)
+    assert d.max() <= 1 and (d > 0).mean() < 1e-3
+    before = cache.frames.copy()
+    noisy = cache.frame(theta, np.random.default_rng(0))
+    assert noisy.dtype == np.uint8 and 1.0 < np.abs(noisy.astype(int) - exact).mean() < 3.0  # std 2 levels
+    np.testing.assert_array_equal(cache.frames, before)
+    assert not cache.frames.flags.writeable
+    with pytest.raises(NonFiniteError):
+        cache.frame(float("nan"), None)
+
+
+def test_canonical_frames_are_the_hinge_zero_frames_and_save_losslessly_for_the_training_cli(tmp_path):
+    import cv2
+
+    from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, save_frames_png
+
+    frames = canonical_frames("stem", 2, seed=3)
+    cache = load_or_build("stem", 10.0, 90.0, progress=False)
+    paths = save_frames_png(frames, cache.background, tmp_path)
+    assert [p.name for p in paths] == ["canonical_0.png", "canonical_1.png", "background.png"]
+    for p, f in zip(paths, list(frames) + [cache.background]):
+        np.testing.assert_array_equal(cv2.imread(str(p), cv2.IMREAD_COLOR)[..., ::-1], f)  # RGB in memory, BGR on disk
+    # frame 0 is centred: the cached hinge-0 frame plus noise, not a turned one
+    d0 = np.abs(frames[0].astype(int) - cache.clean_frame(0.0)).mean()
+    d30 = np.abs(frames[0].astype(int) - cache.clean_frame(math.radians(30))).mean()
+    assert d0 < 2.0 and d30 > d0 + 0.5, (d0, d30)  # noise std 2 levels: mean |difference| ~1.6

@@ -21,6 +21,8 @@ hinge 0 (`canonical_frames`), not on `equitac_sdk.sim.canonical_set`
 
 CLI: python -m equitac_sdk.sim.closed_loop.tactile_cache build [--objects ...]
      python -m equitac_sdk.sim.closed_loop.tactile_cache measure --object stem [--json F]
+     python -m equitac_sdk.sim.closed_loop.tactile_cache canonical --object stem --out DIR [--n 5]
+       (PNG frames at hinge 0 + background.png, the input of `equitac train-estimator --frames DIR`)
 """
 from __future__ import annotations
 
@@ -35,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from equitac_sdk.errors import InputError, ModelFileError, NonFiniteError
+from equitac_sdk.errors import InputError, NonFiniteError
 from equitac_sdk.sim.cache import default_cache_dir
 from equitac_sdk.sim.dataset import DEFAULT_NOISE_STD, default_renderer
 from equitac_sdk.sim.objects import CLOSED_LOOP_OBJECTS, ObjectSpec, get_object, sample_height_map
@@ -220,6 +222,29 @@ def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, see
     return out
 
 
+def save_frames_png(frames: np.ndarray, background: np.ndarray, out_dir) -> list[Path]:
+    """(n, H, W, 3) uint8 RGB frames -> <out_dir>/canonical_<i>.png, plus background.png (BGR on disk, as cv2
+    writes and `equitac train-estimator` reads). Returns the paths, background last."""
+    import cv2
+
+    from equitac_sdk.training.canonical_frames import BACKGROUND_FILE
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / f"canonical_{i}.png" for i in range(len(frames))] + [out / BACKGROUND_FILE]
+    for path, img in zip(paths, list(frames) + [background]):
+        if not cv2.imwrite(str(path), np.ascontiguousarray(img[..., ::-1])):
+            raise InputError(f"could not write {path}; expected a writable folder")
+    return paths
+
+
+def write_canonical_pngs(object_name, out_dir, n: int = 5, seed: int = 0, renderer=None) -> list[Path]:
+    """canonical_frames of an object saved for `equitac train-estimator --frames out_dir`."""
+    renderer = default_renderer() if renderer is None else renderer
+    return save_frames_png(canonical_frames(object_name, n, seed=seed, renderer=renderer), renderer.background(),
+                           out_dir)
+
+
 def measure_quantisation(cache: TactileYawCache, n: int = 12, seed: int = 0, renderer=None) -> dict:
     """How far a cached frame is from the exact render at off-grid hinge angles.
 
@@ -267,7 +292,16 @@ def main(argv=None) -> int:
     m.add_argument("--half-range-deg", type=float, default=DEFAULT_HALF_RANGE_DEG)
     m.add_argument("--n", type=int, default=12)
     m.add_argument("--json", default=None)
+    c = sub.add_parser("canonical", help="write canonical frames (hinge 0) as PNG for equitac train-estimator")
+    c.add_argument("--object", default="stem")
+    c.add_argument("--out", required=True)
+    c.add_argument("--n", type=int, default=5)
+    c.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
+    if a.cmd == "canonical":
+        for path in write_canonical_pngs(a.object, a.out, n=a.n, seed=a.seed):
+            print(path)
+        return 0
     if a.cmd == "build":
         for name in a.objects:
             c = load_or_build(name, a.step_deg, a.half_range_deg)
