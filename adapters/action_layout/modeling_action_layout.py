@@ -116,7 +116,7 @@ class ActionLayout:
             poses[:, :3] *= cfg.position_unit_m
         return ActionChunk.from_array(poses, cfg.pose_format, self._gripper(a))
 
-    def _pose_values(self, chunk: ActionChunk, base: np.ndarray) -> np.ndarray:
+    def pose_values(self, chunk: ActionChunk, base: np.ndarray) -> np.ndarray:
         """Corrected chunk -> (m, width) values for the pose dims, in the base's units and conventions."""
         cfg = self.config
         values = chunk.to_array(cfg.pose_format)
@@ -153,7 +153,7 @@ class ActionLayout:
         report = ActionCorrectionReport(result.applied, result.status.value, result, (), result.message)
         if result.chunk is chunk:
             return None, report
-        return self._pose_values(result.chunk, base), report
+        return self.pose_values(result.chunk, base), report
 
     def correct(self, actions, correctors, frames, *, per_step: bool = False):
         """Correct a base policy's output; returns (output, [ActionCorrectionReport per element]).

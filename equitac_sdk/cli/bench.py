@@ -14,6 +14,7 @@ BENCHES = {
     "angles": "equitac_sdk.bench.angles",
     "soak": "equitac_sdk.bench.soak",
     "unknown-object": "equitac_sdk.bench.unknown_object",
+    "closed-loop": "equitac_sdk.bench.closed_loop",
 }
 
 
