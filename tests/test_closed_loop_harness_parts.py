@@ -194,8 +194,10 @@ def test_wrapped_policy_sees_the_pose_without_the_correction():
         corrector.reset(alpha_rad=0.3)
         wrapped = EquitacLeRobotPolicy(base, corrector, adapter_config(mode), frame_source=lambda: None)
         base.set_seed(1)
-        outs[mode] = wrapped.predict_action_chunk(batch)
-        assert wrapped.last_base_actions is outs[mode]  # no frame: passed through, and kept as the base chunk
+        held = wrapped.predict_action_chunk(batch)
+        # no frame: the correction (0.3 rad) is held on the output; the base chunk is kept as it came
+        assert wrapped.last_reports[0].status == "no_frame" and held is not wrapped.last_base_actions
+        outs[mode] = wrapped.last_base_actions
     base.set_seed(1)
     expected = base.predict_action_chunk(StatePresenter(STATE_LAYOUT).present(batch, [0.3]))
     base.set_seed(1)
