@@ -22,7 +22,7 @@ from equitac_sdk.bench.angle_protocol import (FULL_PROTOCOL, QUICK_PROTOCOL, VAR
 from equitac_sdk.bench.angle_runner import evaluation_plan  # noqa: E402
 from equitac_sdk.bench.angle_schema import SCHEMA_VERSION, AnglesReport, schema_markdown  # noqa: E402
 from equitac_sdk.cli import main  # noqa: E402
-from equitac_sdk.errors import ConfigError, InputError  # noqa: E402
+from equitac_sdk.errors import InputError  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -129,8 +129,10 @@ def test_a_saved_run_is_reprinted_from_its_json(quick, tmp_path):
     assert table_ii in out.getvalue()
     again = AnglesReport.model_validate_json((tmp_path / "again.json").read_text())
     assert again.variants == quick["report"].variants
-    with pytest.raises(ConfigError, match="does not exist"):
-        main(["bench", "angles", "--from-json", str(tmp_path / "missing.json")])
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):  # the CLI turns a typed error into one line and exit status 1
+        assert main(["bench", "angles", "--from-json", str(tmp_path / "missing.json")]) == 1
+    assert "does not exist" in err.getvalue() and "Traceback" not in err.getvalue()
 
 
 def test_figures_are_written(quick):
