@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.chunk import ActionChunk, as_float64_array
 from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.correction.corrector import CorrectionResult, TactileCorrector
 from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
@@ -74,10 +74,8 @@ class JointCorrectionResult:
 
 
 def _as_joint_array(q, name: str, ndim: int) -> np.ndarray:
-    try:
-        a = np.array(q, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise ChunkError(f"{name} cannot be read as numbers ({exc}); expected joint positions in rad") from exc
+    """Joint positions in rad as float64 (the chunk module's numeric rule), shape-checked, finite."""
+    a = as_float64_array(q, name)
     if a.ndim != ndim or 0 in a.shape:
         want = "(m, nq) with m >= 1" if ndim == 2 else "(nq,)"
         raise ChunkError(f"{name} has shape {a.shape}; expected {want} joint positions in rad")
@@ -137,11 +135,11 @@ def correct_joint_chunk(corrector: TactileCorrector, kinematics, q_chunk, tactil
     with corrector.lock:
         result = corrector.correct(chunk, tactile_frame, commit=False)
         alpha_prev = corrector.alpha_rad
-        outside = [i for i in range(len(q_base)) if not kinematics.within_joint_limits(q_base[i])]
         if result.alpha_rad == 0.0 and result.chunk is chunk:
             corrector.commit(result)
             return JointCorrectionResult(q_chunk, False, result, (), (), f"not corrected: {result.message}",
                                          result.status.value, 0.0)
+        outside = [i for i in range(len(q_base)) if not kinematics.within_joint_limits(q_base[i])]
         if outside:
             if alpha_prev != 0.0:
                 raise JointLimitError(f"base joint chunk steps {outside[:5]} lie outside the joint limits while a "
