@@ -4,11 +4,14 @@ Every config model of the SDK derives from `EquitacConfig`: building one with
 bad values raises ConfigError (an EquitacError, keeping pydantic's message),
 never pydantic's own ValidationError, so callers catch one error family
 (equitac_sdk.errors). Numbers must be finite (no NaN / Inf limits) and unknown
-fields are refused, and a bool field takes only True or False. A public call that takes a config accepts the model itself,
-a dict of its fields, or None (the defaults), see `coerce_config`.
+fields are refused, and a bool field takes only True or False. A public call
+that takes a config accepts the model itself, a dict of its fields, or None
+(the defaults), see `coerce_config`.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
@@ -16,10 +19,15 @@ from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 from equitac_sdk.errors import ConfigError
 
 
-def _config_error(cls: type, exc: ValidationError) -> ConfigError:
-    lines = [f"{'.'.join(str(p) for p in e['loc']) or cls.__name__}: {e['msg']} (got {e.get('input')!r:.80})"
-             for e in exc.errors(include_url=False)]
-    return ConfigError(f"invalid {cls.__name__}: " + "; ".join(lines))
+@contextmanager
+def _raising_config_error(cls: type) -> Iterator[None]:
+    """Turn pydantic's ValidationError into ConfigError, one line per field error."""
+    try:
+        yield
+    except ValidationError as exc:
+        lines = [f"{'.'.join(str(p) for p in e['loc']) or cls.__name__}: {e['msg']} (got {e.get('input')!r:.80})"
+                 for e in exc.errors(include_url=False)]
+        raise ConfigError(f"invalid {cls.__name__}: " + "; ".join(lines)) from None
 
 
 class EquitacConfig(BaseModel):
@@ -38,24 +46,18 @@ class EquitacConfig(BaseModel):
         return data
 
     def __init__(self, /, **data: Any) -> None:
-        try:
+        with _raising_config_error(type(self)):
             super().__init__(**data)
-        except ValidationError as exc:
-            raise _config_error(type(self), exc) from None
 
     @classmethod
     def model_validate(cls, obj: Any, *args: Any, **kwargs: Any):  # type: ignore[override]
-        try:
+        with _raising_config_error(cls):
             return super().model_validate(obj, *args, **kwargs)
-        except ValidationError as exc:
-            raise _config_error(cls, exc) from None
 
     @classmethod
     def model_validate_json(cls, json_data: Any, *args: Any, **kwargs: Any):  # type: ignore[override]
-        try:
+        with _raising_config_error(cls):
             return super().model_validate_json(json_data, *args, **kwargs)
-        except ValidationError as exc:
-            raise _config_error(cls, exc) from None
 
     def model_copy(self, *, update: dict | None = None, deep: bool = False):  # type: ignore[override]
         """A copy with `update` applied and validated (pydantic's own model_copy does not validate)."""

@@ -8,11 +8,9 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import ConfigDict, Field, StrictBool
+from pydantic import ConfigDict, Field
 
 from equitac_sdk.configuration import EquitacConfig
-
-HOLD_EXPIRED_POLICIES = ("hold", "decay", "reset")
 
 
 class CorrectorConfig(EquitacConfig):
@@ -25,7 +23,7 @@ class CorrectorConfig(EquitacConfig):
 
     model_config = ConfigDict(frozen=True)
 
-    enabled: StrictBool = Field(
+    enabled: bool = Field(  # True/False only (EquitacConfig's rule for every bool field)
         default=True, description="False: the corrector is out of the loop; every chunk passes through unchanged "
                                   "(status DISABLED) and alpha stays 0.")
     k_p: float = Field(default=0.5, gt=0.0, lt=1.0, description="Proportional gain K_p in (0, 1) of the paper's T_r.")
