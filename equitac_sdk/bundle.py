@@ -77,10 +77,15 @@ class BundleManifest(BaseModel):
     files: dict[str, FileRecord] = Field(
         default_factory=dict, description="Size and sha256 of every file named above, checked at load.")
 
+    def file_fields(self) -> dict[str, str]:
+        """Field name -> file name of the bundle's own files (reconstructor, estimator, background if any)."""
+        fields = {"reconstructor_file": self.reconstructor_file, "estimator_file": self.estimator_file}
+        if self.background_file is not None:
+            fields["background_file"] = self.background_file
+        return fields
+
     def file_names(self) -> list[str]:
-        """The bundle's own files (reconstructor, estimator, background if any)."""
-        names = [self.reconstructor_file, self.estimator_file]
-        return names + ([self.background_file] if self.background_file is not None else [])
+        return list(self.file_fields().values())
 
 
 def check_file_name(name, field: str) -> str:
@@ -125,11 +130,8 @@ def file_record(path: Path) -> FileRecord:
 
 def verify_bundle_files(folder: Path, manifest: BundleManifest) -> dict[str, Path]:
     """Check every file of the manifest against its record; return field name -> path."""
-    fields = {"reconstructor_file": manifest.reconstructor_file, "estimator_file": manifest.estimator_file}
-    if manifest.background_file is not None:
-        fields["background_file"] = manifest.background_file
     paths = {}
-    for field, name in fields.items():
+    for field, name in manifest.file_fields().items():
         path = bundle_file(folder, name, field)
         record = manifest.files.get(name)
         if record is None:
@@ -181,10 +183,8 @@ def read_manifest(path) -> tuple[Path, BundleManifest]:
         manifest = BundleManifest.model_validate(raw)
     except (ValidationError, RecursionError, ValueError, TypeError) as exc:
         raise ModelMetadataError(f"{manifest_path} does not match the bundle manifest: {exc}") from None
-    for field in ("reconstructor_file", "estimator_file", "background_file"):
-        name = getattr(manifest, field)
-        if name is not None:
-            check_file_name(name, field)
+    for field, name in manifest.file_fields().items():
+        check_file_name(name, field)
     for name in manifest.files:
         check_file_name(name, "files")
     return folder, manifest
