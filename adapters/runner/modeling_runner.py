@@ -26,9 +26,11 @@ over to the bare policy).
 """
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections import Counter
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 from equitac_sdk.adapters.runner.configuration_runner import RunnerConfig
@@ -191,18 +193,14 @@ class TwoRateRunner:
             if not self._stop.is_set():
                 self._fail("sensor thread", exc)
 
-    class _Busy:
-        def __init__(self, runner, thread: str, what: str):
-            self.runner, self.thread, self.what = runner, thread, what
-
-        def __enter__(self):
-            self.runner._busy[self.thread] = (self.what, time.monotonic())
-
-        def __exit__(self, *exc):
-            self.runner._busy.pop(self.thread, None)
-
-    def _busy_in(self, thread: str, what: str) -> "_Busy":
-        return TwoRateRunner._Busy(self, thread, what)
+    @contextlib.contextmanager
+    def _busy_in(self, thread: str, what: str) -> Iterator[None]:
+        """Mark `thread` as inside callback `what` (the watchdog reads the marks)."""
+        self._busy[thread] = (what, time.monotonic())
+        try:
+            yield
+        finally:
+            self._busy.pop(thread, None)
 
     def _watch(self, duration: float) -> None:
         """Wait for the stop, the end of the duration, or a callback blocked past the watchdog timeout."""
