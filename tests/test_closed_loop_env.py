@@ -190,6 +190,26 @@ def test_bad_input_raises_typed_errors():
     np.testing.assert_array_equal(a, good)  # the action is not modified in place
 
 
+def test_a_disturbance_pushes_the_executed_targets_and_keeps_the_operators_targets_as_labels():
+    """DART: the robot is pushed off the plan, the recorded labels are where the operator wanted it."""
+    from equitac_sdk.sim.closed_loop.expert import Disturbance
+
+    env = _env("flower")
+    clean = run_episode(env, make_expert("flower"), seed=0, keep_tactile=False)
+    np.testing.assert_array_equal(clean["executed_actions"], clean["actions"])
+    pushed_expert = make_expert("flower", disturbance=Disturbance(amplitude_m=0.004))
+    pushed = run_episode(env, pushed_expert, seed=0, keep_tactile=False)
+    push = pushed["executed_actions"][:, :3] - pushed["actions"][:, :3]
+    assert 0.001 < np.abs(push).max() <= math.sqrt(2) * 0.004 + 1e-9       # pushes of the stated size
+    np.testing.assert_array_equal(pushed["executed_actions"][:, 3:], pushed["actions"][:, 3:])  # never the yaw
+    t = np.arange(len(push)) * env.unwrapped.dt_s + env.unwrapped.dt_s
+    np.testing.assert_allclose(push, np.stack([pushed_expert.push_m(v) for v in t]), atol=1e-12)
+    n = min(len(pushed["actions"]), len(clean["actions"]))  # the episodes end when the stem is in (step may differ)
+    drift = np.abs(pushed["obs"]["tcp_pose"][:n, :3] - clean["obs"]["tcp_pose"][:n, :3]).max()
+    assert drift > 0.001                                                   # the robot really went off the plan
+    assert abs(pushed["in_hand_yaw_rad"][0]) <= math.radians(2)            # still a canonical demonstration
+
+
 def test_collect_demonstrations_returns_successful_canonical_episodes():
     from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
 

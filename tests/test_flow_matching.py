@@ -119,6 +119,24 @@ def test_optional_tactile_conditioning_is_an_input_of_the_policy():
         policy.predict_action_chunk(dict(batch, **{"observation.state": torch.zeros(1, 5)}))
 
 
+def test_min_std_floors_the_normalisation_of_dims_that_barely_move():
+    """A TCP quaternion held at one orientation (std ~1e-4) must not turn a 1e-3 deviation into a 10-sigma input."""
+    rng = np.random.default_rng(0)
+    n = 64
+    state = np.c_[rng.normal(0, 0.02, (n, 1)), 0.5 + rng.normal(0, 1e-4, (n, 1)), np.ones((n, 1))]
+    arrays = {"observation.state": state, "action": rng.normal(0, 0.01, (n, 2, 3)) + state[:, None, :]}
+    stds = {}
+    for floor in (1e-6, 0.01):
+        cfg = FlowMatchingConfig(state_dim=3, action_dim=3, chunk_size=2, n_action_steps=1, relative_dims=3,
+                                 image_feature_dim=0, min_std=floor)
+        policy = FlowMatchingPolicy(cfg)
+        policy.set_normalization(arrays)
+        stds[floor] = policy.state_std.numpy().astype(float)
+    assert stds[1e-6][1] < 2e-4 and stds[0.01][1] == pytest.approx(0.01)   # the barely moving dim is floored
+    assert stds[0.01][0] == pytest.approx(stds[1e-6][0])                    # a dim that moves keeps its std
+    assert stds[1e-6][2] == stds[0.01][2] == 1.0                            # a constant dim still gets std 1
+
+
 def test_time_embedding_separates_flow_times():
     e = sinusoidal_embedding(torch.linspace(0, 1, 11), 32)
     d = torch.cdist(e, e)

@@ -21,6 +21,11 @@ class FlowMatchingConfig(EquitacConfig):
         k state dims (the current pose and gripper); they are predicted as
         offsets from the state, which a small network learns far more easily
         than absolute poses (0: absolute actions).
+    min_std: the smallest std a normalised input or output dim gets (in its
+        own units). A dim that barely moves in the demonstrations (a TCP
+        quaternion held at one orientation: std ~1e-4) would otherwise turn a
+        1e-3 deviation at run time into a 10-sigma input, and the policy's
+        output into noise. Dims that never change (std <= 1e-6) get std 1.
     learning_rate, batch_size, training_steps, seed: training (training.py).
     """
 
@@ -38,6 +43,7 @@ class FlowMatchingConfig(EquitacConfig):
     noise_std: float = Field(default=1.0, gt=0.0)
     n_action_steps: int = Field(default=4, ge=1)
     relative_dims: int = Field(default=7, ge=0)
+    min_std: float = Field(default=1e-6, ge=0.0)
     learning_rate: float = Field(default=3e-3, gt=0.0)
     batch_size: int = Field(default=128, ge=1)
     training_steps: int = Field(default=3000, ge=1)

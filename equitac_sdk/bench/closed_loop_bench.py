@@ -210,12 +210,15 @@ class ClosedLoopBenchmark:
         from equitac_sdk.bench.closed_loop_features import tactile_thumbnail
         from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
 
+        from equitac_sdk.sim.closed_loop.expert import Disturbance
+
         t0 = time.perf_counter()
+        push = Disturbance(amplitude_m=self.protocol.disturbance_m.get(task, 0.0))
         if reorienting:
-            demos = collect_reorienting_demonstrations(task, n, self.protocol.demo_seed, condition)
+            demos = collect_reorienting_demonstrations(task, n, self.protocol.demo_seed, condition, disturbance=push)
         else:
             demos = collect_demonstrations(task, n, seed=self.protocol.demo_seed, condition=condition,
-                                           keep_tactile=tactile_thumbnail, progress=False)
+                                           keep_tactile=tactile_thumbnail, progress=False, disturbance=push)
         who = "reorienting expert" if reorienting else "scripted expert"
         self.progress(f"{task}: {len(demos)} {condition} demonstrations by the {who} in "
                       f"{time.perf_counter() - t0:.0f} s")
@@ -331,15 +334,19 @@ class ClosedLoopBenchmark:
             wall_s=wall_s, command=list(command))
 
 
-def collect_reorienting_demonstrations(task: str, n: int, seed: int, condition: str, max_attempts=None) -> list:
-    """n successful episodes of the ReorientingExpert (seeds seed, seed + 1, ...), thumbnails kept."""
+def collect_reorienting_demonstrations(task: str, n: int, seed: int, condition: str, max_attempts=None,
+                                       disturbance=None) -> list:
+    """n successful episodes of the ReorientingExpert (seeds seed, seed + 1, ...), thumbnails kept.
+
+    disturbance: an expert.Disturbance (arm pushes the operator corrects), None for none.
+    """
     from equitac_sdk.bench.closed_loop_features import tactile_thumbnail
     from equitac_sdk.errors import InputError
     from equitac_sdk.sim.closed_loop import make_env
     from equitac_sdk.sim.closed_loop.expert import run_episode
 
     env = make_env(task, condition)
-    expert = ReorientingExpert(task)
+    expert = ReorientingExpert(task, disturbance)
     episodes: list = []
     s, limit = int(seed), 3 * n if max_attempts is None else int(max_attempts)
     while len(episodes) < n:
@@ -385,9 +392,11 @@ def _reorienting_expert_class():
     return _ReorientingExpert
 
 
-def ReorientingExpert(task: str):
+def ReorientingExpert(task: str, disturbance=None):
     """A ScriptedExpert that compensates the in-hand yaw (see _ReorientingExpert); built lazily (sim extra)."""
-    return _reorienting_expert_class()(task)
+    from equitac_sdk.sim.closed_loop.expert import DEFAULT_HORIZON, Disturbance, OperatorNoise
+
+    return _reorienting_expert_class()(task, DEFAULT_HORIZON, OperatorNoise(), disturbance or Disturbance())
 
 
 def held_object_names(env) -> list[str]:

@@ -159,7 +159,7 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, scene_
         state_dim=STATE_DIM, action_dim=ACTION_DIM, chunk_size=cfg.chunk_size,
         image_feature_dim=arrays[IMAGE].shape[1], tactile_feature_dim=cfg.tactile_feature_dim if with_tactile else 0,
         hidden_dim=cfg.hidden_dim, n_layers=cfg.n_layers, n_euler_steps=cfg.n_euler_steps,
-        n_action_steps=min(3, cfg.chunk_size), relative_dims=ACTION_DIM, learning_rate=cfg.learning_rate,
+        n_action_steps=min(3, cfg.chunk_size), relative_dims=ACTION_DIM, min_std=cfg.min_std, learning_rate=cfg.learning_rate,
         batch_size=cfg.batch_size, training_steps=cfg.training_steps, seed=seed)
     model, report = train_on_arrays(arrays, fm_cfg, log)
     return TaskFlowPolicy(model, q_ref, axes, encoder, cfg.sampling_noise_scale), report

@@ -40,6 +40,7 @@ METHOD_LABELS = {
 }
 #: the paper's demonstration counts (Table III header)
 PAPER_DEMOS = {"draw": 20, "flower": 10, "straw": 40, "pour": 10}
+DEMO_DISTURBANCE_M = {"draw": 0.002, "flower": 0.004, "straw": 0.004, "pour": 0.004}
 EQUITAC_BASE: dict[str, Literal["fm", "fm_tactile"]] = {"draw": "fm", "flower": "fm", "straw": "fm_tactile", "pour": "fm"}
 
 
@@ -55,6 +56,9 @@ class PolicyTraining(BaseModel):
     training_steps: int = Field(default=2000, ge=1, description="Adam steps")
     batch_size: int = Field(default=128, ge=1, description="minibatch of (observation, chunk) pairs")
     learning_rate: float = Field(default=2e-3, gt=0, description="Adam learning rate (cosine-decayed)")
+    min_std: float = Field(default=0.01, ge=0.0,
+                           description="normalisation std floor (FlowMatchingConfig.min_std): the TCP quaternion "
+                                       "barely moves in canonical demonstrations (std ~1e-4)")
     tactile_feature_dim: int = Field(default=8, ge=1, description="FM w/T: PCA components of the tactile frame")
     sampling_noise_scale: float = Field(default=0.0, ge=0.0,
                                         description="x0 ~ N(0, (s sigma)^2 I) at sampling; 0 integrates from the mean")
@@ -106,6 +110,11 @@ class ClosedLoopProtocol(BaseModel):
         default_factory=lambda: dict(EQUITAC_BASE),
         description="base policy EquiTac wraps, per task: FM, except Straw, whose straw is known only by touch "
                     "(the paper's base policy sees tactile images)")
+    disturbance_m: dict[str, float] = Field(
+        default_factory=lambda: dict(DEMO_DISTURBANCE_M),
+        description="amplitude of the arm pushes the operator corrects while demonstrating (DART, "
+                    "expert.Disturbance), m per task; 0 disables. Draw is smaller: a 3 mm push already takes the "
+                    "brush off the 6 mm line in most demonstrations")
     policy: PolicyTraining = Field(default_factory=PolicyTraining)
     estimator: EstimatorTraining = Field(default_factory=EstimatorTraining)
     table_iv_conditions: tuple[Condition, ...] = Field(default=("no_var", "pert"),

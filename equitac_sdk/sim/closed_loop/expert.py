@@ -45,6 +45,24 @@ class OperatorNoise:
     wobble_hz: tuple[float, float] = (0.3, 1.5)
 
 
+@dataclass(frozen=True)
+class Disturbance:
+    """Pushes on the arm while a demonstration is recorded, which the operator corrects (DART).
+
+    Laskey et al. 2017, "DART: Noise Injection for Robust Imitation Learning":
+    the executed target is the operator's target plus a smooth random offset
+    (per axis two random sinusoids, frequencies in hz, each of amplitude
+    0.5 .. 1 x amplitude_m / sqrt 2: RMS about amplitude_m / 2, peaks up to
+    sqrt 2 x amplitude_m), while the recorded label stays the operator's own target. The
+    demonstrations then show the way back from poses a little off the plan,
+    the states a learned policy drifts into. The in-hand yaw is never touched:
+    the demonstrations stay canonical. amplitude_m 0 disables it.
+    """
+
+    amplitude_m: float = 0.0
+    hz: tuple[float, float] = (0.2, 0.8)
+
+
 def _ease(u: float) -> float:
     u = min(max(u, 0.0), 1.0)
     return u * u * (3.0 - 2.0 * u)
@@ -64,12 +82,13 @@ def interpolate_keyframes(keyframes: list[Keyframe], t_s: float) -> tuple[np.nda
 class ScriptedExpert:
     """Chunks of TCP targets following a task's plan (see module docstring)."""
 
-    def __init__(self, task: str, horizon: int = DEFAULT_HORIZON, noise: OperatorNoise = OperatorNoise()):
+    def __init__(self, task: str, horizon: int = DEFAULT_HORIZON, noise: OperatorNoise = OperatorNoise(),
+                 disturbance: Disturbance = Disturbance()):
         if task not in TASKS:
             raise ConfigError(f"task {task!r} is unknown; expected one of {sorted(TASKS)}")
         if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
             raise ConfigError(f"horizon is {horizon!r}; expected an int >= 1 (steps)")
-        self.task_name, self.horizon, self.noise = task, horizon, noise
+        self.task_name, self.horizon, self.noise, self.disturbance = task, horizon, noise, disturbance
         self._plan: Any = None  # list of keyframes after reset()
 
     def reset(self, env, seed: int) -> None:
@@ -87,6 +106,15 @@ class ScriptedExpert:
         self._wob_amp = rng.uniform(0.3, 1.0, (3, 3)) * n.wobble_m / math.sqrt(3.0)
         self._wob_hz = rng.uniform(*n.wobble_hz, (3, 3))
         self._wob_phase = rng.uniform(0, 2 * math.pi, (3, 3))
+        d = np.random.default_rng([int(seed), 5])
+        self._push_amp = d.uniform(0.5, 1.0, (3, 2)) * self.disturbance.amplitude_m / math.sqrt(2.0)
+        self._push_hz = d.uniform(*self.disturbance.hz, (3, 2))
+        self._push_phase = d.uniform(0, 2 * math.pi, (3, 2))
+
+    def push_m(self, t_s: float) -> np.ndarray:
+        """(3,) m offset the disturbance adds to the executed target at t_s (zeros without a disturbance)."""
+        ramp = min(1.0, t_s / 0.5)
+        return ramp * np.sum(self._push_amp * np.sin(2 * math.pi * self._push_hz * t_s + self._push_phase), axis=1)
 
     def reference_pose(self, t_s: float) -> np.ndarray:
         """(4, 4) T_world_tcp the operator aims at at time t_s (noise included)."""
@@ -113,9 +141,10 @@ class ScriptedExpert:
         return self._plan[-1].t_s / self._speed
 
 
-def make_expert(task: str, horizon: int = DEFAULT_HORIZON, noise: OperatorNoise = OperatorNoise()) -> ScriptedExpert:
+def make_expert(task: str, horizon: int = DEFAULT_HORIZON, noise: OperatorNoise = OperatorNoise(),
+                disturbance: Disturbance = Disturbance()) -> ScriptedExpert:
     """The scripted expert of a task (draw, flower, straw, pour)."""
-    return ScriptedExpert(task, horizon, noise)
+    return ScriptedExpert(task, horizon, noise, disturbance)
 
 
 def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = DEFAULT_REPLAN_EVERY,
@@ -129,6 +158,7 @@ def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = D
     expert.reset(env, seed)
     rec: dict[str, list] = {k: [] for k in obs}
     actions: list = []
+    executed_actions: list = []
     chunks: list = []
     chunk_steps: list = []
     yaw: list = [info["in_hand_yaw_rad"]]
@@ -148,8 +178,13 @@ def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = D
             rec[key].append(v)
         a = chunk[k]
         k += 1
-        obs, _, term, trunc, info = env.step(a)
+        executed = a
+        if expert.disturbance.amplitude_m > 0:
+            executed = a.copy()
+            executed[:3] += expert.push_m(float(np.asarray(obs["time_s"]).reshape(-1)[0]) + expert.dt_s)
+        obs, _, term, trunc, info = env.step(executed)
         actions.append(a)
+        executed_actions.append(executed)
         yaw.append(info["in_hand_yaw_rad"])
         err.append(info["task_error"])
         done = term or trunc
@@ -157,7 +192,7 @@ def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = D
            "success": bool(info["success"]), "failure_reason": info["failure_reason"],
            "held_object": info["held_object"], "poke": info["poke"],
            "obs": {key: np.stack(v) for key, v in rec.items() if v},
-           "actions": np.stack(actions), "chunks": np.stack(chunks), "chunk_steps": np.array(chunk_steps),
+           "actions": np.stack(actions), "executed_actions": np.stack(executed_actions), "chunks": np.stack(chunks), "chunk_steps": np.array(chunk_steps),
            "in_hand_yaw_rad": np.array(yaw), "task_error": np.array(err)}
     return out
 
@@ -165,11 +200,13 @@ def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = D
 def collect_demonstrations(task: str, n: int, seed: int = 0, condition: str = "no_var", *,
                            keep_tactile=True, replan_every: int = DEFAULT_REPLAN_EVERY,
                            horizon: int = DEFAULT_HORIZON, max_attempts: int | None = None,
-                           progress: bool = True, env=None, **env_options) -> list[dict]:
+                           progress: bool = True, env=None, disturbance: Disturbance = Disturbance(),
+                           **env_options) -> list[dict]:
     """n successful expert episodes (seeds seed, seed + 1, ...; failed ones are skipped and counted).
 
     Each episode (dict): "obs" {key: (T, ...) arrays of the observation before each
-    action}, "actions" (T, 8) executed, "chunks" (M, H, 8) and "chunk_steps" (M,)
+    action}, "actions" (T, 8) the operator's targets (the labels), "executed_actions"
+    (T, 8) what was sent (the same unless a Disturbance pushed), "chunks" (M, H, 8) and "chunk_steps" (M,)
     (the step each chunk was planned at, from obs[chunk_steps[i]]), "in_hand_yaw_rad"
     (T + 1,), "task_error" (T,), "seed", "success", "failure_reason", "held_object",
     "poke", "attempts_before" (failed seeds before it). Raises InputError if fewer than
@@ -180,7 +217,7 @@ def collect_demonstrations(task: str, n: int, seed: int = 0, condition: str = "n
     from equitac_sdk.sim.closed_loop import make_env
 
     env = make_env(task, condition, **env_options) if env is None else env
-    expert = make_expert(task, horizon)
+    expert = make_expert(task, horizon, disturbance=disturbance)
     episodes: list = []
     failed, s = 0, int(seed)
     limit = 3 * n if max_attempts is None else int(max_attempts)
