@@ -62,7 +62,8 @@ class BundleManifest(BaseModel):
                           "reconstructor's calibration background. On a real sensor, capture your own at start-up "
                           "and call corrector.reconstructor.set_background(frame).")
     reconstruct_hw_px: tuple[int, int] | None = Field(
-        default=None, description="Reconstruct normals at this (H, W) px instead of the frame size (speed).")
+        default=None, description="(H, W) px normals are reconstructed at, whatever the size of the frame (the "
+                                  "size the estimator was trained on); None = frame_hw_px.")
     frame_hw_px: tuple[int, int] = Field(description="(H, W) px of the raw tactile frames the bundle expects.")
     contact_mask: ContactMaskConfig | None = Field(
         default=None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
@@ -86,6 +87,17 @@ class BundleManifest(BaseModel):
 
     def file_names(self) -> list[str]:
         return list(self.file_fields().values())
+
+    @property
+    def runtime_reconstruct_hw_px(self) -> tuple[int, int]:
+        """(H, W) px the runtime reconstructs every frame at: reconstruct_hw_px, else frame_hw_px.
+
+        A frame of another size (a 480x640 camera mode for a 240x320 bundle) is
+        area-resized to it first: the work and the estimator's input do not
+        depend on what the camera delivers.
+        """
+        hw = self.reconstruct_hw_px if self.reconstruct_hw_px is not None else self.frame_hw_px
+        return (int(hw[0]), int(hw[1]))
 
 
 def check_file_name(name, field: str) -> str:
@@ -207,17 +219,36 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
     if manifest.background_file is not None:
         background = read_png_rgb(paths["background_file"])
     reconstructor = OnnxNormalReconstructor(paths["reconstructor_file"], background=background,
-                                            output_hw_px=manifest.reconstruct_hw_px,
+                                            output_hw_px=manifest.runtime_reconstruct_hw_px,
                                             contact_config=manifest.contact_mask, sensor=manifest.sensor)
     expected = tuple(manifest.frame_hw_px)
     if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
         raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "
                                  f"{tuple(reconstructor.input_hw_px)} px")
     estimator = OnnxYawEstimator(paths["estimator_file"])
+    check_trained_resolution(estimator, manifest, paths["estimator_file"])
     extra = {} if clock is None else {"clock": clock}
     return TactileCorrector(reconstructor, estimator, config, provenance=manifest, guard=bundle_guard(manifest,
                                                                                                    reconstructor),
                             **extra)
+
+
+def check_trained_resolution(estimator, manifest: BundleManifest, path) -> None:
+    """ModelMetadataError unless the bundle reconstructs at the size the (normal-map) estimator was trained on.
+
+    Normals reconstructed at another size are another input (finer or coarser
+    rim, another area average into the network's crop): the estimator would
+    run, silently less accurate. Estimators exported before the size was
+    recorded (no trained_on_hw_px) are not checked.
+    """
+    trained = estimator.metadata.get("trained_on_hw_px")
+    if trained is None or estimator.input_kind != "normals":
+        return
+    runtime = tuple(manifest.runtime_reconstruct_hw_px)
+    if tuple(int(v) for v in trained) != runtime:
+        raise ModelMetadataError(
+            f"{path}: the estimator was trained on normal maps of {tuple(trained)} px but the bundle reconstructs at "
+            f"{runtime} px; expected the same size (set reconstruct_hw_px to {tuple(trained)}, or retrain)")
 
 
 def bundle_guard(manifest: BundleManifest, reconstructor):

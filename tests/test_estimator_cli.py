@@ -81,6 +81,7 @@ def test_train_estimator_command_writes_a_loadable_model(tmp_path, capsys):
     assert "epoch 1/1" in text and "wrote" in text
     est = OnnxYawEstimator(out)
     assert est.metadata["preset"] == "fast" and est.metadata["training_object"] == "bumps"
+    assert est.metadata["trained_on_hw_px"] == [40, 48]   # the size of its normal maps: a bundle must match it
     assert json.loads(log.read_text())["config"]["seed"] == 3
 
 

@@ -69,6 +69,29 @@ def test_contact_features_do_not_change_when_the_contact_turns_by_quarter_turns(
                                                                                           MM), atol=1e-6)
 
 
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 60), st.integers(0, 60), st.floats(-0.6, 0.6))
+def test_contact_features_do_not_depend_on_where_the_contact_sits_on_the_pad(row, col, theta):
+    """The features are computed on the contact's bounding box: placing it anywhere, borders included, changes nothing."""
+    nm = height_map_normals(ridge(n=64, angle_rad=theta, length=14.0))
+    pad_n = np.zeros((124, 124, 3), np.float32)
+    pad_n[..., 2] = 1.0
+    pad_m = np.zeros((124, 124), bool)
+    pad_n[row:row + 64, col:col + 64] = nm.normals
+    pad_m[row:row + 64, col:col + 64] = nm.contact_mask
+    np.testing.assert_allclose(contact_features(pad_n, pad_m, MM), contact_features(nm.normals, nm.contact_mask, MM),
+                               rtol=1e-9, atol=1e-9)
+    cut_m, cut_n = nm.contact_mask[28:, 28:].copy(), nm.normals[28:, 28:].copy()  # a contact cut by the map's edge
+    assert cut_m.any() and cut_m[0].any()
+    big_m = np.zeros((100, 100), bool)
+    big_n = np.zeros((100, 100, 3), np.float32)
+    big_n[..., 2] = 1.0
+    big_m[row % 40:row % 40 + 36, col % 40:col % 40 + 36] = cut_m
+    big_n[row % 40:row % 40 + 36, col % 40:col % 40 + 36] = cut_n
+    np.testing.assert_allclose(contact_features(big_n, big_m, MM), contact_features(cut_n, cut_m, MM),
+                               rtol=1e-9, atol=1e-9)                      # ... is the same contact inside a larger map
+
+
 def test_features_are_in_physical_units_and_do_not_modify_their_inputs():
     nm = height_map_normals(dome())
     n0, m0 = nm.normals.copy(), nm.contact_mask.copy()

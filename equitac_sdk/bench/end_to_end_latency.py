@@ -18,7 +18,12 @@ import numpy as np
 from equitac_sdk.bench.report import latency_stats_ms, print_table, write_json
 from equitac_sdk.progress import progress_bar
 
-TARGET_P50_MS = 10.0
+#: issue 13's targets, one core: a raw 240x320 frame -> a corrected 16-step chunk, and a 480x640 frame
+TARGET_P50_MS = 5.0
+TARGET_P99_MS = 7.0
+TARGET_LARGE_P50_MS = 6.0
+TARGET_REFERENCE_RATIO = 300.0
+STAGES = ("reconstruct", "guard", "estimate", "correct")
 
 
 def register(subparsers):
@@ -26,6 +31,8 @@ def register(subparsers):
     p.add_argument("--bundle", default=None, help="bundle folder (default: the shipped one)")
     p.add_argument("--repeats", type=int, default=300)
     p.add_argument("--steps", type=int, default=16, help="chunk length")
+    p.add_argument("--large-hw", type=int, nargs=2, default=(480, 640), metavar=("H", "W"),
+                   help="also time frames delivered at this size (the demo frames resized; 0 0: skip)")
     p.add_argument("--with-reference", action="store_true",
                    help="also time a reference-preset estimator in the same pipeline (needs torch + escnn)")
     p.add_argument("--reference-repeats", type=int, default=10)
@@ -46,7 +53,7 @@ def time_corrector(corrector, frames, chunk, repeats) -> dict:
     """Latency of correct() over `repeats` calls cycling through frames, plus per-stage p50."""
     from equitac_sdk.tactile import TactileFrame
 
-    stages: dict[str, list[float]] = {"reconstruct": [], "estimate": [], "correct": []}
+    stages: dict[str, list[float]] = {k: [] for k in STAGES}
     totals: list[float] = []
     statuses: dict[str, int] = {}
     bar = progress_bar(repeats + 5, "correct() latency", unit="call")
@@ -73,6 +80,7 @@ def time_corrector(corrector, frames, chunk, repeats) -> dict:
 def run(args) -> int:
     import cv2
 
+    from equitac_sdk.bench.report import cpu_model, load_average
     from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
     from equitac_sdk.correction.corrector import TactileCorrector
 
@@ -82,22 +90,34 @@ def run(args) -> int:
     frames = np.load(folder / "demo_frames.npz")["frames"]
     chunk = _chunk(args.steps)
     preset = corrector.provenance.training.get("preset", "?")
-    print(f"[latency] bundle {folder.name}: {len(frames)} frames {frames.shape[1]}x{frames.shape[2]} px, "
-          f"{args.steps}-step chunk, onnxruntime 1 thread, {args.repeats} calls")
-    results = {preset: time_corrector(corrector, frames, chunk, args.repeats)}
+    hw = tuple(frames.shape[1:3])
+    rec_hw = tuple(corrector.provenance.runtime_reconstruct_hw_px)
+    print(f"[latency] bundle {folder.name}: {len(frames)} frames {hw[0]}x{hw[1]} px, reconstructed at "
+          f"{rec_hw[0]}x{rec_hw[1]} px, {args.steps}-step chunk, onnxruntime 1 thread, {args.repeats} calls; "
+          f"{cpu_model()}, load average {load_average()}")
+    results = {f"{preset} {hw[0]}x{hw[1]}": time_corrector(corrector, frames, chunk, args.repeats)}
+    large = tuple(args.large_hw)
+    if min(large) > 0 and large != hw:
+        big = np.stack([cv2.resize(f, (large[1], large[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
+        results[f"{preset} {large[0]}x{large[1]}"] = time_corrector(corrector, big, chunk, args.repeats)
     if args.with_reference:
-        results["reference"] = _reference(corrector, frames, chunk, args.reference_repeats, TactileCorrector)
+        results[f"reference {hw[0]}x{hw[1]}"] = _reference(corrector, frames, chunk, args.reference_repeats,
+                                                           TactileCorrector)
+    main_p50 = results[f"{preset} {hw[0]}x{hw[1]}"]["p50_ms"]
     rows = []
     for name, r in results.items():
         s = r["stage_p50_ms"]
-        rows.append([name, r["n"], r["p50_ms"], r["p99_ms"], s.get("reconstruct", float("nan")),
-                     s.get("estimate", float("nan")), s.get("correct", float("nan")),
-                     f"{r['p50_ms'] / TARGET_P50_MS:.1f}x target"])
-    print_table("end-to-end correct() latency, one core (ms)",
-                ["estimator", "n", "p50", "p99", "reconstruct p50", "estimate p50", "correct p50", "p50 vs 10 ms"],
-                rows)
-    write_json(args.json, {"bundle": str(folder), "steps": args.steps, "target_p50_ms": TARGET_P50_MS,
-                           "results": results})
+        rows.append([name, r["n"], r["p50_ms"], r["p99_ms"], *[s.get(k, float("nan")) for k in STAGES],
+                     f"{r['p50_ms'] / main_p50:.1f}x"])
+    print_table(f"end-to-end correct() latency, one core (ms); targets p50 <= {TARGET_P50_MS:g}, "
+                f"p99 <= {TARGET_P99_MS:g}, {large[0]}x{large[1]} p50 <= {TARGET_LARGE_P50_MS:g}, reference / fast "
+                f">= {TARGET_REFERENCE_RATIO:g}x",
+                ["pipeline", "n", "p50", "p99", *[f"{k} p50" for k in STAGES], f"p50 / {preset}"], rows)
+    write_json(args.json, {"bundle": str(folder), "steps": args.steps, "reconstruct_hw_px": list(rec_hw),
+                           "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
+                                       "large_p50_ms": TARGET_LARGE_P50_MS,
+                                       "reference_ratio": TARGET_REFERENCE_RATIO},
+                           "load_average_end": load_average(), "results": results})
     return 0
 
 
@@ -114,7 +134,7 @@ def _reference(corrector, frames, chunk, repeats, TactileCorrector):
         path = export_estimator_onnx(model, Path(tmp) / "reference.onnx", cfg, training_object="untrained")
         # Confidence of an untrained net is arbitrary: accept every estimate so all stages run.
         ref = TactileCorrector(corrector.reconstructor, OnnxYawEstimator(path),
-                               corrector.config.model_copy(update={"min_confidence": 0.0}))
+                               corrector.config.model_copy(update={"min_confidence": 0.0}), guard=corrector.guard)
         print(f"[latency] reference preset ({cfg.arch.input_px} px, widths {list(cfg.arch.widths)}), "
               f"{repeats} calls")
         return time_corrector(ref, frames, chunk, repeats)

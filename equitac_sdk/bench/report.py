@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -34,6 +35,25 @@ def time_call(fn, repeats: int, warmup: int = 5) -> dict:
     return latency_stats_ms(samples)
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux /proc/cpuinfo), else platform.processor(): timings differ ~2x between machines."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def load_average() -> list[float]:
+    """1 / 5 / 15 min load average ([] where the OS has none): a loaded machine makes timings meaningless."""
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except (AttributeError, OSError):
+        return []
+
+
 def environment() -> dict:
     """Where the figures were measured."""
     import onnxruntime
@@ -43,6 +63,9 @@ def environment() -> dict:
         "python": platform.python_version(),
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
+        "cpu_model": cpu_model(),
+        "cpu_count": os.cpu_count() or 0,
+        "load_average": load_average(),
         "numpy": np.__version__,
         "onnxruntime": onnxruntime.__version__,
     }

@@ -96,7 +96,8 @@ def run(args) -> int:
                                **overrides)
     model, log = train_estimator(fields, np.zeros(len(fields)), cfg, progress=print)
     with tempfile.TemporaryDirectory() as tmp:
-        est_path = export_estimator_onnx(model, Path(tmp) / "estimator.onnx", cfg, training_object=name)
+        est_path = export_estimator_onnx(model, Path(tmp) / "estimator.onnx", cfg, training_object=name,
+                                         trained_on_hw_px=tuple(fields.shape[1:3]))
         estimator = OnnxYawEstimator(est_path)
         test = random_yaw_set(name, n=args.eval_frames, seed=args.seed + 1)
         pred = np.array([estimator.estimate(reconstructor.reconstruct(f)).alpha_t_rad for f in test.frames])
@@ -106,7 +107,7 @@ def run(args) -> int:
         manifest = BundleManifest(
             name=f"{name}-{args.preset}",
             frame_hw_px=frame_hw,
-            reconstruct_hw_px=None if rec_hw == frame_hw else rec_hw,
+            reconstruct_hw_px=rec_hw,
             contact_mask=contact,
             corrector=CorrectorConfig(),
             object_signature=fit_signature(train_maps, trained_on=name),

@@ -99,7 +99,7 @@ class CorrectionResult:
     alpha_rad: total correction about TCP z now applied on top of the base chunk (rad).
     fallback: for a refused frame, what happened to the correction (Fallback); None when applied.
     limited: a per-call or rate bound clipped the residual.
-    timings_ms: per stage ("reconstruct", "estimate", "correct", "total"), ms.
+    timings_ms: per stage ("reconstruct", "guard" (frame guards), "estimate", "correct", "total"), ms.
     computed_at_s: corrector clock (monotonic s) when computed.
     state: the corrector state after this call (what commit() adopts).
     """
@@ -313,7 +313,9 @@ class TactileCorrector:
                           f"contact on {fraction:.2%} of the pad < min_contact_fraction {cfg.min_contact_fraction:.2%}",
                           contact=False, contact_fraction=fraction)
         # the guard's diagnosis (background of another sensor, unknown object) is the more specific one
+        t = time.perf_counter()
         verdict = None if self.guard is None else self.guard.check(normal_map)
+        timings["guard"] = (time.perf_counter() - t) * 1e3
         if verdict is not None:
             return refuse(CorrectionStatus(verdict.status), verdict.message, contact=True, contact_fraction=fraction)
         if fraction > cfg.max_contact_fraction:

@@ -12,6 +12,7 @@ Both turn by theta when the contact turns by theta: the properties the tests che
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from equitac_sdk.geometry.so2 import wrap_to_half_pi
@@ -24,9 +25,12 @@ def normal_axis(normals, mask) -> tuple[float, float]:
     coherence = |sum w e^{2i phi}| / sum w (1: all parallel, 0: isotropic, e.g. a ball).
     Returns (nan, 0.0) for an empty mask or a flat contact.
     """
-    n = np.asarray(normals)
-    m = np.asarray(mask, dtype=bool)
-    nx, ny = n[..., 0][m].astype(np.float64), n[..., 1][m].astype(np.float64)  # convert only the contact
+    inside = np.asarray(normals)[np.asarray(mask, dtype=bool)]  # convert only the contact
+    return in_plane_axis(inside[:, 0].astype(np.float64), inside[:, 1].astype(np.float64))
+
+
+def in_plane_axis(nx: np.ndarray, ny: np.ndarray) -> tuple[float, float]:
+    """(axis rad, coherence) of in-plane normal components (N,) float64 (see normal_axis)."""
     w = np.hypot(nx, ny)
     total = float(w.sum())
     if total <= 1e-12:
@@ -38,18 +42,32 @@ def normal_axis(normals, mask) -> tuple[float, float]:
     return float(wrap_to_half_pi(0.5 * np.arctan2(s, c))), float(np.hypot(c, s) / total)
 
 
+def mask_moments(mask) -> tuple[int, float, float, float]:
+    """(pixel count, sxx, syy, sxy) of a (H, W) bool mask: pixel-centre second moments, px^2, sensor frame (y up).
+
+    cv2.moments of the binary image: one pass in C instead of a nonzero and
+    three means (a press covers thousands of pixels on every frame).
+    """
+    m = cv2.moments(np.ascontiguousarray(mask, dtype=bool).view(np.uint8), binaryImage=True)
+    n = int(round(m["m00"]))
+    if n == 0:
+        return 0, 0.0, 0.0, 0.0
+    return n, m["mu20"] / n, m["mu02"] / n, -m["mu11"] / n  # rows grow downwards: y up flips sxy
+
+
 def mask_axis(mask) -> tuple[float, float]:
     """(principal axis rad, elongation 0..1) of a (H, W) bool mask, sensor frame (y up).
 
     elongation = 1 - sqrt(minor / major eigenvalue) of the pixel covariance
     (0: round, -> 1: a thin line). (nan, 0.0) for fewer than 3 pixels.
     """
-    rows, cols = np.nonzero(np.asarray(mask, dtype=bool))
-    if rows.size < 3:
+    return axis_of_moments(*mask_moments(mask))
+
+
+def axis_of_moments(n: int, sxx: float, syy: float, sxy: float) -> tuple[float, float]:
+    """(principal axis rad, elongation) from mask_moments (see mask_axis)."""
+    if n < 3:
         return float("nan"), 0.0
-    x = cols - cols.mean()
-    y = -(rows - rows.mean())  # y up
-    sxx, syy, sxy = float(np.mean(x * x)), float(np.mean(y * y)), float(np.mean(x * y))
     angle = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
     spread = np.hypot(0.5 * (sxx - syy), sxy)
     major, minor = 0.5 * (sxx + syy) + spread, max(0.5 * (sxx + syy) - spread, 0.0)

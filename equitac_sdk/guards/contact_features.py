@@ -23,7 +23,7 @@ import math
 import cv2
 import numpy as np
 
-from equitac_sdk.geometry.contact_axes import mask_axis, normal_axis
+from equitac_sdk.geometry.contact_axes import axis_of_moments, in_plane_axis, mask_moments
 
 FEATURE_NAMES = ("log_area_mm2", "log_length_mm", "elongation", "compactness", "solidity", "coherence",
                  "axis_relation", "tilt_mean_deg", "tilt_p90_deg", "flat_fraction")
@@ -35,34 +35,48 @@ def _outline(mask_u8):
     return contours
 
 
+def _around_contact(mask: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mask and normals cut to the contact's bounding box plus a 1 px empty border (views).
+
+    Every feature is invariant to where the contact sits, so the cut changes
+    none of them; a press covers a few percent of the pad, and the per-pixel
+    work (nonzero, moments, outline) shrinks with it. The border keeps the
+    outline exactly as it is in the whole map.
+    """
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    if w == 0 or h == 0:
+        return mask, normals
+    r0, c0 = max(y - 1, 0), max(x - 1, 0)
+    r1, c1 = min(y + h + 1, mask.shape[0]), min(x + w + 1, mask.shape[1])
+    return mask[r0:r1, c0:c1], normals[r0:r1, c0:c1]
+
+
 def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
     """(len(FEATURE_NAMES),) float64 features of one contact (see module docstring); NaN-free.
 
     normals: (H, W, 3) float sensor-frame unit normals; mask: (H, W) bool, at least one pixel;
     mm_per_px: pitch of this map. Inputs are not modified.
     """
-    m = np.asarray(mask, dtype=bool)
+    m, normals = _around_contact(np.ascontiguousarray(mask, dtype=bool), np.asarray(normals))
     n_px = int(m.sum())
     if n_px == 0:
         raise ValueError("contact_features needs a non-empty contact mask")
     mm2 = float(mm_per_px) ** 2
-    rows, cols = np.nonzero(m)
-    x, y = cols - cols.mean(), rows - rows.mean()
-    sxx, syy, sxy = float(np.mean(x * x)), float(np.mean(y * y)), float(np.mean(x * y))
+    n_moments, sxx, syy, sxy = mask_moments(m)
     spread = math.hypot(0.5 * (sxx - syy), sxy)
     major = 0.5 * (sxx + syy) + spread + 1.0 / 12.0  # + a pixel's own second moment
     length_mm = 4.0 * math.sqrt(major) * float(mm_per_px)
-    m_axis, elongation = mask_axis(m)
-    mask_u8 = m.astype(np.uint8)
-    contours = _outline(mask_u8)
+    m_axis, elongation = axis_of_moments(n_moments, sxx, syy, sxy)
+    contours = _outline(np.ascontiguousarray(m).view(np.uint8))
     perimeter = sum(cv2.arcLength(c, True) for c in contours)
     compactness = math.log(max(perimeter, 1.0) ** 2 / (4.0 * math.pi * n_px) + 1e-9)
     hull = cv2.convexHull(np.concatenate(contours).reshape(-1, 2)) if contours else None
     hull_area = cv2.contourArea(hull) if hull is not None else 0.0
     solidity = min(1.0, n_px / hull_area) if hull_area > 0 else 1.0
-    n_axis, coherence = normal_axis(normals, m)
+    inside = normals[m].astype(np.float64)  # (n_px, 3): one gather for every per-pixel feature
+    n_axis, coherence = in_plane_axis(inside[:, 0], inside[:, 1])
     relation = math.cos(2.0 * (n_axis - m_axis)) if math.isfinite(n_axis) and math.isfinite(m_axis) else 0.0
-    nz = np.clip(np.asarray(normals)[..., 2][m].astype(np.float64), -1.0, 1.0)
+    nz = np.clip(inside[:, 2], -1.0, 1.0)
     tilt = np.degrees(np.arccos(nz))
     return np.array([
         math.log(n_px * mm2), math.log(length_mm), elongation, compactness, solidity, coherence, relation,

@@ -33,10 +33,16 @@ OUTPUT_NAME = "double_angle"
 OPSET = 17
 
 
-def estimator_metadata(config: EstimatorTrainConfig, training_object: str | None = None) -> dict:
-    """The JSON-able metadata values of a model trained with `config`."""
+def estimator_metadata(config: EstimatorTrainConfig, training_object: str | None = None,
+                       trained_on_hw_px: tuple[int, int] | None = None) -> dict:
+    """The JSON-able metadata values of a model trained with `config`.
+
+    trained_on_hw_px: (H, W) px of the normal maps (or frames) it was trained
+    on; a bundle must reconstruct at exactly that size (bundle.load_bundle checks).
+    """
     arch = config.arch
-    return {
+    extra = {} if trained_on_hw_px is None else {"trained_on_hw_px": [int(v) for v in trained_on_hw_px]}
+    return {**extra,
         "preset": config.preset if config.architecture is None else "custom",
         "group_order": arch.group_order,
         "input_px": arch.input_px,
@@ -55,9 +61,10 @@ def estimator_metadata(config: EstimatorTrainConfig, training_object: str | None
 
 
 def export_estimator_onnx(model: torch.nn.Module, path, config: EstimatorTrainConfig,
-                          training_object: str | None = None) -> Path:
+                          training_object: str | None = None, trained_on_hw_px: tuple[int, int] | None = None) -> Path:
     """Write `model` (EquivariantYawNet or PlainYawNet) as ONNX to `path`; returns the path.
 
+    trained_on_hw_px: (H, W) of the training normal maps, stored in the metadata (see estimator_metadata).
     The model is switched to eval mode (batch norm frozen). Parent folders are created.
     """
     import onnx
@@ -75,7 +82,7 @@ def export_estimator_onnx(model: torch.nn.Module, path, config: EstimatorTrainCo
         torch.onnx.export(plain, (dummy,), cast(Any, buf), dynamo=False, input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
                           dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, opset_version=OPSET)
     proto = onnx.load_from_string(buf.getvalue())
-    for key, value in encode_metadata(YAW_ESTIMATOR_KIND, estimator_metadata(config, training_object)).items():
+    for key, value in encode_metadata(YAW_ESTIMATOR_KIND, estimator_metadata(config, training_object, trained_on_hw_px)).items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, value
     onnx.checker.check_model(proto)
