@@ -26,6 +26,9 @@ class FlowMatchingConfig(EquitacConfig):
         quaternion held at one orientation: std ~1e-4) would otherwise turn a
         1e-3 deviation at run time into a 10-sigma input, and the policy's
         output into noise. Dims that never change (std <= 1e-6) get std 1.
+    state_min_std: per state dim floors instead of min_std for the state
+        (None: min_std everywhere), e.g. a larger one for an orientation the
+        demonstrations hold fixed but a residual correction turns at run time.
     learning_rate, batch_size, training_steps, seed: training (training.py).
     """
 
@@ -44,6 +47,7 @@ class FlowMatchingConfig(EquitacConfig):
     n_action_steps: int = Field(default=4, ge=1)
     relative_dims: int = Field(default=7, ge=0)
     min_std: float = Field(default=1e-6, ge=0.0)
+    state_min_std: tuple[float, ...] | None = None
     learning_rate: float = Field(default=3e-3, gt=0.0)
     batch_size: int = Field(default=128, ge=1)
     training_steps: int = Field(default=3000, ge=1)
@@ -57,6 +61,10 @@ class FlowMatchingConfig(EquitacConfig):
         if self.relative_dims > min(self.state_dim, self.action_dim):
             raise ValueError(f"relative_dims {self.relative_dims} > min(state_dim, action_dim); expected the "
                              "first relative_dims state and action dims to be the same quantities")
+        if self.state_min_std is not None and (len(self.state_min_std) != self.state_dim
+                                               or min(self.state_min_std) < 0):
+            raise ValueError(f"state_min_std has {len(self.state_min_std)} entries (min "
+                             f"{min(self.state_min_std, default=0)}); expected state_dim = {self.state_dim} floors >= 0")
         if self.time_embedding_dim % 2:
             raise ValueError(f"time_embedding_dim {self.time_embedding_dim} is odd; expected an even number "
                              "(sin and cos pairs)")

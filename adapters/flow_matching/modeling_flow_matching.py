@@ -78,7 +78,8 @@ class FlowMatchingPolicy(nn.Module):
         """Mean / std per dim from training arrays (numpy or tensors, keys as in a batch).
 
         Dims that never change (a constant gripper command) get std 1, so they
-        are centred but not blown up; the others at least config.min_std.
+        are centred but not blown up; the others at least config.min_std
+        (config.state_min_std per state dim, if set).
         """
         for key, name in ((STATE, "state"), (ACTION, "action"), (IMAGE, "image"), (TACTILE, "tactile")):
             dim = getattr(self, f"{name}_mean").numel()
@@ -90,7 +91,10 @@ class FlowMatchingPolicy(nn.Module):
             x = x.reshape(-1, dim)
             std = x.std(0)
             getattr(self, f"{name}_mean").copy_(x.mean(0))
-            std = torch.where(std > 1e-6, std.clamp(min=self.config.min_std), torch.ones_like(std))
+            floor = torch.full_like(std, self.config.min_std)
+            if key == STATE and self.config.state_min_std is not None:
+                floor = torch.tensor(self.config.state_min_std, dtype=std.dtype)
+            std = torch.where(std > 1e-6, torch.maximum(std, floor), torch.ones_like(std))
             getattr(self, f"{name}_std").copy_(std)
 
     def _to_relative(self, actions: torch.Tensor, state: torch.Tensor) -> torch.Tensor:

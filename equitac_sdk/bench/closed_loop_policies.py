@@ -4,7 +4,7 @@ FM ("fm"): the reference flow-matching policy (equitac_sdk.adapters.flow_matchin
 conditioned on the state (closed_loop_features.state_vector) and the scene
 state; FM w/T ("fm_tactile"): the same plus a PCA encoding of the tactile
 frame. Both predict (H, 8) chunks [x, y, z, qx, qy, qz, qw, gripper] of future
-TCP targets spaced dt_s, as offsets from the current pose (relative_dims 8).
+TCP targets spaced dt_s, as offsets from the current pose (PolicyTraining.relative_dims 8).
 TaskFlowPolicy gives them the LeRobot interface, so the SDK's own wrapper
 (EquitacLeRobotPolicy) turns FM into EquiTac without knowing what it is.
 """
@@ -159,7 +159,9 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, scene_
         state_dim=STATE_DIM, action_dim=ACTION_DIM, chunk_size=cfg.chunk_size,
         image_feature_dim=arrays[IMAGE].shape[1], tactile_feature_dim=cfg.tactile_feature_dim if with_tactile else 0,
         hidden_dim=cfg.hidden_dim, n_layers=cfg.n_layers, n_euler_steps=cfg.n_euler_steps,
-        n_action_steps=min(3, cfg.chunk_size), relative_dims=ACTION_DIM, min_std=cfg.min_std, learning_rate=cfg.learning_rate,
+        n_action_steps=min(3, cfg.chunk_size), relative_dims=cfg.relative_dims, min_std=cfg.min_std,
+        state_min_std=(cfg.min_std,) * 3 + (cfg.orientation_min_std,) * 4 + (cfg.min_std,) * (STATE_DIM - 7),
+        learning_rate=cfg.learning_rate,
         batch_size=cfg.batch_size, training_steps=cfg.training_steps, seed=seed)
     model, report = train_on_arrays(arrays, fm_cfg, log)
     return TaskFlowPolicy(model, q_ref, axes, encoder, cfg.sampling_noise_scale), report

@@ -59,6 +59,18 @@ class PolicyTraining(BaseModel):
     min_std: float = Field(default=0.01, ge=0.0,
                            description="normalisation std floor (FlowMatchingConfig.min_std): the TCP quaternion "
                                        "barely moves in canonical demonstrations (std ~1e-4)")
+    orientation_min_std: float = Field(
+        default=1.0, ge=0.0,
+        description="std floor of the state's quaternion dims. The canonical demonstrations hold the orientation "
+                    "fixed (std ~1e-4), so the network never learns what to do with it; while a correction turns "
+                    "the wrist, the pose with the correction removed lags alpha by ~3 deg for 0.2 s, which at a "
+                    "floor of 0.05 still failed 3-4 of 10 Flower Var. Init. episodes (10 / 10 with the orientation "
+                    "input pinned to the demonstrated one). 1.0 scales such deviations to ~0.03: orientation is "
+                    "as good as not an input, as it carries no information in these demonstrations")
+    relative_dims: int = Field(
+        default=8, ge=0, le=8,
+        description="action dims predicted as offsets from the state (8: pose and gripper; 3, an absolute "
+                    "orientation, failed No Var.: 0 / 6 Flower episodes vs 5 / 6)")
     tactile_feature_dim: int = Field(default=8, ge=1, description="FM w/T: PCA components of the tactile frame")
     sampling_noise_scale: float = Field(default=0.0, ge=0.0,
                                         description="x0 ~ N(0, (s sigma)^2 I) at sampling; 0 integrates from the mean")
