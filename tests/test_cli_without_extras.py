@@ -38,7 +38,7 @@ sys.exit(main(sys.argv[1:]))
 """
 
 # Commands that must work on the runtime alone (the rest need an extra).
-WORKS_WITHOUT_EXTRAS = {"demo", "doctor", "capture", "bundle", "live", "bench latency", "bench soak"}
+WORKS_WITHOUT_EXTRAS = {"demo", "doctor", "capture", "bundle", "live", "bench latency", "bench soak", "bench batch"}
 
 
 def _arguments(tmp_path) -> dict[str, list[str]]:
@@ -65,6 +65,7 @@ def _arguments(tmp_path) -> dict[str, list[str]]:
         "train-estimator": ["--frames", str(frames), "--out", str(tmp_path / "est.onnx")],
         "make-bundle": ["--out", str(tmp_path / "bundle")],
         "bench latency": ["--repeats", "5"],
+        "bench batch": ["--repeats", "2", "--batch-sizes", "1", "3", "--threads", "1"],
         "bench soak": ["--calls", "100", "--lock-repeats", "10"],
         "bench unknown-object": ["--test-frames", "2", "--canonical-frames", "1", "--objects", "key"],
     }

@@ -16,7 +16,7 @@ from equitac_sdk.adapters.flow_matching import (FlowMatchingConfig, FlowMatching
 from equitac_sdk.adapters.flow_matching.modeling_flow_matching import sinusoidal_embedding  # noqa: E402
 from equitac_sdk.adapters.flow_matching.training import observation_batch  # noqa: E402
 from equitac_sdk.adapters.interface import BasePolicy  # noqa: E402
-from equitac_sdk.errors import InputError  # noqa: E402
+from equitac_sdk.errors import ConfigError, InputError  # noqa: E402
 
 DEMOS = make_draw_demonstrations(12, seed=0)
 CFG = FlowMatchingConfig(training_steps=2500)
@@ -135,6 +135,15 @@ def test_min_std_floors_the_normalisation_of_dims_that_barely_move():
     assert stds[1e-6][1] < 2e-4 and stds[0.01][1] == pytest.approx(0.01)   # the barely moving dim is floored
     assert stds[0.01][0] == pytest.approx(stds[1e-6][0])                    # a dim that moves keeps its std
     assert stds[1e-6][2] == stds[0.01][2] == 1.0                            # a constant dim still gets std 1
+    per_dim = FlowMatchingConfig(state_dim=3, action_dim=3, chunk_size=2, n_action_steps=1, relative_dims=3,
+                                 image_feature_dim=0, min_std=0.01, state_min_std=(0.0, 1.0, 0.0))
+    policy = FlowMatchingPolicy(per_dim)
+    policy.set_normalization(arrays)
+    np.testing.assert_allclose(policy.state_std.numpy(), [stds[1e-6][0], 1.0, 1.0], rtol=1e-6)  # per state dim
+    assert float(policy.action_std.min()) >= 0.01 - 1e-9                  # the action keeps min_std
+    with pytest.raises(ConfigError, match="state_min_std has 2 entries"):
+        FlowMatchingConfig(state_dim=3, action_dim=3, chunk_size=2, n_action_steps=1, relative_dims=3,
+                           image_feature_dim=0, state_min_std=(0.1, 0.1))
 
 
 def test_time_embedding_separates_flow_times():

@@ -11,6 +11,7 @@ BENCHES = {
     "estimator": "equitac_sdk.bench.estimator_accuracy",
     "estimator-latency": "equitac_sdk.bench.estimator_latency",
     "latency": "equitac_sdk.bench.end_to_end_latency",
+    "batch": "equitac_sdk.bench.batch_throughput",
     "angles": "equitac_sdk.bench.angles",
     "soak": "equitac_sdk.bench.soak",
     "unknown-object": "equitac_sdk.bench.unknown_object",

@@ -106,6 +106,27 @@ class OnnxYawEstimator:
         x = normals_to_input(normal_map.normals, self._input_px)[None]
         return decode_estimate(self.estimate_array(x)[0])
 
+    def estimate_batch(self, normal_maps) -> list[YawEstimate]:
+        """Several NormalMaps (one per robot or sensor, any sizes) -> their YawEstimates, in one session call.
+
+        The many-robots path: one onnxruntime run over a (B, 3, S, S) batch
+        costs less per frame than B single calls (`equitac bench batch`).
+        Each estimate equals estimate(map) of that map alone.
+        """
+        maps = list(normal_maps)
+        if not maps:
+            raise FrameShapeError("estimate_batch got no normal maps; expected at least one NormalMap")
+        if self.input_kind != "normals":
+            raise ConfigError(f"{self._model.path} takes {self.input_kind!r} input; expected a normals model "
+                              "for estimate_batch()")
+        for i, m in enumerate(maps):
+            if not isinstance(m, NormalMap):
+                raise FrameDtypeError(f"estimate_batch item {i} is a {type(m).__name__}; expected a NormalMap")
+        x = np.empty((len(maps), 3, self._input_px, self._input_px), dtype=np.float32)
+        for i, m in enumerate(maps):
+            x[i] = normals_to_input(m.normals, self._input_px)
+        return [decode_estimate(v) for v in self.estimate_array(x)]
+
     def estimate_rgb(self, image: np.ndarray) -> YawEstimate:
         """(H, W, 3) uint8 RGB tactile frame -> YawEstimate, for models with input_kind 'rgb' (ablation)."""
         if self.input_kind != "rgb":
