@@ -9,7 +9,9 @@ operator's noise is a per-episode time scale (speed), a constant offset and
 a smooth wobble (sum of random sinusoids), all seeded. The expert never looks
 at the in-hand yaw: like the paper's demonstrations, its plan assumes the
 canonical grasp, so it succeeds in No Var. and is what a policy trained on it
-imitates.
+imitates. A Disturbance (DART) pushes the arm off the plan while demonstrating
+and keeps the operator's own targets as the labels, so the demonstrations show
+the way back from the small errors a learned policy makes.
 
 act(obs) returns the next H targets spaced dt_s after obs["time_s"] (the
 harness replans every `replan_every` steps, 10 Hz at 30 Hz).
@@ -88,6 +90,8 @@ class ScriptedExpert:
             raise ConfigError(f"task {task!r} is unknown; expected one of {sorted(TASKS)}")
         if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
             raise ConfigError(f"horizon is {horizon!r}; expected an int >= 1 (steps)")
+        if not (disturbance.amplitude_m >= 0 and 0 < disturbance.hz[0] <= disturbance.hz[1]):
+            raise ConfigError(f"disturbance {disturbance}; expected amplitude_m >= 0 m and 0 < hz[0] <= hz[1]")
         self.task_name, self.horizon, self.noise, self.disturbance = task, horizon, noise, disturbance
         self._plan: Any = None  # list of keyframes after reset()
 
@@ -192,7 +196,8 @@ def run_episode(env, expert: ScriptedExpert, seed: int, *, replan_every: int = D
            "success": bool(info["success"]), "failure_reason": info["failure_reason"],
            "held_object": info["held_object"], "poke": info["poke"],
            "obs": {key: np.stack(v) for key, v in rec.items() if v},
-           "actions": np.stack(actions), "executed_actions": np.stack(executed_actions), "chunks": np.stack(chunks), "chunk_steps": np.array(chunk_steps),
+           "actions": np.stack(actions), "executed_actions": np.stack(executed_actions),
+           "chunks": np.stack(chunks), "chunk_steps": np.array(chunk_steps),
            "in_hand_yaw_rad": np.array(yaw), "task_error": np.array(err)}
     return out
 
