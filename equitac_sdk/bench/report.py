@@ -55,7 +55,7 @@ def load_average() -> list[float]:
 
 
 def environment() -> dict:
-    """Where the figures were measured."""
+    """Where the figures were measured (str -> str: the bench schemas store it as such)."""
     import onnxruntime
 
     return {
@@ -64,8 +64,8 @@ def environment() -> dict:
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
         "cpu_model": cpu_model(),
-        "cpu_count": os.cpu_count() or 0,
-        "load_average": load_average(),
+        "cpu_count": str(os.cpu_count() or 0),
+        "load_average": " ".join(f"{v:.2f}" for v in load_average()),  # all values str (schemas keep dict[str, str])
         "numpy": np.__version__,
         "onnxruntime": onnxruntime.__version__,
     }
