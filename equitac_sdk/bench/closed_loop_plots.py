@@ -141,7 +141,7 @@ def _label(frame: np.ndarray, text: str) -> np.ndarray:
 
 
 def write_gifs(protocol, bench, out_dir, progress=print, condition: str = "pert", fps: int = 10) -> list[str]:
-    """One GIF per task: bare FM | EquiTac on the same Pert. seed, rendered every 3rd step (10 Hz)."""
+    """One GIF per task: the bare base policy | EquiTac on the same Pert. seed, rendered every 3rd step (10 Hz)."""
     import imageio.v2 as imageio
 
     from equitac_sdk.bench.closed_loop_bench import make_runner
@@ -153,6 +153,7 @@ def write_gifs(protocol, bench, out_dir, progress=print, condition: str = "pert"
     seed = protocol.episode_seed
     r = protocol.replan_every_steps
     for task, (fm, bundle) in bench.parts.items():
+        base = METHOD_LABELS[protocol.equitac_base.get(task, "fm")].split(" (")[0]  # FM, or FM w/T for Straw
         env = make_env(task, condition, render_mode="rgb_array")
         bare = make_runner(env, fm, r, render_every_steps=r).run_episode(seed)
         wrapped = make_runner(env, fm, r, bundle, render_every_steps=r).run_episode(seed)
@@ -162,15 +163,15 @@ def write_gifs(protocol, bench, out_dir, progress=print, condition: str = "pert"
         for i in range(n):
             a = bare.frames[min(i, len(bare.frames) - 1)]
             b = wrapped.frames[min(i, len(wrapped.frames) - 1)]
-            left = _label(a, f"FM: {'success' if bare.success else bare.failure_reason}" if i >= len(bare.frames) - 1
-                          else f"FM  t={bare.time_s[min(i * r, len(bare.time_s) - 1)]:.1f} s")
+            left = _label(a, f"{base}: {'success' if bare.success else bare.failure_reason}"
+                          if i >= len(bare.frames) - 1 else f"{base}  t={bare.time_s[min(i * r, len(bare.time_s) - 1)]:.1f} s")
             right = _label(b, f"EquiTac: {'success' if wrapped.success else wrapped.failure_reason}"
                            if i >= len(wrapped.frames) - 1 else
                            f"EquiTac  t={wrapped.time_s[min(i * r, len(wrapped.time_s) - 1)]:.1f} s")
             frames.append(np.concatenate([left, right], axis=1))
         path = out / f"closed_loop_{task}_pert.gif"
         imageio.mimsave(path, frames, duration=1.0 / fps, loop=0)
-        progress(f"{task}: GIF of seed {seed} under {CONDITION_LABELS[condition]} (FM {bare.success}, "
+        progress(f"{task}: GIF of seed {seed} under {CONDITION_LABELS[condition]} ({base} {bare.success}, "
                  f"EquiTac {wrapped.success}) -> {path}")
         paths.append(str(path))
     return paths

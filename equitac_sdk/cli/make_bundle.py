@@ -97,7 +97,7 @@ def run(args) -> int:
     model, log = train_estimator(fields, np.zeros(len(fields)), cfg, progress=print)
     with tempfile.TemporaryDirectory() as tmp:
         est_path = export_estimator_onnx(model, Path(tmp) / "estimator.onnx", cfg, training_object=name,
-                                         trained_on_hw_px=tuple(fields.shape[1:3]))
+                                         trained_on_hw_px=(int(fields.shape[1]), int(fields.shape[2])))
         estimator = OnnxYawEstimator(est_path)
         test = random_yaw_set(name, n=args.eval_frames, seed=args.seed + 1)
         pred = np.array([estimator.estimate(reconstructor.reconstruct(f)).alpha_t_rad for f in test.frames])

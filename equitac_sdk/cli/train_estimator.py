@@ -107,7 +107,8 @@ def run(args) -> int:
               f"preset {cfg.preset} ({cfg.arch.input_px} px, widths {list(cfg.arch.widths)}), variant {cfg.variant}, "
               f"augment {cfg.augment}, {cfg.epochs} epochs x {cfg.steps_per_epoch} steps x {cfg.batch_size}")
         model, log = train_estimator(frames.fields, frames.alpha_t_rad, cfg, progress=print)
-        out = export_estimator_onnx(model, args.out, cfg, trained_on_hw_px=tuple(frames.fields.shape[1:3]))
+        hw = (int(frames.fields.shape[1]), int(frames.fields.shape[2]))
+        out = export_estimator_onnx(model, args.out, cfg, trained_on_hw_px=hw)
     except EquitacError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
