@@ -9,7 +9,7 @@ demonstrations that include reorientations vs EquiTac on 10 canonical ones,
 Flower task. The proprioception study: EquiTac with the base policy seeing the
 TCP pose with the correction removed (the adapters' default) vs as measured.
 
-Two protocols ship: FULL_PROTOCOL (the documented run, about an hour on 2
+Two protocols ship: FULL_PROTOCOL (the documented run, 35 min on 2
 cores) and QUICK_PROTOCOL (the CI smoke run: one task, two episodes, tiny
 training; its success rates mean nothing, its structure is the full run's).
 Seeds: episode i of a cell uses seed episode_seed + i, the same seeds for
