@@ -44,8 +44,8 @@ def normal_head(weight: np.ndarray, bias: np.ndarray) -> tuple[np.ndarray, np.nd
 
 def build_reconstructor_graph(layers, metadata: dict | None = None):
     """onnx.ModelProto for the MLP given as [(weight (out, in), bias (out,))], last layer 2 outputs."""
-    onnx = _onnx()
-    from onnx import TensorProto, helper, numpy_helper
+    _onnx()
+    from onnx import helper, numpy_helper
 
     *hidden, last = layers
     convs = list(hidden) + [normal_head(*last)]
@@ -60,19 +60,33 @@ def build_reconstructor_graph(layers, metadata: dict | None = None):
         if k < len(convs) - 1:
             nodes.append(helper.make_node("Relu", [prev], [f"relu{k}"]))
             prev = f"relu{k}"
-    nodes += [
-        helper.make_node("ReduceL2", [prev], ["norm"], axes=[1], keepdims=1),
-        helper.make_node("Div", [prev, "norm"], ["normals_nchw"]),
+    return unit_normals_model(nodes, inits, prev, 5, "equitac_normal_reconstructor", "equitac_sdk.calibration",
+                              metadata)
+
+
+def unit_normals_model(nodes: list, inits: list, unnormalised: str, input_channels: int, graph_name: str,
+                       producer: str, metadata: dict | None = None):
+    """The checked onnx.ModelProto of a reconstructor graph whose `unnormalised` output is (1, 3, h, w).
+
+    Appends the tail every reconstructor graph shares: normalise to unit
+    length, (1, 3, h, w) -> (1, h, w, 3) normals; input (1, input_channels,
+    height, width) float32; metadata as ONNX metadata_props.
+    """
+    onnx = _onnx()
+    from onnx import TensorProto, helper
+
+    nodes = nodes + [
+        helper.make_node("ReduceL2", [unnormalised], ["norm"], axes=[1], keepdims=1),
+        helper.make_node("Div", [unnormalised, "norm"], ["normals_nchw"]),
         helper.make_node("Transpose", ["normals_nchw"], [OUTPUT_NAME], perm=[0, 2, 3, 1]),
     ]
     graph = helper.make_graph(
-        nodes, "equitac_normal_reconstructor",
-        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, [1, 5, "height", "width"])],
+        nodes, graph_name,
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, [1, input_channels, "height", "width"])],
         [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, [1, "height", "width", 3])],
         inits,
     )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", ONNX_OPSET)],
-                              producer_name="equitac_sdk.calibration")
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", ONNX_OPSET)], producer_name=producer)
     model.ir_version = 8  # readable by onnxruntime >= 1.14
     for k, v in (metadata or {}).items():
         entry = model.metadata_props.add()

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from equitac_sdk.calibration.export import INPUT_NAME, _onnx, unit_normals_model
 from equitac_sdk.calibration.gs_sdk_reference import GS_SDK_LAYERS
 from equitac_sdk.errors import CalibrationError, MissingDependencyError, ModelFileError
 from equitac_sdk.onnx_model import encode_metadata
@@ -31,9 +32,6 @@ from equitac_sdk.reconstruction.background import background_statistics, encode_
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
 from equitac_sdk.reconstruction.onnx_reconstructor import FEATURES_ABSOLUTE, MODEL_KIND, RECONSTRUCTOR_VERSION
 
-ONNX_OPSET = 17
-INPUT_NAME = "features"
-OUTPUT_NAME = "normals"
 #: Contact threshold (blurred RGB distance to the background, uint8 levels) of an import:
 #: gs_sdk's own colour-distance threshold for its standard contact mode.
 GS_SDK_CONTACT_THRESHOLD_RGB_LEVELS = 15.0
@@ -100,11 +98,8 @@ def fold_gs_sdk_input(weight: np.ndarray, bias: np.ndarray, input_hw_px) -> tupl
 
 def build_absolute_reconstructor_graph(state: dict, input_hw_px, metadata: dict | None = None):
     """onnx.ModelProto of the FEATURES_ABSOLUTE graph (module docstring) for a gs_sdk state_dict."""
-    try:
-        import onnx
-        from onnx import TensorProto, helper, numpy_helper
-    except ImportError as exc:  # pragma: no cover
-        raise MissingDependencyError("ONNX export needs onnx: pip install 'equitac-sdk[train]'") from exc
+    _onnx()
+    from onnx import helper, numpy_helper
 
     layers = [(state[f"{n}.weight"], state[f"{n}.bias"]) for n in GS_SDK_LAYERS]
     layers[0] = fold_gs_sdk_input(*layers[0], input_hw_px)
@@ -127,24 +122,9 @@ def build_absolute_reconstructor_graph(state: dict, input_hw_px, metadata: dict 
     nodes += [
         helper.make_node("Tan", [prev], ["slopes"]),
         helper.make_node("Conv", ["slopes", "w_head", "b_head"], ["unnormalised"], kernel_shape=[1, 1]),
-        helper.make_node("ReduceL2", ["unnormalised"], ["norm"], axes=[1], keepdims=1),
-        helper.make_node("Div", ["unnormalised", "norm"], ["normals_nchw"]),
-        helper.make_node("Transpose", ["normals_nchw"], [OUTPUT_NAME], perm=[0, 2, 3, 1]),
     ]
-    graph = helper.make_graph(
-        nodes, "equitac_gs_sdk_reconstructor",
-        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, [1, 8, "height", "width"])],
-        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, [1, "height", "width", 3])],
-        inits,
-    )
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", ONNX_OPSET)],
-                              producer_name="equitac_sdk.calibration.gs_sdk")
-    model.ir_version = 8
-    for k, v in (metadata or {}).items():
-        entry = model.metadata_props.add()
-        entry.key, entry.value = k, v
-    onnx.checker.check_model(model)
-    return model
+    return unit_normals_model(nodes, inits, "unnormalised", 8, "equitac_gs_sdk_reconstructor",
+                              "equitac_sdk.calibration.gs_sdk", metadata)
 
 
 def import_gs_sdk(pth_path, background_rgb: np.ndarray, mm_per_px: float, out_path, *,
