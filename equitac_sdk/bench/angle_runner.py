@@ -31,7 +31,7 @@ from equitac_sdk.bench.angle_schema import (SCHEMA_VERSION, AnglesReport, ErrorS
                                             ObjectResult, ReconstructionQuality, ReconstructorInfo, TrainingRecord,
                                             VariantResult)
 from equitac_sdk.bench.angle_tables import build_table_i, build_table_ii
-from equitac_sdk.bench.report import environment, time_call
+from equitac_sdk.bench.report import environment, load_average, time_call
 from equitac_sdk.progress import progress_bar
 
 
@@ -47,13 +47,6 @@ class Progress:
         if self.enabled:
             print(f"[angles +{time.perf_counter() - self.t0:7.1f} s] {message}", file=self.stream or sys.stdout,
                   flush=True)
-
-
-def _load_average() -> list[float]:
-    try:
-        return [round(v, 2) for v in os.getloadavg()]
-    except OSError:  # not available on this platform
-        return []
 
 
 def variant_order(protocol: AngleProtocol) -> list[str]:
@@ -213,7 +206,7 @@ def run_angle_benchmark(protocol: AngleProtocol, models_dir=None, reconstructor_
 
     progress = progress or Progress()
     started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-    load_start = _load_average()
+    load_start = load_average()
     t0 = time.perf_counter()
     progress(f"protocol {protocol.mode}: Table I {list(protocol.table_i_objects)}, Table II "
              f"{list(protocol.table_ii_objects)}, {protocol.n_test_frames} test frames per object")
@@ -232,7 +225,7 @@ def run_angle_benchmark(protocol: AngleProtocol, models_dir=None, reconstructor_
         schema_version=SCHEMA_VERSION, mode=protocol.mode, created_utc=started, wall_s=time.perf_counter() - t0,
         command=list(command if command is not None else sys.argv), environment=environment(),
         machine=MachineInfo(cpu_count=os.cpu_count() or 0, load_average_start=load_start,
-                            load_average_end=_load_average(), torch=torch.__version__, platform=platform.platform()),
+                            load_average_end=load_average(), torch=torch.__version__, platform=platform.platform()),
         protocol=protocol, reconstructor=recon, variants=variants,
         table_i=build_table_i(protocol, variants), table_ii=build_table_ii(protocol, variants), plots=[])
     return report, datas

@@ -41,7 +41,7 @@ def _median_s(fn, repeats: int) -> float:
 def run(args) -> int:
     import cv2
 
-    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle, read_manifest
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
     from equitac_sdk.errors import ConfigError
     from equitac_sdk.estimation import OnnxYawEstimator
 
@@ -51,7 +51,7 @@ def run(args) -> int:
     cv2.setNumThreads(1)
     folder = Path(args.bundle) if args.bundle else DEFAULT_BUNDLE
     corrector = load_bundle(folder)
-    _, manifest = read_manifest(folder)
+    manifest = corrector.provenance  # the manifest load_bundle read and verified
     frames = np.load(folder / "demo_frames.npz")["frames"]
     maps = [corrector.reconstructor.reconstruct(f) for f in frames]
     print(f"[batch] bundle {folder.name}: {len(frames)} demo frames; {cpu_model()}, load average {load_average()}")

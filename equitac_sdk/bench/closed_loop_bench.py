@@ -25,6 +25,7 @@ from equitac_sdk.bench.closed_loop_protocol import ClosedLoopProtocol
 from equitac_sdk.bench.closed_loop_schema import (SCHEMA_VERSION, CellResult, ClosedLoopReport, EpisodeRecord,
                                                   MachineInfo, SampleEfficiencyPoint, TrainingRecord)
 from equitac_sdk.bench.closed_loop_stats import wilson_interval
+from equitac_sdk.bench.report import load_average
 
 
 class Progress:
@@ -40,11 +41,9 @@ class Progress:
 
 
 def _load_average() -> tuple[float, float, float]:
-    try:
-        a, b, c = os.getloadavg()
-        return (round(a, 2), round(b, 2), round(c, 2))
-    except OSError:
-        return (0.0, 0.0, 0.0)
+    """report.load_average as the schema's 3-tuple (zeros where the OS has none)."""
+    a, b, c = load_average() or [0.0, 0.0, 0.0]
+    return (a, b, c)
 
 
 def adapter_config(proprioception: Literal["correction_removed", "as_measured"] = "correction_removed"):

@@ -109,8 +109,9 @@ class OnnxYawEstimator:
     def estimate_batch(self, normal_maps) -> list[YawEstimate]:
         """Several NormalMaps (one per robot or sensor, any sizes) -> their YawEstimates, in one session call.
 
-        The many-robots path: one onnxruntime run over a (B, 3, S, S) batch
-        costs less per frame than B single calls (`equitac bench batch`).
+        The many-robots path: one onnxruntime run over a (B, 3, S, S) batch.
+        For the small fast preset on a CPU it is no cheaper per frame than B
+        single calls (`equitac bench batch` measures it; docs/performance.md).
         Each estimate equals estimate(map) of that map alone.
         """
         maps = list(normal_maps)

@@ -58,15 +58,14 @@ def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
     mm_per_px: pitch of this map. Inputs are not modified.
     """
     m, normals = _around_contact(np.ascontiguousarray(mask, dtype=bool), np.asarray(normals))
-    n_px = int(m.sum())
+    n_px, sxx, syy, sxy = mask_moments(m)
     if n_px == 0:
         raise ValueError("contact_features needs a non-empty contact mask")
     mm2 = float(mm_per_px) ** 2
-    n_moments, sxx, syy, sxy = mask_moments(m)
     spread = math.hypot(0.5 * (sxx - syy), sxy)
     major = 0.5 * (sxx + syy) + spread + 1.0 / 12.0  # + a pixel's own second moment
     length_mm = 4.0 * math.sqrt(major) * float(mm_per_px)
-    m_axis, elongation = axis_of_moments(n_moments, sxx, syy, sxy)
+    m_axis, elongation = axis_of_moments(n_px, sxx, syy, sxy)
     contours = _outline(np.ascontiguousarray(m).view(np.uint8))
     perimeter = sum(cv2.arcLength(c, True) for c in contours)
     compactness = math.log(max(perimeter, 1.0) ** 2 / (4.0 * math.pi * n_px) + 1e-9)
