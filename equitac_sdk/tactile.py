@@ -83,11 +83,16 @@ class NormalMap:
     (0, 0, 1). This y-up handedness is the one escnn's vector fields use, so
     the channels feed the equivariant network without a sign flip.
     contact_mask: (H, W) bool, pixels in contact. mm_per_px: pixel pitch.
+    flat_outside_contact: True promises that every normal outside contact_mask
+    is exactly (0, 0, 1) (what the ONNX reconstructor returns with the contact
+    config's flatten_outside), so consumers may work on the contact's bounding
+    box only; False (the default) promises nothing.
     """
 
     normals: np.ndarray
     contact_mask: np.ndarray
     mm_per_px: float
+    flat_outside_contact: bool = False
 
     def __post_init__(self) -> None:
         n, m = self.normals, self.contact_mask
@@ -95,8 +100,11 @@ class NormalMap:
             raise FrameShapeError(f"normals have shape {n.shape}; expected (H, W, 3)")
         if m.shape != n.shape[:2] or m.dtype != np.bool_:
             raise FrameShapeError(f"contact_mask is {m.shape} {m.dtype}; expected {n.shape[:2]} bool")
+        if not isinstance(self.flat_outside_contact, bool):
+            raise InputError(f"flat_outside_contact is a {type(self.flat_outside_contact).__name__}; expected "
+                             "True or False")
 
     @property
     def contact_fraction(self) -> float:
-        """Fraction of pixels in contact, 0..1."""
-        return float(self.contact_mask.mean())
+        """Fraction of pixels in contact, 0..1 (a count, not a mean: read on every frame, several times)."""
+        return np.count_nonzero(self.contact_mask) / self.contact_mask.size

@@ -100,7 +100,7 @@ def test_unit_normals_flat_outside_the_mask_and_inputs_untouched(model_path, pre
     assert 0.01 < nmap.contact_fraction < 0.3
 
 
-def test_mask_roi_path_equals_running_the_graph_on_every_pixel(model_path, presses):
+def test_contact_pixel_path_equals_running_the_graph_on_every_pixel(model_path, presses):
     roi = OnnxNormalReconstructor(model_path, output_hw_px=(240, 320))
     full = OnnxNormalReconstructor(model_path, output_hw_px=(240, 320),
                                    contact_config=roi.contact_config.model_copy(update={"flatten_outside": False}))
@@ -108,6 +108,7 @@ def test_mask_roi_path_equals_running_the_graph_on_every_pixel(model_path, press
     np.testing.assert_array_equal(a.contact_mask, b.contact_mask)
     np.testing.assert_allclose(a.normals[a.contact_mask], b.normals[b.contact_mask], atol=1e-6)
     assert np.any(b.normals[~b.contact_mask, 2] < 0.9999)  # the graph really ran outside the mask there
+    assert a.flat_outside_contact and not b.flat_outside_contact  # only the flattened map makes the promise
 
 
 def test_lower_output_resolution_keeps_the_sensor_geometry(model_path, presses):

@@ -20,7 +20,7 @@ import numpy as np
 from equitac_sdk.correction.protocols import YawEstimate
 from equitac_sdk.errors import (ConfigError, FrameDtypeError, FrameShapeError, ModelMetadataError,
                                 NonFiniteError)
-from equitac_sdk.estimation.preprocess import normals_to_input, rgb_to_input
+from equitac_sdk.estimation.preprocess import normal_map_to_input, rgb_to_input
 from equitac_sdk.geometry.so2 import decode_double_angle
 from equitac_sdk.onnx_model import load_onnx_model
 from equitac_sdk.tactile import NormalMap
@@ -103,7 +103,7 @@ class OnnxYawEstimator:
                               "for estimate() (use estimate_rgb for the rgb ablation)")
         if not isinstance(normal_map, NormalMap):
             raise FrameDtypeError(f"estimate() got a {type(normal_map).__name__}; expected an equitac_sdk NormalMap")
-        x = normals_to_input(normal_map.normals, self._input_px)[None]
+        x = normal_map_to_input(normal_map, self._input_px)[None]
         return decode_estimate(self.estimate_array(x)[0])
 
     def estimate_batch(self, normal_maps) -> list[YawEstimate]:
@@ -125,7 +125,7 @@ class OnnxYawEstimator:
                 raise FrameDtypeError(f"estimate_batch item {i} is a {type(m).__name__}; expected a NormalMap")
         x = np.empty((len(maps), 3, self._input_px, self._input_px), dtype=np.float32)
         for i, m in enumerate(maps):
-            x[i] = normals_to_input(m.normals, self._input_px)
+            x[i] = normal_map_to_input(m, self._input_px)
         return [decode_estimate(v) for v in self.estimate_array(x)]
 
     def estimate_rgb(self, image: np.ndarray) -> YawEstimate:

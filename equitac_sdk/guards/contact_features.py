@@ -51,13 +51,31 @@ def _around_contact(mask: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, 
     return mask[r0:r1, c0:c1], normals[r0:r1, c0:c1]
 
 
+def linear_percentile(values: np.ndarray, q: float) -> float:
+    """The q-th percentile (0..100) of a non-empty 1-D array, as np.percentile's default 'linear' method.
+
+    Two order statistics by np.partition and the same interpolation, without
+    np.percentile's general machinery (a third of the guard's time on a press).
+    """
+    v = np.asarray(values).ravel()
+    k = (v.size - 1) * (float(q) / 100.0)
+    lo = int(math.floor(k))
+    hi = min(lo + 1, v.size - 1)
+    part = np.partition(v, (lo, hi)) if hi != lo else np.partition(v, lo)
+    a, b = float(part[lo]), float(part[hi])
+    frac = k - lo
+    return a + (b - a) * frac if frac else a
+
+
 def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
     """(len(FEATURE_NAMES),) float64 features of one contact (see module docstring); NaN-free.
 
     normals: (H, W, 3) float sensor-frame unit normals; mask: (H, W) bool, at least one pixel;
     mm_per_px: pitch of this map. Inputs are not modified.
     """
-    m, normals = _around_contact(np.ascontiguousarray(mask, dtype=bool), np.asarray(normals))
+    full_mask = np.ascontiguousarray(mask, dtype=bool)
+    full_normals = np.ascontiguousarray(normals)
+    m, _ = _around_contact(full_mask, full_normals)
     n_px, sxx, syy, sxy = mask_moments(m)
     if n_px == 0:
         raise ValueError("contact_features needs a non-empty contact mask")
@@ -72,12 +90,12 @@ def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
     hull = cv2.convexHull(np.concatenate(contours).reshape(-1, 2)) if contours else None
     hull_area = cv2.contourArea(hull) if hull is not None else 0.0
     solidity = min(1.0, n_px / hull_area) if hull_area > 0 else 1.0
-    inside = normals[m].astype(np.float64)  # (n_px, 3): one gather for every per-pixel feature
+    # (n_px, 3): one gather (np.take of the flat indices) for every per-pixel feature
+    inside = np.take(full_normals.reshape(-1, 3), np.flatnonzero(full_mask), axis=0).astype(np.float64)
     n_axis, coherence = in_plane_axis(inside[:, 0], inside[:, 1])
     relation = math.cos(2.0 * (n_axis - m_axis)) if math.isfinite(n_axis) and math.isfinite(m_axis) else 0.0
-    nz = np.clip(inside[:, 2], -1.0, 1.0)
-    tilt = np.degrees(np.arccos(nz))
+    tilt = np.degrees(np.arccos(np.clip(inside[:, 2], -1.0, 1.0)))
     return np.array([
         math.log(n_px * mm2), math.log(length_mm), elongation, compactness, solidity, coherence, relation,
-        float(tilt.mean()), float(np.percentile(tilt, 90)), float(np.mean(tilt < FLAT_TILT_DEG)),
+        float(tilt.mean()), linear_percentile(tilt, 90.0), float(np.count_nonzero(tilt < FLAT_TILT_DEG)) / n_px,
     ], dtype=np.float64)

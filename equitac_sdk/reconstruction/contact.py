@@ -22,6 +22,9 @@ from pydantic import ConfigDict, Field
 from equitac_sdk.configuration import EquitacConfig
 
 
+_CHANNEL_SUM = np.ones((1, 3), dtype=np.float32)
+
+
 class ContactMaskConfig(EquitacConfig):
     """Parameters of the contact mask (see module docstring)."""
 
@@ -34,10 +37,15 @@ class ContactMaskConfig(EquitacConfig):
     flatten_outside: bool = True  # normals outside the mask set to (0, 0, 1)
 
 
-def difference_magnitude(diff_chw: np.ndarray) -> np.ndarray:
-    """(3, H, W) float32 colour difference (uint8 levels) -> (H, W) float32 L2 magnitude."""
-    d = np.asarray(diff_chw, dtype=np.float32)
-    return np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+def difference_magnitude(diff_hwc: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32 colour difference (uint8 levels) -> (H, W) float32 L2 magnitude.
+
+    OpenCV's per-pixel multiply, channel sum and sqrt: one pass each over the
+    interleaved frame, the same values as sqrt(d0^2 + d1^2 + d2^2) in float32.
+    """
+    d = np.ascontiguousarray(diff_hwc, dtype=np.float32)
+    squared_sum = cv2.transform(cv2.multiply(d, d), _CHANNEL_SUM)
+    return cv2.sqrt(squared_sum).reshape(d.shape[:2])
 
 
 def contact_mask(magnitude: np.ndarray, config: ContactMaskConfig, mm_per_px: float) -> np.ndarray:

@@ -3,25 +3,27 @@
 Per frame (numpy + OpenCV around one onnxruntime call; no torch):
 1. check the frame ((H, W, 3) uint8 RGB, the calibration's aspect) and resize
    it to the output size (area averaging);
-2. features into a buffer whose U, V (and background) channels were filled
-   once per output size, in one of two layouts (metadata key `features`):
+2. the colour difference frame - background (uint8 levels) and from it the
+   contact mask (reconstruction.contact);
+3. the features of the contact's pixels, in one of two layouts (metadata key
+   `features`), with U, V (and the background) taken from per-size constants:
    * difference models (`equitac calibrate`), FEATURES_DIFFERENCE, 5 channels:
      [frame - background (uint8 levels, RGB), U, V];
    * absolute-colour models (gs_sdk imports), FEATURES_ABSOLUTE, 8 channels:
      [frame RGB, U, V, background RGB] in uint8 levels; the graph runs its MLP
      on the frame and on the background and subtracts the gradients itself,
      so the background is an input beside the frame, never baked in;
-3. the contact mask (reconstruction.contact) from the colour difference;
-4. the ONNX graph maps every pixel to its unit normal in the sensor frame
+4. the ONNX graph maps each pixel to its unit normal in the sensor frame
    (x along +W, y UP, z towards the camera; see reconstruction.gradients).
    Outside the mask the normals are the flat (0, 0, 1) (unless the mask config
-   says otherwise), so the graph runs only on the mask's bounding box: a
-   typical press costs a fraction of a full frame.
+   says otherwise), and the graph is per pixel (1x1 convolutions), so it runs
+   on the contact's pixels only, as a (1, C, 1, N) tensor: a typical press
+   costs a few percent of a full frame. Graphs of a fixed size run whole.
 
 The background defaults to the calibration background stored in the model and
 is replaced by `set_background` with a frame captured on the user's sensor.
 Thread-safe: per-size constants sit in a size-bounded LRU cache shared by all
-threads, the feature buffer each call writes is per thread.
+threads, the full-frame feature buffer (fixed-size graphs) is per thread.
 """
 from __future__ import annotations
 
@@ -29,8 +31,8 @@ import copy
 import threading
 from importlib import resources
 from pathlib import Path
+from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from equitac_sdk.errors import BackgroundMissingError, ConfigError, FrameShapeError, ModelFileError, ModelMetadataError
@@ -59,6 +61,7 @@ DEFAULT_MODEL_FILE = "reconstructor.onnx"
 FLAT_NORMAL = np.array([0.0, 0.0, 1.0], dtype=np.float32)
 MM_PER_PX_RANGE = (1e-3, 1.0)  # GelSight 0.03, Mini 0.063, DIGIT ~0.05 mm/px
 CACHE_MAX_BYTES = 64 * 2**20    # per-size constants kept at most (LRU)
+_NORMAL_RECORD = np.dtype((np.void, 3 * 4))  # one (nx, ny, nz) float32 normal
 
 
 def default_reconstructor_path() -> Path:
@@ -83,6 +86,17 @@ def _validate_metadata(meta: dict, path: str) -> None:
     if isinstance(mm, bool) or not (isinstance(mm, (int, float)) and lo <= mm <= hi):
         raise ModelMetadataError(f"{path}: mm_per_px is {mm!r}; expected a tactile sensor's pitch in "
                                  f"[{lo:g}, {hi:g}] mm/px")
+
+
+class _SizeConstants(NamedTuple):
+    """What every frame of one output size shares: (U, V) (2, h, w), the background as
+    (3, h, w) and (h, w, 3) float32 uint8 levels, and the flat normal map (h, w, 3).
+    A tuple, so the size-bounded cache counts its arrays."""
+
+    uv: np.ndarray
+    bg: np.ndarray
+    bg_hwc: np.ndarray
+    flat: np.ndarray
 
 
 class OnnxNormalReconstructor:
@@ -250,7 +264,7 @@ class OnnxNormalReconstructor:
         return self._background_check
 
     def _constants(self, hw):
-        """(U V (2, h, w), background (3, h, w), flat normals (h, w, 3)) float32 at size hw, shared, read-only."""
+        """Per-size constants, shared by all threads and read-only (a _SizeConstants)."""
         background = self._background
         if background is None:
             raise BackgroundMissingError(
@@ -259,26 +273,43 @@ class OnnxNormalReconstructor:
 
         def build():
             uv = np.stack(normalised_pixel_coordinates(hw))
-            bg = resize_image(background, hw).astype(np.float32).transpose(2, 0, 1).copy()
+            bg_hwc = np.ascontiguousarray(resize_image(background, hw), dtype=np.float32)
+            bg = bg_hwc.transpose(2, 0, 1).copy()
             flat = np.empty((hw[0], hw[1], 3), dtype=np.float32)
             flat[:] = FLAT_NORMAL
-            for a in (uv, bg, flat):
+            for a in (uv, bg, bg_hwc, flat):
                 a.setflags(write=False)
-            return uv, bg, flat
+            return _SizeConstants(uv, bg, bg_hwc, flat)
 
         return self._cache.get_or_create((hw, id(background)), build)
 
-    def _buffers(self, hw):
-        """(this thread's feature buffer (1, C, h, w), background, flat normals) at size hw."""
-        uv, bg, flat = self._constants(hw)
+    def _full_features(self, consts, small, diff_hwc):
+        """This thread's (1, C, h, w) feature buffer filled for every pixel (graphs of a fixed size,
+        or contact configs that keep the MLP's normals outside the mask)."""
         scratch = getattr(self._scratch, "feats", None)
-        if scratch is None or scratch[0] is not uv:
-            feats = np.empty((1, FEATURE_CHANNELS[self._features], hw[0], hw[1]), dtype=np.float32)
-            feats[0, 3:5] = uv
+        if scratch is None or scratch[0] is not consts.uv:
+            feats = np.empty((1, FEATURE_CHANNELS[self._features], *consts.uv.shape[1:]), dtype=np.float32)
+            feats[0, 3:5] = consts.uv
             if self._features == FEATURES_ABSOLUTE:
-                feats[0, 5:8] = bg
-            self._scratch.feats = scratch = (uv, feats)
-        return scratch[1], bg, flat
+                feats[0, 5:8] = consts.bg
+            self._scratch.feats = scratch = (consts.uv, feats)
+        feats = scratch[1]
+        feats[0, :3] = (small if self._features == FEATURES_ABSOLUTE else diff_hwc).transpose(2, 0, 1)
+        return feats
+
+    def _pixel_features(self, consts, small, diff_hwc, pixels):
+        """(1, C, N, 1) features of the N pixels (flat indices) the MLP must see, in the graph's layout.
+
+        np.take, not fancy indexing: the same gather at a quarter of the cost.
+        """
+        n = FEATURE_CHANNELS[self._features]
+        feats = np.empty((n, pixels.size), dtype=np.float32)
+        colour = small if self._features == FEATURES_ABSOLUTE else diff_hwc
+        feats[:3] = np.take(colour.reshape(-1, 3), pixels, axis=0).T
+        feats[3:5] = np.take(consts.uv.reshape(2, -1), pixels, axis=1)
+        if self._features == FEATURES_ABSOLUTE:
+            feats[5:8] = np.take(consts.bg.reshape(3, -1), pixels, axis=1)
+        return feats.reshape(1, n, pixels.size, 1)
 
     # -- inference --------------------------------------------------------------------------
     def reconstruct(self, image) -> NormalMap:
@@ -292,29 +323,26 @@ class OnnxNormalReconstructor:
         hw = self._output_hw or (int(img.shape[0]), int(img.shape[1]))
         if self._fixed_hw is not None and hw != self._fixed_hw:
             raise FrameShapeError(f"this model's graph runs only at {self._fixed_hw} px; asked for {hw} px")
-        feats, bg, flat = self._buffers(hw)
+        consts = self._constants(hw)
         small = resize_image(img, hw)
         if self._check_colour:
-            check_colour_order(small, bg)
-        if self._features == FEATURES_ABSOLUTE:
-            feats[0, :3] = small.transpose(2, 0, 1)
-            diff = feats[0, :3] - bg
-        else:
-            np.subtract(small.transpose(2, 0, 1), bg, out=feats[0, :3])
-            diff = feats[0, :3]
+            check_colour_order(small, consts.bg)
+        diff = np.subtract(small, consts.bg_hwc, dtype=np.float32)  # (h, w, 3), uint8 levels
         mm = mm_per_px_at(hw, self._input_hw, self._mm_per_px)
         mask = contact_mask(difference_magnitude(diff), self._contact, mm)
         if not self._contact.flatten_outside:
-            return NormalMap(self._model.run(feats)[0][0], mask, mm)
-        # Outside the mask the answer is the flat normal whatever the MLP says, so the
-        # MLP runs only on the mask's bounding box (it is per pixel: no context lost).
-        normals = flat.copy()
-        x, y, w, h = cv2.boundingRect(mask.view(np.uint8))
-        if w > 0 and h > 0:
+            return NormalMap(self._model.run(self._full_features(consts, small, diff))[0][0], mask, mm)
+        # Outside the mask the answer is the flat normal whatever the MLP says, and the MLP
+        # is per pixel (no context lost), so it runs on the contact's pixels only: a typical
+        # press is a few percent of the pad, about half of its bounding box.
+        normals = consts.flat.copy()
+        pixels = np.flatnonzero(mask)
+        if pixels.size:
             if self._fixed_hw is None:
-                n_roi = self._model.run(np.ascontiguousarray(feats[:, :, y:y + h, x:x + w]))[0][0]
+                inside = self._model.run(self._pixel_features(consts, small, diff, pixels))[0].reshape(-1, 3)
             else:
-                n_roi = self._model.run(feats)[0][0][y:y + h, x:x + w]
-            inside = mask[y:y + h, x:x + w, None]
-            normals[y:y + h, x:x + w] = np.where(inside, n_roi, FLAT_NORMAL)
-        return NormalMap(normals, mask, mm)
+                inside = self._model.run(self._full_features(consts, small, diff))[0].reshape(-1, 3)[pixels]
+            # rows as 12-byte records: one scatter of N records instead of N x 3 floats
+            normals.reshape(-1, 3).view(_NORMAL_RECORD).ravel()[pixels] = \
+                np.ascontiguousarray(inside).view(_NORMAL_RECORD).ravel()
+        return NormalMap(normals, mask, mm, flat_outside_contact=True)
