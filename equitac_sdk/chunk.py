@@ -223,6 +223,18 @@ class ActionChunk:
         """Same gripper commands, new poses (validated)."""
         return ActionChunk(cast(np.ndarray, T_world_tcp), self.gripper)  # __post_init__ checks and converts
 
+    def turned_about_tcp_z(self, yaw_rad: float) -> "ActionChunk":
+        """Every pose turned by yaw_rad about its own TCP z (T @ Rot_z(yaw)), the same gripper commands.
+
+        The corrector's output. A rigid turn of poses this chunk already
+        validated is a rigid transform again (to rounding), so the result is
+        not validated a second time: that check was most of the correct stage.
+        """
+        turned = object.__new__(ActionChunk)
+        object.__setattr__(turned, "T_world_tcp", _readonly(se3.turn_about_local_z(self.T_world_tcp, float(yaw_rad))))
+        object.__setattr__(turned, "gripper", self.gripper)  # read-only, shared
+        return turned
+
     def equals(self, other: "ActionChunk") -> bool:
         """Bit-for-bit equality of poses and gripper commands."""
         return (

@@ -110,3 +110,14 @@ def test_joint_chunks_round_trip_through_real_ur5_kinematics():
     # IK converges to 1e-7 m / rad (its tolerance), far inside the 1e-5 m / 1e-4 rad requirement
     np.testing.assert_allclose(ActionChunk.from_joint_positions(q_back, kin).T_world_tcp, chunk.T_world_tcp, atol=1e-6)
     np.testing.assert_allclose(q_back, q, atol=1e-6)  # same branch: seeded from the previous step
+
+
+def test_a_chunk_turned_about_tcp_z_is_the_validated_product_and_read_only():
+    chunk = random_chunk(3)
+    turned = chunk.turned_about_tcp_z(0.3)
+    expected = chunk.with_poses(chunk.T_world_tcp @ se3.transform_rot_z(0.3))
+    np.testing.assert_allclose(turned.T_world_tcp, expected.T_world_tcp, atol=1e-12)
+    np.testing.assert_array_equal(turned.gripper, chunk.gripper)
+    assert not turned.T_world_tcp.flags.writeable and not turned.gripper.flags.writeable
+    assert isinstance(turned, ActionChunk) and turned.T_world_tcp is not chunk.T_world_tcp
+    se3.check_transforms("turned", turned.T_world_tcp)

@@ -29,6 +29,18 @@ def test_transform_inverse(seed):
     np.testing.assert_allclose(T @ se3.invert_transform(T), np.broadcast_to(np.eye(4), T.shape), atol=1e-12)
 
 
+@given(st.integers(0, 10_000), angle)
+@settings(max_examples=50)
+def test_turning_about_local_z_is_right_multiplying_by_rot_z(seed, a):
+    rng = np.random.default_rng(seed)
+    T = se3.homogeneous(random_rotations(rng, 7), rng.normal(size=(7, 3)))
+    before = T.copy()
+    turned = se3.turn_about_local_z(T, a)
+    np.testing.assert_allclose(turned, T @ se3.transform_rot_z(a), atol=1e-12)
+    np.testing.assert_array_equal(T, before)  # a new array
+    se3.check_transforms("turned", turned)
+
+
 def test_conversions_round_trip_including_half_turns():
     rng = np.random.default_rng(0)
     R = random_rotations(rng, 500)

@@ -36,7 +36,7 @@ import numpy as np
 from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.correction.protocols import NormalReconstructor, ResidualPolicy, YawEstimate, YawEstimator
-from equitac_sdk.correction.residual import ProportionalResidual, apply_yaw_in_tcp_frame, clamp_increment
+from equitac_sdk.correction.residual import ProportionalResidual, clamp_increment
 from equitac_sdk.errors import ChunkError, ConcurrencyError, ConfigError, InputError, NonFiniteError
 from equitac_sdk.geometry.so2 import wrap_to_half_pi
 from equitac_sdk.tactile import MIN_FRAME_PX, NormalMap, TactileFrame, check_rgb_image
@@ -284,7 +284,7 @@ class TactileCorrector:
         def refuse(status, message, **extra):
             alpha_new, fallback, note = self._fallback(now)
             changed = alpha_new != state.alpha_rad
-            out = chunk if alpha_new == 0.0 else chunk.with_poses(apply_yaw_in_tcp_frame(chunk.T_world_tcp, alpha_new))
+            out = chunk if alpha_new == 0.0 else chunk.turned_about_tcp_z(alpha_new)
             return finish(status, out, alpha_new, f"{message}; {note}", residual=alpha_new - state.alpha_rad,
                           fallback=fallback, last_update=now if changed else state.last_update_s,
                           last_trusted=state.last_trusted_s, **extra)
@@ -346,7 +346,7 @@ class TactileCorrector:
         residual, clipped = clamp_increment(float(raw), cfg.max_step_rad, cfg.max_rate_rad_s, dt)
         limited = bool(limited or clipped)
         alpha_new = state.alpha_rad + residual
-        corrected = chunk.with_poses(apply_yaw_in_tcp_frame(chunk.T_world_tcp, alpha_new))
+        corrected = chunk.turned_about_tcp_z(alpha_new)
         timings["correct"] = (time.perf_counter() - t) * 1e3
         return finish(CorrectionStatus.APPLIED, corrected, alpha_new,
                       "applied" + (" (bounded by max_step_rad / max_rate_rad_s)" if limited else ""),

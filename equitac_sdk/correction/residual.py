@@ -10,7 +10,7 @@ import numpy as np
 import numpy.typing as npt
 
 from equitac_sdk.errors import ConfigError
-from equitac_sdk.geometry.se3 import transform_rot_z
+from equitac_sdk.geometry.se3 import transform_rot_z, turn_about_local_z
 
 
 def residual_angle(alpha_t_rad: npt.ArrayLike, alpha_rad: npt.ArrayLike, k_p: float) -> np.ndarray:
@@ -32,7 +32,10 @@ def apply_yaw_in_tcp_frame(T_world_tcp: npt.ArrayLike, yaw_rad: npt.ArrayLike) -
     (the rotation is about the TCP origin). Returns a new array.
     """
     T = np.asarray(T_world_tcp, dtype=np.float64)
-    return T @ transform_rot_z(np.broadcast_to(np.asarray(yaw_rad, dtype=np.float64), T.shape[:-2]))
+    yaw = np.asarray(yaw_rad, dtype=np.float64)
+    if yaw.ndim == 0:
+        return turn_about_local_z(T, float(yaw))  # the corrector's case: one alpha for the whole chunk
+    return T @ transform_rot_z(np.broadcast_to(yaw, T.shape[:-2]))
 
 
 def clamp_increment(increment_rad: float, max_step_rad: float, max_rate_rad_s: float,

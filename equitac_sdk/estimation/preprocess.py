@@ -101,13 +101,14 @@ _FLAT_SQUARES: dict[tuple[int, int], np.ndarray] = {}  # (side, input_px) -> res
 
 
 def _flat_square(side_px: int, input_px: int) -> np.ndarray:
-    """The whole flat square (0, 0, 1) area-resized to input_px, as the full path computes it (cached)."""
+    """The whole flat square (0, 0, 1) area-resized to input_px and renormalised, as the full path
+    computes it (cached)."""
     key = (side_px, input_px)
     cached = _FLAT_SQUARES.get(key)
     if cached is None:
         flat = np.zeros((side_px, side_px, 3), dtype=np.float32)
         flat[..., 2] = 1.0
-        cached = cv2.resize(flat, (input_px, input_px), interpolation=cv2.INTER_AREA)
+        cached = _renormalise(cv2.resize(flat, (input_px, input_px), interpolation=cv2.INTER_AREA))
         cached.setflags(write=False)
         _FLAT_SQUARES[key] = cached
     return cached
@@ -134,7 +135,7 @@ def square_contact_normals(normals: np.ndarray, contact_mask: np.ndarray, input_
     x, y, bw, bh = cv2.boundingRect(np.ascontiguousarray(mask_sq).view(np.uint8))
     out = _flat_square(side, S).copy()
     if bw == 0 or bh == 0:
-        return _renormalise(out)
+        return out
     x0, y0 = (x // p) * p, (y // p) * p
     x1, y1 = -(-(x + bw) // p) * p, -(-(y + bh) // p) * p
     block = np.ascontiguousarray(center_square(normals)[y0:y1, x0:x1], dtype=np.float32)
@@ -142,8 +143,9 @@ def square_contact_normals(normals: np.ndarray, contact_mask: np.ndarray, input_
         raise NonFiniteError("normal map contains NaN or Inf in the contact; expected finite values")
     ow, oh = (x1 - x0) // p * q, (y1 - y0) // p * q
     oy, ox = y0 // p * q, x0 // p * q
-    out[oy:oy + oh, ox:ox + ow] = cv2.resize(block, (ow, oh), interpolation=cv2.INTER_AREA)
-    return _renormalise(out)
+    # renormalising is per pixel: only the pasted box needs it, the rest is the cached flat square's
+    out[oy:oy + oh, ox:ox + ow] = _renormalise(cv2.resize(block, (ow, oh), interpolation=cv2.INTER_AREA))
+    return out
 
 
 def normals_to_input(normals: np.ndarray, input_px: int) -> np.ndarray:

@@ -7,6 +7,8 @@ The 6D rotation is the first two columns of R, stacked column by column:
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from equitac_sdk.errors import NonFiniteError, RotationError
@@ -38,6 +40,20 @@ def homogeneous(R, p=None):
 def transform_rot_z(angle_rad):
     """(..., 4, 4) pure rotation about +z: the paper's residual T^r."""
     return homogeneous(rot_z(angle_rad))
+
+
+def turn_about_local_z(T, angle_rad: float) -> np.ndarray:
+    """T @ Rot_z(angle) for (..., 4, 4) transforms and one angle: each frame turned about its own z.
+
+    Only the first two columns change (x' = c x + s y, y' = -s x + c y), so
+    this is a few vector operations instead of a batched 4x4 product. New array.
+    """
+    out = np.array(T, dtype=np.float64, copy=True)
+    c, s = math.cos(angle_rad), math.sin(angle_rad)
+    x, y = out[..., :3, 0].copy(), out[..., :3, 1]
+    out[..., :3, 0] = c * x + s * y
+    out[..., :3, 1] = c * y - s * x
+    return out
 
 
 def invert_transform(T):
