@@ -10,12 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 from pydantic import ValidationError
 
 pytest.importorskip("taxim")
 pytest.importorskip("escnn")
 
-from equitac_sdk.bench.angle_metrics import angle_errors_deg, error_summary, true_alpha_t_rad  # noqa: E402
+from equitac_sdk.bench.angle_metrics import (angle_errors_deg, error_summary, signed_angle_errors_deg,  # noqa: E402
+                                             true_alpha_t_rad)
 from equitac_sdk.bench.angle_paper import PAPER_TABLE_I_DEG, PAPER_TABLE_II_DEG  # noqa: E402
 from equitac_sdk.bench.angle_protocol import (FULL_PROTOCOL, QUICK_PROTOCOL, VARIANTS, AngleProtocol,  # noqa: E402
                                               TrainSchedule)
@@ -90,6 +92,9 @@ def test_errors_are_finite_in_range_and_match_their_statistics(quick):
             assert res.errors.p95_deg == pytest.approx(np.percentile(e, 95))
             recomputed = angle_errors_deg(np.radians(res.predicted_alpha_t_deg), np.radians(res.true_in_hand_yaw_deg))
             np.testing.assert_allclose(recomputed, e, atol=1e-9)
+            signed = signed_angle_errors_deg(np.radians(res.predicted_alpha_t_deg),
+                                             np.radians(res.true_in_hand_yaw_deg))
+            assert res.errors.bias_deg == pytest.approx(signed.mean())
 
 
 def test_every_variant_sees_the_same_test_orientations(quick):
@@ -161,6 +166,38 @@ def test_angle_error_is_pi_periodic_and_bounded():
         angle_errors_deg([0.0, 1.0], [0.0])
     with pytest.raises(InputError, match="n >= 1"):
         error_summary([])
+
+
+@given(truth_deg=st.floats(-89.0, 89.0), offset_deg=st.floats(-0.89, 0.89), noise_seed=st.integers(0, 2 ** 31 - 1))
+@settings(max_examples=60, deadline=None)
+def test_bias_is_the_mean_signed_error_and_survives_the_wrap(truth_deg, offset_deg, noise_seed):
+    # a constant offset of the estimate shows up as bias_deg (the absolute mean cannot tell its sign),
+    # also for yaws near +-90 deg where the prediction wraps to the other end of [-90, 90)
+    rng = np.random.default_rng(noise_seed)
+    theta = np.radians(truth_deg + rng.uniform(-1.0, 1.0, 50))
+    noise = rng.normal(0.0, 0.05, 50)
+    noise -= noise.mean()
+    pred = true_alpha_t_rad(theta) + np.radians(offset_deg + noise)
+    pred = np.where(pred >= np.pi / 2, pred - np.pi, pred)  # as wrap_to_half_pi would hand it out
+    signed = signed_angle_errors_deg(pred, theta)
+    assert np.all((signed >= -90) & (signed < 90))
+    np.testing.assert_allclose(np.abs(signed), angle_errors_deg(pred, theta), atol=1e-12)
+    s = error_summary(np.abs(signed), signed)
+    assert s["bias_deg"] == pytest.approx(offset_deg, abs=1e-9)
+    assert s["mean_deg"] >= abs(s["bias_deg"]) - 1e-12
+    assert signed_angle_errors_deg(pred, theta + np.pi).mean() == pytest.approx(offset_deg, abs=1e-9)  # pi-periodic
+
+
+def test_bias_sign_and_summary_checks():
+    # predicting alpha_t = +1 deg where the truth is 0 is a +1 deg (counter-clockwise) error
+    assert signed_angle_errors_deg(np.radians([1.0]), np.radians([0.0]))[0] == pytest.approx(1.0)
+    assert signed_angle_errors_deg(np.radians([-89.5]), np.radians([-89.0]))[0] == pytest.approx(1.5)  # across the wrap
+    assert "bias_deg" not in error_summary([1.0, 2.0])
+    assert error_summary([1.0, 2.0], [-1.0, 2.0])["bias_deg"] == pytest.approx(0.5)
+    with pytest.raises(InputError, match="one signed error"):
+        error_summary([1.0, 2.0], [1.0])
+    with pytest.raises(InputError, match="differ from the absolute"):
+        error_summary([1.0, 2.0], [1.0, 3.0])
 
 
 def test_protocol_rejects_inconsistent_settings():

@@ -25,7 +25,7 @@ import numpy as np
 
 from equitac_sdk.bench.angle_data import (BACKGROUND_NOTE, ObjectData, load_object_data, make_reconstructor,
                                           make_renderer, reconstruction_quality)
-from equitac_sdk.bench.angle_metrics import angle_errors_deg, error_summary
+from equitac_sdk.bench.angle_metrics import error_summary, signed_angle_errors_deg
 from equitac_sdk.bench.angle_protocol import VARIANTS, AngleProtocol, VariantSpec
 from equitac_sdk.bench.angle_schema import (SCHEMA_VERSION, AnglesReport, ErrorStats, LatencyStats, MachineInfo,
                                             ObjectResult, ReconstructionQuality, ReconstructorInfo, TrainingRecord,
@@ -131,8 +131,9 @@ def evaluate(spec: VariantSpec, estimator, data: ObjectData, trained_on: str, n_
     pred = np.array([e.alpha_t_rad for e in estimates])
     conf = np.array([e.confidence for e in estimates])
     yaws = np.asarray(data.test.yaws_rad[:n_frames], dtype=np.float64)
-    err = angle_errors_deg(pred, yaws)
-    return ObjectResult(object=data.name, trained_on=trained_on, errors=ErrorStats(**error_summary(err)),
+    signed = signed_angle_errors_deg(pred, yaws)
+    err = np.abs(signed)
+    return ObjectResult(object=data.name, trained_on=trained_on, errors=ErrorStats(**error_summary(err, signed)),
                         mean_confidence=float(np.clip(conf.mean(), 0.0, 1.0)),
                         true_in_hand_yaw_deg=np.degrees(yaws).tolist(), predicted_alpha_t_deg=np.degrees(pred).tolist(),
                         error_deg=err.tolist(), confidence=conf.tolist())
@@ -155,7 +156,7 @@ def run_variant(spec: VariantSpec, protocol: AngleProtocol, datas: dict[str, Obj
             objects[test_obj] = res
             progress(f"{spec.name}: trained on {train_obj}, tested on {test_obj} ({n_frames} frames, "
                      f"{time.perf_counter() - t0:.1f} s): mean {res.errors.mean_deg:.2f} deg, "
-                     f"median {res.errors.median_deg:.2f}, p95 {res.errors.p95_deg:.2f}")
+                     f"median {res.errors.median_deg:.2f}, p95 {res.errors.p95_deg:.2f}, bias {res.errors.bias_deg:+.2f}")
         if latency is None:
             fn = _estimate_fn(spec, estimator, datas[tests[0]])
             reference = spec.preset == "reference"

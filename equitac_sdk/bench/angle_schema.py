@@ -39,6 +39,9 @@ class ErrorStats(BaseModel):
     median_deg: float = Field(ge=0, le=90, description="median absolute error")
     p95_deg: float = Field(ge=0, le=90, description="95th percentile")
     max_deg: float = Field(ge=0, le=90, description="largest error")
+    bias_deg: float | None = Field(default=None, ge=-90, le=90,
+                                   description="mean signed error wrap_to_half_pi(alpha_t - true alpha_t) "
+                                               "(systematic offset; None in files written before it existed)")
 
 
 class LatencyStats(BaseModel):

@@ -12,6 +12,7 @@ import numpy as np
 
 from equitac_sdk.bench.angle_paper import (OBJECT_LABELS, PAPER_TABLE_I_DEG, PAPER_TABLE_I_MEAN_DEG,
                                            PAPER_TABLE_II_DEG, TABLE_II_LABELS)
+from equitac_sdk.bench.angle_metrics import signed_angle_errors_deg
 from equitac_sdk.bench.angle_protocol import VARIANTS, AngleProtocol
 from equitac_sdk.bench.angle_schema import AngleTable, TableRow, VariantResult
 from equitac_sdk.bench.report import print_table
@@ -80,7 +81,8 @@ def print_angle_tables(report) -> None:
     print_table(report.table_i.title, h, rows)
     h, rows = table_rows(report.table_ii, with_mean=False)
     print_table(report.table_ii.title, h, rows)
-    print_table("Per object: mean / median / p95 angle error (deg)", *per_object_rows(report))
+    print_table("Per object: mean / median / p95 angle error / bias (mean signed error) (deg)",
+                *per_object_rows(report))
     print_table("Per variant: error statistics over all its test objects (deg), latency of one estimate "
                 "(ms, onnxruntime 1 thread), training time (s)", *details_rows(report))
 
@@ -92,18 +94,23 @@ def per_object_rows(report) -> tuple[list, list]:
         cells = []
         for o in objects:
             e = v.objects[o].errors if o in v.objects else None
-            cells.append("" if e is None else f"{e.mean_deg:.1f} / {e.median_deg:.1f} / {e.p95_deg:.1f}")
+            bias = "-" if e is None or e.bias_deg is None else f"{e.bias_deg:+.2f}"
+            cells.append("" if e is None else f"{e.mean_deg:.1f} / {e.median_deg:.1f} / {e.p95_deg:.1f} / {bias}")
         rows.append([name, *cells])
     return ["variant", *objects], rows
 
 
 def details_rows(report) -> tuple[list, list]:
-    header = ["variant", "objects", "frames/object", "mean", "median", "p95", "max", "latency p50 ms",
+    header = ["variant", "objects", "frames/object", "mean", "median", "p95", "max", "bias", "latency p50 ms",
               "train s (total)"]
     rows = []
     for name, v in report.variants.items():
         err = np.concatenate([np.asarray(o.error_deg) for o in v.objects.values()])
+        # recomputed from the stored per-frame values, so older files print a bias too
+        signed = np.concatenate([signed_angle_errors_deg(np.radians(o.predicted_alpha_t_deg),
+                                                         np.radians(o.true_in_hand_yaw_deg))
+                                 for o in v.objects.values()])
         rows.append([name, len(v.objects), v.n_test_frames, f"{err.mean():.2f}", f"{np.median(err):.2f}",
-                     f"{np.percentile(err, 95):.2f}", f"{err.max():.2f}", f"{v.latency_ms.p50_ms:.2f}",
-                     f"{v.train_s_total:.0f}"])
+                     f"{np.percentile(err, 95):.2f}", f"{err.max():.2f}", f"{signed.mean():+.2f}",
+                     f"{v.latency_ms.p50_ms:.2f}", f"{v.train_s_total:.0f}"])
     return header, rows

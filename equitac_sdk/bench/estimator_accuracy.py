@@ -48,11 +48,11 @@ def run(args) -> int:
             e = res.errors
             sched = protocol.schedule_for(spec.name)
             rows.append([preset, f"{arch.input_px} px {list(arch.widths)}", f"{sched.samples}", f"{record.train_s:.0f}",
-                         n, e.mean_deg, e.median_deg, e.p95_deg, e.max_deg])
+                         n, e.mean_deg, e.median_deg, e.p95_deg, e.max_deg, e.bias_deg])
             results[preset] = {"architecture": arch.model_dump(), "training_samples": sched.samples,
                                "train_s": record.train_s, "errors": e.model_dump(), "n_test_frames": n}
     print_table(f"yaw estimator on {name}: trained on {protocol.n_canonical_frames} canonical frames, tested on "
                 "re-rendered random yaws (deg)",
-                ["preset", "network", "train samples", "train s", "n test", "mean", "median", "p95", "max"], rows)
+                ["preset", "network", "train samples", "train s", "n test", "mean", "median", "p95", "max", "bias"], rows)
     write_json(args.json, {"object": name, "protocol": protocol.mode, "results": results})
     return 0
