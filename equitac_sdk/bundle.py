@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.errors import ModelFileError, ModelMetadataError
+from equitac_sdk.estimation.refinement import RefinementConfig
 from equitac_sdk.guards.unknown_object import ObjectSignature
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
 from equitac_sdk.reconstruction.sensor import SensorModel
@@ -75,6 +76,12 @@ class BundleManifest(BaseModel):
     sensor: SensorModel | None = Field(
         default=None, description="The sensor the bundle was made for; checked against the reconstructor's "
                                   "calibration (aspect, mm/px) at load time.")
+    refinement_file: str | None = Field(
+        default=None, description="Canonical normal maps (.npz, estimation.refinement.save_references) that the "
+                                  "optional registration refinement matches frames against; None = no refinement.")
+    refinement: RefinementConfig | None = Field(
+        default=None, description="Settings of the optional refinement of each yaw estimate "
+                                  "(estimation.refinement); used only together with refinement_file.")
     files: dict[str, FileRecord] = Field(
         default_factory=dict, description="Size and sha256 of every file named above, checked at load.")
 
@@ -83,6 +90,8 @@ class BundleManifest(BaseModel):
         fields = {"reconstructor_file": self.reconstructor_file, "estimator_file": self.estimator_file}
         if self.background_file is not None:
             fields["background_file"] = self.background_file
+        if self.refinement_file is not None:
+            fields["refinement_file"] = self.refinement_file
         return fields
 
     def file_names(self) -> list[str]:
@@ -227,6 +236,11 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
                                  f"{tuple(reconstructor.input_hw_px)} px")
     estimator = OnnxYawEstimator(paths["estimator_file"])
     check_trained_resolution(estimator, manifest, paths["estimator_file"])
+    if manifest.refinement is not None and manifest.refinement_file is not None:
+        from equitac_sdk.estimation.refinement import RefinedYawEstimator, RegistrationRefiner, load_references
+
+        refiner = RegistrationRefiner(load_references(paths["refinement_file"]), manifest.refinement)
+        estimator = RefinedYawEstimator(estimator, refiner)
     extra = {} if clock is None else {"clock": clock}
     return TactileCorrector(reconstructor, estimator, config, provenance=manifest, guard=bundle_guard(manifest,
                                                                                                    reconstructor),
@@ -275,15 +289,28 @@ def read_png_rgb(path) -> np.ndarray:
     return np.ascontiguousarray(bgr[..., ::-1])
 
 
-def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None) -> Path:
+def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None,
+                 refinement_references=None) -> Path:
     """Write a bundle folder: copies both ONNX files next to bundle.json and records their sha256.
 
     background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
     manifest.background_file (default name background.png).
+    refinement_references: optional (n, H, W, 3) canonical normal maps for the registration
+    refinement (estimation.refinement), stored as manifest.refinement_file (default
+    refinement.npz); manifest.refinement defaults to RefinementConfig() then. Off otherwise.
     """
     import cv2
 
     folder = Path(folder)
+    if refinement_references is not None:
+        from equitac_sdk.estimation.refinement import save_references
+
+        update = {"refinement_file": manifest.refinement_file or "refinement.npz",
+                  "refinement": manifest.refinement or RefinementConfig()}
+        manifest = manifest.model_copy(update=update)
+        check_file_name(manifest.refinement_file, "refinement_file")
+        folder.mkdir(parents=True, exist_ok=True)
+        save_references(folder / manifest.refinement_file, refinement_references)
     for name in manifest.file_names():
         check_file_name(name, "file")
     folder.mkdir(parents=True, exist_ok=True)

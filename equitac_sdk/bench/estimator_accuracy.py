@@ -24,6 +24,9 @@ def register(subparsers):
     p.add_argument("--object", default=None, help="sim object (default: the demo object)")
     p.add_argument("--presets", nargs="+", default=["fast", "reference"], choices=["fast", "reference"])
     p.add_argument("--quick", action="store_true", help="tiny stand-in networks and few frames (smoke run)")
+    p.add_argument("--refine", action="store_true",
+                   help="also evaluate each model followed by the registration refinement (estimation.refinement), "
+                        "referenced on the object's reconstructed canonical frames, and time both")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
@@ -51,8 +54,50 @@ def run(args) -> int:
                          n, e.mean_deg, e.median_deg, e.p95_deg, e.max_deg, e.bias_deg])
             results[preset] = {"architecture": arch.model_dump(), "training_samples": sched.samples,
                                "train_s": record.train_s, "errors": e.model_dump(), "n_test_frames": n}
+            if args.refine:
+                refined, timing = _with_refinement(estimator, data)
+                er = evaluate(spec, refined, data, name, n).errors
+                rows.append([f"{preset} + refine", f"window {refined.refiner.config.window_deg} deg, "
+                             f"{refined.refiner.config.input_px} px", "", "", n, er.mean_deg, er.median_deg,
+                             er.p95_deg, er.max_deg, er.bias_deg])
+                results[f"{preset}+refine"] = {"refinement": refined.refiner.config.model_dump(),
+                                               "errors": er.model_dump(), "n_test_frames": n, "latency_ms": timing}
+                print(f"{preset}: estimate p50 {timing['estimate_p50_ms']:.2f} ms, estimate + refine p50 "
+                      f"{timing['refined_p50_ms']:.2f} ms (1 thread, interleaved, {timing['n']} calls each)")
     print_table(f"yaw estimator on {name}: trained on {protocol.n_canonical_frames} canonical frames, tested on "
                 "re-rendered random yaws (deg)",
                 ["preset", "network", "train samples", "train s", "n test", "mean", "median", "p95", "max", "bias"], rows)
     write_json(args.json, {"object": name, "protocol": protocol.mode, "results": results})
     return 0
+
+
+def _with_refinement(estimator, data, repeats: int = 100):
+    """(RefinedYawEstimator on the object's reconstructed canonical frames, p50 ms of both paths).
+
+    The two paths are timed interleaved on the test frames (one call each in turn), so a busy
+    machine slows both alike.
+    """
+    import time
+
+    import cv2
+    import numpy as np
+
+    from equitac_sdk.estimation.refinement import RefinedYawEstimator, RefinementConfig, RegistrationRefiner
+
+    cv2.setNumThreads(1)
+    refs = np.stack([nm.normals for nm in data.canonical_reconstructed])
+    refined = RefinedYawEstimator(estimator, RegistrationRefiner(refs, RefinementConfig()))
+    maps = data.test_reconstructed
+    t_est, t_ref = [], []
+    for i in range(repeats + 3):
+        m = maps[i % len(maps)]
+        t0 = time.perf_counter()
+        estimator.estimate(m)
+        t1 = time.perf_counter()
+        refined.estimate(m)
+        t2 = time.perf_counter()
+        if i >= 3:
+            t_est.append(t1 - t0)
+            t_ref.append(t2 - t1)
+    return refined, {"n": repeats, "estimate_p50_ms": 1e3 * float(np.median(t_est)),
+                     "refined_p50_ms": 1e3 * float(np.median(t_ref))}

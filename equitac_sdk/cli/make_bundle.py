@@ -47,6 +47,9 @@ def register(subparsers):
     p.add_argument("--epochs", type=int, default=None)
     p.add_argument("--steps-per-epoch", type=int, default=None)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--refine", action="store_true",
+                   help="store the canonical normal maps and turn on the registration refinement of each "
+                        "estimate (estimation.refinement; off by default)")
     p.set_defaults(func=run)
 
 
@@ -124,7 +127,8 @@ def run(args) -> int:
         )
         # A private copy: the shipped calibration lives in the default bundle, which may be the output.
         rec_copy = shutil.copyfile(rec_path, Path(tmp) / "reconstructor.onnx")
-        folder = write_bundle(args.out, manifest, rec_copy, est_path, background=background)
+        folder = write_bundle(args.out, manifest, rec_copy, est_path, background=background,
+                              refinement_references=fields if args.refine else None)
     k = min(args.demo_frames, len(test.frames))
     np.savez_compressed(folder / "demo_frames.npz", frames=test.frames[:k], yaws_rad=test.yaws_rad[:k])
     print(f"[make-bundle] wrote {folder} ({k} demo frames) in {time.perf_counter() - t_start:.0f} s")

@@ -72,7 +72,7 @@ class PrincipalAxisYawEstimator:
         return _estimate(float(wrap_to_half_pi(axis - self._reference_axis)), elongation)
 
 
-def _centre_on_contact(normals_sq: np.ndarray) -> np.ndarray:
+def centre_on_contact(normals_sq: np.ndarray) -> np.ndarray:
     """Translate a square field so its contact centroid sits at the image centre (flat fill)."""
     wgt = contact_weight(normals_sq)
     total = float(wgt.sum())
@@ -100,14 +100,14 @@ class RegistrationYawEstimator:
                  fine_step_deg: float = 1.0):
         self.input_px = int(input_px)
         self.coarse, self.fine = math.radians(coarse_step_deg), math.radians(fine_step_deg)
-        self._ref = _centre_on_contact(square_normals(reference.normals, self.input_px))
+        self._ref = centre_on_contact(square_normals(reference.normals, self.input_px))
         self._self_score = float((self._ref[..., :2] ** 2).sum())
 
     def _score(self, target_xy: np.ndarray, g: float) -> float:
         return float((rotate_vector_field(self._ref, g)[..., :2] * target_xy).sum())
 
     def estimate(self, normal_map: NormalMap) -> YawEstimate:
-        target = _centre_on_contact(square_normals(normal_map.normals, self.input_px))[..., :2]
+        target = centre_on_contact(square_normals(normal_map.normals, self.input_px))[..., :2]
         grid = np.arange(-math.pi, math.pi, self.coarse)
         scores = np.array([self._score(target, g) for g in grid])
         best = float(grid[int(np.argmax(scores))])
