@@ -12,9 +12,10 @@ turned once by the network's estimate, so that
 
     score(theta_net + d) = -|R(theta_net + d) . ref - frame|^2  ~  -|R(d) . ref - R(-theta_net) . frame|^2
 
-is a dot product against a precomputed stack (plus a precomputed norm) (the inner product is rotation
-invariant, up to resampling). The best offset d (parabolic peak) is added to
-the network's in-hand yaw. Both halves theta_net and theta_net + pi are
+is a dot product against a precomputed stack plus a precomputed norm (distances
+are rotation invariant, up to resampling). The best offset d (vertex of a
+parabola fitted to the 5 scores around the maximum) is added to the network's
+in-hand yaw. Both halves theta_net and theta_net + pi are
 searched (the double-angle output does not tell them apart) and the better
 one is kept; the answer is the same alpha_t modulo pi either way.
 
@@ -25,6 +26,11 @@ by default, the contact's mean in-plane normal removed (a sensor-fixed
 offset of the reconstructor does not turn with the object, see
 docs/estimator.md "Bias"). Only (nx, ny_up) enter the score, so only
 tilted (contact) pixels count.
+
+Measured (docs/estimator.md, `equitac bench estimator --refine`): it helps
+where registration is accurate on the reconstructed normals (brush, key) and
+hurts where the reconstruction biases registration itself (screw_train), so it
+is off by default.
 
 Units: angles in rad inside, the config's window and step in deg. Runtime
 only: numpy and OpenCV, no torch, no escnn.
