@@ -121,7 +121,7 @@ def _supersampled_square(normals: np.ndarray, side_px: int) -> np.ndarray:
         interp = cv2.INTER_LINEAR if sq.shape[0] < side_px else cv2.INTER_AREA
         sq = cv2.resize(sq, (side_px, side_px), interpolation=interp)
     norm = np.linalg.norm(sq, axis=-1, keepdims=True)
-    return np.where(norm > 1e-6, sq / np.maximum(norm, 1e-6), np.float32([0.0, 0.0, 1.0])).astype(np.float32)
+    return np.where(norm > 1e-6, sq / np.maximum(norm, 1e-6), np.array([0.0, 0.0, 1.0], np.float32)).astype(np.float32)
 
 
 def quadratic_peak(offsets_rad: np.ndarray, scores: np.ndarray, half_width: int = 2) -> float | None:
@@ -184,10 +184,12 @@ class RegistrationRefiner:
         w = np.sqrt(xy[..., 0] ** 2 + xy[..., 1] ** 2)
         total = float(w.sum())
         idx = np.arange(s, dtype=np.float64)
-        shift = (c - float(w.sum(axis=0) @ idx) / total, c - float(w.sum(axis=1) @ idx) / total) if total > 0 else (0.0, 0.0)
-        rot = cv2.getRotationMatrix2D((c, c), math.degrees(-in_hand_yaw_rad), 1.0)  # turns by -theta (y up)
-        m = rot.copy()
-        m[:, 2] += rot[:, :2] @ np.asarray(shift)  # first the shift, then the turn about the centre
+        shift = np.zeros(2)
+        if total > 0:
+            shift = np.array([c - float(w.sum(axis=0) @ idx) / total, c - float(w.sum(axis=1) @ idx) / total])
+        rot = np.asarray(cv2.getRotationMatrix2D((c, c), math.degrees(-in_hand_yaw_rad), 1.0), dtype=np.float64)
+        m = rot.copy()  # turns by -theta (y up); first the shift, then the turn about the centre
+        m[:, 2] = rot[:, 2] + rot[:, :2] @ shift
         warped = cv2.warpAffine(xy, m, (s, s), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                                 borderValue=(0.0, 0.0, 0.0, 0.0))
         cs, sn = math.cos(-in_hand_yaw_rad), math.sin(-in_hand_yaw_rad)
