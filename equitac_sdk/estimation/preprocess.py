@@ -153,13 +153,16 @@ def normals_to_input(normals: np.ndarray, input_px: int) -> np.ndarray:
     return np.ascontiguousarray(square_normals(normals, input_px).transpose(2, 0, 1))
 
 
-def normal_map_to_input(normal_map, input_px: int) -> np.ndarray:
-    """NormalMap -> (3, S, S) network input; only the contact's box when the map is flat outside it."""
+def square_normal_map(normal_map, input_px: int) -> np.ndarray:
+    """NormalMap -> (S, S, 3) unit normals (steps 1-3); only the contact's box when the map is flat outside it."""
     if normal_map.flat_outside_contact:
-        sq = square_contact_normals(normal_map.normals, normal_map.contact_mask, input_px)
-    else:
-        sq = square_normals(normal_map.normals, input_px)
-    return np.ascontiguousarray(sq.transpose(2, 0, 1))
+        return square_contact_normals(normal_map.normals, normal_map.contact_mask, input_px)
+    return square_normals(normal_map.normals, input_px)
+
+
+def normal_map_to_input(normal_map, input_px: int) -> np.ndarray:
+    """NormalMap -> (3, S, S) network input (see square_normal_map)."""
+    return np.ascontiguousarray(square_normal_map(normal_map, input_px).transpose(2, 0, 1))
 
 
 def square_rgb01(image01: np.ndarray, input_px: int) -> np.ndarray:

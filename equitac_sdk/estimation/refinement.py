@@ -47,7 +47,7 @@ from equitac_sdk.configuration import EquitacConfig
 from equitac_sdk.correction.protocols import YawEstimate
 from equitac_sdk.errors import ConfigError, FrameShapeError
 from equitac_sdk.estimation.baselines import centre_on_contact
-from equitac_sdk.estimation.preprocess import center_square, square_normals
+from equitac_sdk.estimation.preprocess import center_square, square_normal_map, square_normals
 from equitac_sdk.geometry.so2 import encode_double_angle, wrap_to_half_pi
 from equitac_sdk.geometry.vector_field import rotate_vector_field
 from equitac_sdk.tactile import NormalMap
@@ -169,13 +169,13 @@ class RegistrationRefiner:
         """(m,) window offsets searched, rad."""
         return self._offsets.copy()
 
-    def _turned_target_xy(self, normals: np.ndarray, in_hand_yaw_rad: float) -> np.ndarray:
+    def _turned_target_xy(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
         """(S, S, 2) in-plane field of the frame, contact centroid moved to the centre, turned by -theta.
 
         prepare_field followed by rotate_vector_field(-theta), in one warp (the shift and the turn
         composed), on the two in-plane channels only (nz does not enter the score).
         """
-        sq = square_normals(normals, self.config.input_px)
+        sq = square_normal_map(normal_map, self.config.input_px)
         if self.config.remove_mean_tilt:
             sq = remove_mean_tilt(sq)
         xy = np.ascontiguousarray(sq[..., :2])
@@ -200,7 +200,7 @@ class RegistrationRefiner:
 
     def scores(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
         """(2, m) registration scores at theta + d and theta + pi + d for every window offset d."""
-        turned = self._turned_target_xy(normal_map.normals, float(in_hand_yaw_rad))
+        turned = self._turned_target_xy(normal_map, float(in_hand_yaw_rad))
         flipped = -turned[::-1, ::-1]  # R(pi) . turned, exactly: grid half turn, vectors negated
         # <ref_d, frame> - |ref_d|^2 / 2 = (|frame|^2 - |ref_d - frame|^2) / 2: a least-squares match. The plain
         # correlation would favour the offsets whose resampled reference happens to be a little stronger.
