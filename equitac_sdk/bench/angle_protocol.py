@@ -47,12 +47,18 @@ class VariantSpec(BaseModel):
     augment: bool | None = None
     baseline: Literal["principal_axis", "registration"] | None = None
     paper_row: str | None = None
+    model_of: str | None = Field(default=None, description="Evaluate the model this learned variant trained "
+                                                           "(same schedule and seed) instead of training one.")
+    refine: bool = Field(default=False, description="Follow each estimate by estimation.refinement's "
+                                                    "registration against the training object's canonical maps.")
 
     @model_validator(mode="after")
     def _check(self):
         if self.kind == "learned" and (self.preset is None or self.network is None or self.augment is None):
             raise ConfigError(f"learned variant {self.name!r} needs preset, network and augment; got "
                               f"{self.preset!r}, {self.network!r}, {self.augment!r}")
+        if self.model_of is not None and (self.kind != "learned" or self.model_of == self.name):
+            raise ConfigError(f"variant {self.name!r}: model_of needs a learned variant other than itself")
         if self.kind == "baseline" and self.baseline is None:
             raise ConfigError(f"baseline variant {self.name!r} needs baseline='principal_axis' or 'registration'")
         return self
@@ -62,6 +68,9 @@ class VariantSpec(BaseModel):
 VARIANTS: dict[str, VariantSpec] = {v.name: v for v in (
     VariantSpec(name="full_fast", label="Full model (fast)", kind="learned", input="reconstructed_normals",
                 preset="fast", network="equivariant", augment=True, paper_row="full"),
+    VariantSpec(name="full_fast_refined", label="Full model (fast) + refinement", kind="learned",
+                input="reconstructed_normals", preset="fast", network="equivariant", augment=True,
+                model_of="full_fast", refine=True),
     VariantSpec(name="full_reference", label="Full model (reference)", kind="learned",
                 input="reconstructed_normals", preset="reference", network="equivariant", augment=True,
                 paper_row="full"),
@@ -183,9 +192,9 @@ class AngleProtocol(BaseModel):
         return self.reference_architecture if VARIANTS[variant].preset == "reference" else self.fast_architecture
 
 
-TABLE_I_VARIANTS = ("full_fast", "full_reference", "oracle_fast", "no_normal_map", "no_equivariance",
+TABLE_I_VARIANTS = ("full_fast", "full_fast_refined", "full_reference", "oracle_fast", "no_normal_map", "no_equivariance",
                     "no_augmentation", "principal_axis", "registration")
-TABLE_II_VARIANTS = ("full_fast", "full_reference", "oracle_fast", "principal_axis", "registration")
+TABLE_II_VARIANTS = ("full_fast", "full_fast_refined", "full_reference", "oracle_fast", "principal_axis", "registration")
 
 #: The documented run (docs/angle_tables.md). The fast preset keeps 10 of its 20 default epochs
 #: (3,200 samples; the loss has flattened by epoch 4) and the reference preset gets a short

@@ -23,6 +23,7 @@ from typing import Any, Callable, cast
 
 import numpy as np
 
+from equitac_sdk.errors import ConfigError
 from equitac_sdk.bench.angle_data import (BACKGROUND_NOTE, ObjectData, load_object_data, make_reconstructor,
                                           make_renderer, reconstruction_quality)
 from equitac_sdk.bench.angle_metrics import error_summary, signed_angle_errors_deg
@@ -103,6 +104,24 @@ def train_and_export(spec: VariantSpec, protocol: AngleProtocol, data: ObjectDat
     return OnnxYawEstimator(path, intra_op_threads=1), record, cfg.arch
 
 
+def reuse_model(spec: VariantSpec, data: ObjectData, models_dir: Path):
+    """The exported model of spec.model_of on this training object (variant_order runs it first)."""
+    from equitac_sdk.estimation import OnnxYawEstimator
+
+    path = models_dir / f"{spec.model_of}__{data.name}.onnx"
+    if not path.is_file():
+        raise ConfigError(f"variant {spec.name!r} evaluates {spec.model_of!r}'s model on {data.name}, but {path} "
+                          f"does not exist; run {spec.model_of!r} in the same benchmark first")
+    return OnnxYawEstimator(path, intra_op_threads=1)
+
+
+def refined(estimator, spec: VariantSpec, data: ObjectData):
+    """estimator followed by the registration refinement against the training object's canonical maps."""
+    from equitac_sdk.estimation.refinement import RefinedYawEstimator, RefinementConfig, RegistrationRefiner
+
+    return RefinedYawEstimator(estimator, RegistrationRefiner(data.training_fields(spec.input), RefinementConfig()))
+
+
 def make_baseline(spec: VariantSpec, data: ObjectData):
     """The non-learned estimator, referenced on the training object's first canonical frame."""
     from equitac_sdk.estimation.baselines import PrincipalAxisYawEstimator, RegistrationYawEstimator
@@ -145,11 +164,16 @@ def run_variant(spec: VariantSpec, protocol: AngleProtocol, datas: dict[str, Obj
     n_frames = protocol.n_test_frames_for(spec.name)
     objects, training, latency, arch = {}, {}, None, None
     for train_obj, tests in evaluation_plan(protocol, spec.name).items():
-        if spec.kind == "learned":
+        if spec.model_of is not None:  # the model another variant trained and exported just before
+            estimator = reuse_model(spec, datas[train_obj], models_dir)
+            arch = _train_config(VARIANTS[spec.model_of], protocol, train_obj).arch
+        elif spec.kind == "learned":
             estimator, record, arch = train_and_export(spec, protocol, datas[train_obj], models_dir, progress)
             training[train_obj] = record
         else:
             estimator = make_baseline(spec, datas[train_obj])
+        if spec.refine:
+            estimator = refined(estimator, spec, datas[train_obj])
         for test_obj in tests:
             t0 = time.perf_counter()
             res = evaluate(spec, estimator, datas[test_obj], train_obj, n_frames)

@@ -103,10 +103,21 @@ def run(args) -> int:
                                          trained_on_hw_px=(int(fields.shape[1]), int(fields.shape[2])))
         estimator = OnnxYawEstimator(est_path)
         test = random_yaw_set(name, n=args.eval_frames, seed=args.seed + 1)
-        pred = np.array([estimator.estimate(reconstructor.reconstruct(f)).alpha_t_rad for f in test.frames])
+        test_maps = [reconstructor.reconstruct(f) for f in test.frames]
+        pred = np.array([estimator.estimate(m).alpha_t_rad for m in test_maps])
         err = angle_errors_deg(pred, test.yaws_rad)
         print(f"[make-bundle] {len(err)} re-rendered random yaws: mean {err.mean():.2f} deg, "
               f"median {np.median(err):.2f}, p95 {np.percentile(err, 95):.2f}, max {err.max():.2f}")
+        refined_eval: dict[str, float] = {}
+        if args.refine:  # the same frames through the refinement the bundle will run
+            from equitac_sdk.estimation.refinement import RefinedYawEstimator, RegistrationRefiner, RefinementConfig
+
+            refined = RefinedYawEstimator(estimator, RegistrationRefiner(fields, RefinementConfig()))
+            err_r = angle_errors_deg(np.array([refined.estimate(m).alpha_t_rad for m in test_maps]), test.yaws_rad)
+            print(f"[make-bundle] with the refinement: mean {err_r.mean():.2f} deg, median {np.median(err_r):.2f}, "
+                  f"p95 {np.percentile(err_r, 95):.2f}, max {err_r.max():.2f}")
+            refined_eval = {"eval_refined_mean_error_deg": float(err_r.mean()),
+                            "eval_refined_p95_error_deg": float(np.percentile(err_r, 95))}
         manifest = BundleManifest(
             name=f"{name}-{args.preset}",
             frame_hw_px=frame_hw,
@@ -119,7 +130,7 @@ def run(args) -> int:
                 "epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch, "train_seconds": log.train_seconds,
                 "reconstructor": rec_path.name, "reconstructor_calibration": reconstructor.calibration_id,
                 "eval_frames": int(len(err)), "eval_mean_error_deg": float(err.mean()),
-                "eval_p95_error_deg": float(np.percentile(err, 95)),
+                "eval_p95_error_deg": float(np.percentile(err, 95)), **refined_eval,
                 "command": "equitac make-bundle " + " ".join(shlex.quote(a) for a in sys.argv[2:]),
                 "sim": "Taxim (JAX), real GelSight calibration (taxim 1.4.1 calib/gelsight)",
                 "background": "the simulated sensor's no-contact frame (TaximRenderer.background())",
