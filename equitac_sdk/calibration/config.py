@@ -23,6 +23,25 @@ class CalibrationConfig(EquitacConfig):
     shading, shadow) has no known geometry and is not trained on.
     loss: "normal" compares unit normals (bounded, weights every pixel by its
     angular error, the figure reported) or "gradient" (MSE of gx, gy).
+    rim_weight: dimensionless; a training pixel's loss is weighted by
+    1 + rim_weight * sin^2(tilt of its target normal), so the steep rim, where
+    the held-out error concentrates, counts more than the flat apex and gel.
+    contact_target: "area" trains the pixels wholly inside the contact disc on
+    area-mean gradients; "centre" trains every pixel whose centre lies in the
+    disc on the ball's gradient there (what the held-out score compares with),
+    including the pixels that straddle the rim at the 2x-downsampled scale.
+    features: "difference" feeds the MLP the colour difference frame -
+    background (dR, dG, dB, U, V); "absolute" feeds the frame's and the
+    background's colours side by side (R, G, B, U, V, bgR, bgG, bgB, uint8
+    levels), the runtime's absolute layout, so the MLP can learn how the
+    shading of a slope depends on the local illumination and gel, not only on
+    the change of colour.
+    position_scale: dimensionless factor on the (U, V) inputs before the first
+    layer (folded into it at export); below 1 the MLP leans less on where a
+    pixel lies, which matters where the training presses do not reach (gel borders).
+    On the GelSight pack, features="absolute" with position_scale=0.5 gave 4.86 / 5.27
+    deg held-out (seeds 0 / 1) against 5.30 / 5.16 for the defaults; rim_weight=2 and
+    contact_target="centre" gave 5.38 and 5.44 (docs/normal_reconstruction.md).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -33,6 +52,10 @@ class CalibrationConfig(EquitacConfig):
     learning_rate: float = Field(default=3e-3, gt=0.0)
     weight_decay: float = Field(default=0.0, ge=0.0)
     loss: Literal["normal", "gradient"] = "normal"
+    rim_weight: float = Field(default=0.0, ge=0.0)
+    position_scale: float = Field(default=1.0, ge=0.0)
+    contact_target: Literal["area", "centre"] = "area"
+    features: Literal["difference", "absolute"] = "difference"
     holdout_every: int = Field(default=6, ge=0)
     scales: tuple[int, ...] = (1, 2)
     contact_samples_per_press: int = Field(default=10000, ge=10)

@@ -60,7 +60,8 @@ def build_reconstructor_graph(layers, metadata: dict | None = None):
         if k < len(convs) - 1:
             nodes.append(helper.make_node("Relu", [prev], [f"relu{k}"]))
             prev = f"relu{k}"
-    return unit_normals_model(nodes, inits, prev, 5, "equitac_normal_reconstructor", "equitac_sdk.calibration",
+    n_inputs = int(np.asarray(layers[0][0]).shape[1])  # 5 (difference) or 8 (absolute) feature channels
+    return unit_normals_model(nodes, inits, prev, n_inputs, "equitac_normal_reconstructor", "equitac_sdk.calibration",
                               metadata)
 
 

@@ -3,7 +3,8 @@
 Training-only: imports torch, and nothing in equitac_sdk.reconstruction imports
 this module (the runtime runs the ONNX export). Input: (N, 5) features
 [dR, dG, dB, U, V] (colour difference in uint8 levels, normalised pixel
-centre); output (N, 2) image gradients (gx, gy), v down.
+centre) or (N, 8) [R, G, B, U, V, bgR, bgG, bgB] (absolute colours, see
+build_mlp); output (N, 2) image gradients (gx, gy), v down.
 """
 from __future__ import annotations
 
@@ -20,6 +21,8 @@ from equitac_sdk.progress import progress_bar
 # keeps Adam's steps balanced with U, V in (-1, 1). Folded into the first
 # layer at export, so the ONNX graph takes raw levels.
 COLOUR_SCALE = 1.0 / 64.0
+# Absolute colours (features="absolute") are centred on mid-grey before scaling.
+COLOUR_CENTRE = 128.0
 
 
 def _torch():
@@ -30,8 +33,15 @@ def _torch():
     return torch
 
 
-def build_mlp(hidden_sizes, seed: int = 0):
-    """A torch.nn.Module mapping (N, 5) features to (N, 2) gradients (see module docstring)."""
+def build_mlp(hidden_sizes, seed: int = 0, position_scale: float = 1.0, features: str = "difference"):
+    """A torch.nn.Module mapping (N, C) features to (N, 2) gradients (see module docstring).
+
+    features: "difference" (C = 5: dR, dG, dB, U, V) or "absolute" (C = 8:
+    R, G, B, U, V, bgR, bgG, bgB); absolute colours are centred on
+    COLOUR_CENTRE so that, like differences, they enter near zero.
+    position_scale multiplies U, V (CalibrationConfig.position_scale). The
+    centring and all scales are folded into the first layer by linear_layers().
+    """
     torch = _torch()
     nn = torch.nn
 
@@ -41,8 +51,13 @@ def build_mlp(hidden_sizes, seed: int = 0):
         def __init__(self):
             super().__init__()
             self.hidden_sizes = tuple(int(h) for h in hidden_sizes)
-            self.register_buffer("input_scale", torch.tensor([COLOUR_SCALE] * 3 + [1.0, 1.0]))
-            layers, width = [], 5
+            absolute = features == "absolute"
+            n = 8 if absolute else 5
+            self.register_buffer("input_scale", torch.tensor([COLOUR_SCALE] * 3 + [float(position_scale)] * 2
+                                                             + [COLOUR_SCALE] * (n - 5)))
+            centre = COLOUR_CENTRE if absolute else 0.0
+            self.register_buffer("input_offset", torch.tensor([centre] * 3 + [0.0, 0.0] + [centre] * (n - 5)))
+            layers, width = [], n
             for h in self.hidden_sizes:
                 layers += [nn.Linear(width, h), nn.ReLU()]
                 width = h
@@ -50,16 +65,19 @@ def build_mlp(hidden_sizes, seed: int = 0):
             self.net = nn.Sequential(*layers)
 
         def forward(self, x):
-            return self.net(x * self.input_scale)
+            return self.net((x - self.input_offset) * self.input_scale)
 
         def linear_layers(self):
-            """[(weight (out, in) float64, bias (out,) float64)] with input_scale folded into the first."""
+            """[(weight (out, in) float64, bias (out,) float64)], input offset and scale folded into the first:
+            W ((x - o) * s) + b = (W s) x + (b - (W s) o)."""
             out = []
             for k, m in enumerate(m for m in self.net if isinstance(m, nn.Linear)):
                 w = m.weight.detach().double().numpy().copy()
+                b = m.bias.detach().double().numpy().copy()
                 if k == 0:
                     w = w * self.input_scale.double().numpy()[None, :]
-                out.append((w, m.bias.detach().double().numpy().copy()))
+                    b = b - w @ self.input_offset.double().numpy()
+                out.append((w, b))
             return out
 
     torch.manual_seed(seed)
@@ -70,6 +88,17 @@ def _normals(g, torch):
     """Sensor-frame unit normals (-gx, gy, 1)/|.| of (N, 2) gradients, as in reconstruction.gradients."""
     n = torch.stack([-g[:, 0], g[:, 1], torch.ones_like(g[:, 0])], dim=1)
     return n / torch.linalg.vector_norm(n, dim=1, keepdim=True)
+
+
+def rim_weights(targets, rim_weight: float) -> np.ndarray:
+    """(N,) float32 loss weights 1 + rim_weight * sin^2(tilt) of (N, 2) target gradients (gx, gy).
+
+    sin^2(tilt) = |g|^2 / (1 + |g|^2): 0 on flat gel, -> 1 at a vertical wall,
+    so the weight grows towards the steep rim of a press and stays bounded.
+    """
+    g = np.asarray(targets, dtype=np.float64)
+    g2 = (g * g).sum(axis=-1)
+    return (1.0 + rim_weight * g2 / (1.0 + g2)).astype(np.float32)
 
 
 def angular_error_deg_torch(pred, target):
@@ -91,7 +120,9 @@ def train_gradient_mlp(features, targets, config, *, validation=None, progress=p
     torch.set_num_threads(config.threads)
     x = torch.from_numpy(np.ascontiguousarray(features, dtype=np.float32))
     y = torch.from_numpy(np.ascontiguousarray(targets, dtype=np.float32))
-    model = build_mlp(config.hidden_sizes, config.seed)
+    w = torch.from_numpy(rim_weights(targets, config.rim_weight))
+    w = w / w.mean()  # the mean weight is 1: the learning rate keeps its meaning
+    model = build_mlp(config.hidden_sizes, config.seed, config.position_scale, config.features)
     opt = torch.optim.Adam(model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     steps_per_epoch = max(1, math.ceil(len(x) / config.batch_size))
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=config.learning_rate, total_steps=config.epochs *
@@ -108,9 +139,10 @@ def train_gradient_mlp(features, targets, config, *, validation=None, progress=p
             idx = perm[k * config.batch_size:(k + 1) * config.batch_size]
             pred = model(x[idx])
             if config.loss == "normal":
-                loss = ((_normals(pred, torch) - _normals(y[idx], torch)) ** 2).sum(1).mean()
+                per_pixel = ((_normals(pred, torch) - _normals(y[idx], torch)) ** 2).sum(1)
             else:
-                loss = ((pred - y[idx]) ** 2).sum(1).mean()
+                per_pixel = ((pred - y[idx]) ** 2).sum(1)
+            loss = (w[idx] * per_pixel).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -146,9 +178,9 @@ def evaluate_mean_angle(model, features, targets, batch: int = 65536) -> float:
 
 
 def predict_gradients(model, features) -> np.ndarray:
-    """(..., 5) float32 features -> (..., 2) float32 gradients with the torch model (no grad)."""
+    """(..., C) float32 features -> (..., 2) float32 gradients with the torch model (no grad)."""
     torch = _torch()
     f = np.asarray(features, dtype=np.float32)
     with torch.no_grad():
-        out = model(torch.from_numpy(np.ascontiguousarray(f.reshape(-1, 5)))).numpy()
+        out = model(torch.from_numpy(np.ascontiguousarray(f.reshape(-1, f.shape[-1])))).numpy()
     return out.reshape(f.shape[:-1] + (2,))

@@ -24,7 +24,8 @@ from equitac_sdk.calibration.samples import press_grid, sample_presses
 from equitac_sdk.errors import CalibrationError
 from equitac_sdk.reconstruction.background import background_statistics, encode_background_png
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
-from equitac_sdk.reconstruction.onnx_reconstructor import FEATURES, MODEL_KIND, RECONSTRUCTOR_VERSION
+from equitac_sdk.reconstruction.onnx_reconstructor import (FEATURES_ABSOLUTE, FEATURES_DIFFERENCE, MODEL_KIND,
+                                                          RECONSTRUCTOR_VERSION)
 
 MIN_TRAIN_PRESSES = 2
 
@@ -98,7 +99,7 @@ class CalibrationResult:
         ps = self.press_set
         values = {
             "reconstructor_version": RECONSTRUCTOR_VERSION,
-            "features": FEATURES,
+            "features": FEATURES_ABSOLUTE if self.config.features == "absolute" else FEATURES_DIFFERENCE,
             "input_hw_px": list(ps.hw_px),
             "mm_per_px": ps.mm_per_px,
             "colour_order": "RGB",
@@ -178,11 +179,12 @@ def calibrate(press_set: PressSet, config: CalibrationConfig | None = None, *, c
         say("WARNING: " + sparse)
     x, y = sample_presses(press_set, train, centres, radii, scales=cfg.scales,
                           contact_per_press=cfg.contact_samples_per_press, flat_per_press=cfg.flat_samples_per_press,
-                          flat_margin=cfg.flat_margin, seed=cfg.seed)
+                          flat_margin=cfg.flat_margin, seed=cfg.seed, contact_target=cfg.contact_target,
+                          features=cfg.features)
     validation = None
     if held:
         validation = sample_presses(press_set, held, centres, radii, scales=(max(cfg.scales),),
-                                    contact_per_press=4000, flat_per_press=0, seed=cfg.seed + 1)
+                                    contact_per_press=4000, flat_per_press=0, seed=cfg.seed + 1, features=cfg.features)
     say(f"{len(x)} training pixels; MLP 5 -> {' -> '.join(map(str, cfg.hidden_sizes))} -> 2, {cfg.epochs} epochs")
     model, history = train_gradient_mlp(x, y, cfg, validation=validation, progress=progress)
     contact = ContactMaskConfig(threshold_rgb_levels=round(contact_threshold_levels(press_set, train, centres, radii),

@@ -46,6 +46,12 @@ def register(subparsers):
     p.add_argument("--review-dir", metavar="DIR", help="write one circle-review PNG per press")
     p.add_argument("--hidden", type=_hidden, default=None, help="hidden layer widths (default 32,32,32)")
     p.add_argument("--epochs", type=int, default=None)
+    p.add_argument("--features", choices=("difference", "absolute"), default=None,
+                   help="MLP inputs: colour difference to the background (default) or frame and background colours "
+                        "side by side (see docs/normal_reconstruction.md)")
+    p.add_argument("--position-scale", type=float, default=None,
+                   help="factor on the MLP's pixel-position inputs U, V (dimensionless; below 1: smoother in "
+                        "position, better where no press reached)")
     p.add_argument("--holdout-every", type=int, default=None, help="hold out every k-th press (0: none)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1, help="torch threads for training")
@@ -75,7 +81,9 @@ def run(args) -> int:
         print(f"{len(presses)} presses of {presses.hw_px[0]}x{presses.hw_px[1]} px from {presses.source}; "
               f"ball {presses.ball_radius_px:.1f} px")
         overrides = {k: v for k, v in (("hidden_sizes", args.hidden), ("epochs", args.epochs),
-                                       ("holdout_every", args.holdout_every)) if v is not None}
+                                       ("holdout_every", args.holdout_every), ("features", args.features),
+                                       ("position_scale", args.position_scale))
+                     if v is not None}
         config = CalibrationConfig(seed=args.seed, threads=args.threads, use_labels=not args.auto_circles,
                                    **overrides)
         result = calibrate(presses, config, progress=print)
