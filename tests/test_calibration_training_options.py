@@ -114,17 +114,16 @@ def test_absolute_features_are_the_runtime_layout():
         press_grid(img, bg, centre, radius, 20.0, 2, features="ratio")
 
 
-@pytest.mark.filterwarnings("ignore::equitac_sdk.calibration.coverage.CalibrationCoverageWarning")  # 4 presses
-def test_absolute_model_exports_to_the_absolute_runtime_layout(tmp_path):
-    """An absolute-colour calibration exports a graph the runtime feeds with frame and background: ONNX = torch."""
+@pytest.fixture(scope="module")
+def absolute_model(tmp_path_factory):
+    """(CalibrationResult, ONNX path, PressSet) of a tiny absolute-colour calibration on 4 real presses."""
     pytest.importorskip("onnx")
     pytest.importorskip("taxim")
+    import warnings
+
+    from equitac_sdk.calibration.coverage import CalibrationCoverageWarning
     from equitac_sdk.calibration.pipeline import calibrate
     from equitac_sdk.calibration.presses import PressSet, load_datapack, taxim_datapack_path
-    from equitac_sdk.reconstruction.contact import ContactMaskConfig
-    from equitac_sdk.reconstruction.onnx_reconstructor import FEATURES_ABSOLUTE, OnnxNormalReconstructor
-    from equitac_sdk.reconstruction.gradients import gradients_to_normals
-    from equitac_sdk.reconstruction.resolution import normalised_pixel_coordinates, resize_image
 
     ps = load_datapack(taxim_datapack_path("gelsight"))
     idx = [0, 3, 5, 8]
@@ -132,8 +131,20 @@ def test_absolute_model_exports_to_the_absolute_runtime_layout(tmp_path):
                   ps.centres_xy_px[idx], ps.radii_px[idx], ps.source)
     cfg = CalibrationConfig(hidden_sizes=(8,), epochs=2, batch_size=256, scales=(4,), contact_samples_per_press=500,
                             flat_samples_per_press=200, holdout_every=0, features="absolute", position_scale=0.5)
-    result = calibrate(ps, cfg, progress=None)
-    path = result.save_onnx(tmp_path / "abs.onnx")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CalibrationCoverageWarning)  # 4 presses cover little of the gel
+        result = calibrate(ps, cfg, progress=None)
+    return result, result.save_onnx(tmp_path_factory.mktemp("abs") / "abs.onnx"), ps
+
+
+def test_absolute_model_exports_to_the_absolute_runtime_layout(absolute_model):
+    """An absolute-colour calibration exports a graph the runtime feeds with frame and background: ONNX = torch."""
+    from equitac_sdk.reconstruction.contact import ContactMaskConfig
+    from equitac_sdk.reconstruction.gradients import gradients_to_normals
+    from equitac_sdk.reconstruction.onnx_reconstructor import FEATURES_ABSOLUTE, OnnxNormalReconstructor
+    from equitac_sdk.reconstruction.resolution import normalised_pixel_coordinates, resize_image
+
+    result, path, ps = absolute_model
     hw = (120, 160)
     every_pixel = ContactMaskConfig(flatten_outside=False)  # compare the MLP itself, on every pixel
     rec = OnnxNormalReconstructor(path, background=ps.background, output_hw_px=hw, contact_config=every_pixel)
@@ -144,3 +155,14 @@ def test_absolute_model_exports_to_the_absolute_runtime_layout(tmp_path):
     g = predict_gradients(result.model, feats)
     np.testing.assert_allclose(rec.reconstruct(ps.images[1]).normals, gradients_to_normals(g[..., 0], g[..., 1]),
                                atol=1e-4)
+
+
+def test_latency_bench_feeds_an_absolute_model_its_eight_channels(absolute_model, tmp_path):
+    import json
+
+    from equitac_sdk.cli import main
+
+    out = tmp_path / "lat.json"
+    assert main(["bench", "reconstructor-latency", "--model", str(absolute_model[1]), "--repeats", "2",
+                 "--json", str(out)]) == 0
+    assert any(r["mode"] == "graph only, full frame" for r in json.loads(out.read_text())["latency"])

@@ -35,7 +35,7 @@ def run(args) -> int:
     from equitac_sdk.calibration.presses import load_datapack, taxim_datapack_path
     from equitac_sdk.errors import EquitacError
     from equitac_sdk.onnx_model import load_onnx_model
-    from equitac_sdk.reconstruction.onnx_reconstructor import (MODEL_KIND, OnnxNormalReconstructor,
+    from equitac_sdk.reconstruction.onnx_reconstructor import (FEATURE_CHANNELS, MODEL_KIND, OnnxNormalReconstructor,
                                                                default_reconstructor_path)
     from equitac_sdk.reconstruction.resolution import resize_image
 
@@ -56,7 +56,8 @@ def run(args) -> int:
                                                update={"flatten_outside": False}))
             nmap = rec.reconstruct(frame)
             hw = nmap.contact_mask.shape
-            feats = np.random.default_rng(0).uniform(-50, 50, (1, 5) + hw).astype(np.float32)
+            channels = FEATURE_CHANNELS[probe.features]  # 5 (difference) or 8 (absolute colours)
+            feats = np.random.default_rng(0).uniform(-50, 50, (1, channels) + hw).astype(np.float32)
             label = f"{frame_hw[0]}x{frame_hw[1]}" + (f" -> {out_hw[0]}x{out_hw[1]}" if out_hw else "")
             for mode, fn in (("press (mask ROI)", lambda: rec.reconstruct(frame)),
                              ("full-frame graph", lambda: full.reconstruct(frame)),
