@@ -39,8 +39,9 @@ class CalibrationConfig(EquitacConfig):
     position_scale: dimensionless factor on the (U, V) inputs before the first
     layer (folded into it at export); below 1 the MLP leans less on where a
     pixel lies, which matters where the training presses do not reach (gel borders).
-    On the GelSight pack, features="absolute" with position_scale=0.5 gave 4.86 / 5.27
-    deg held-out (seeds 0 / 1) against 5.30 / 5.16 for the defaults; rim_weight=2 and
+    On the GelSight pack, features="absolute" with position_scale=0.5 gave 4.86 / 5.27 /
+    5.12 deg held-out (seeds 0 / 1 / 2) against 5.30 / 5.16 / 5.16 for the defaults
+    (better away from the border, not on the border presses); rim_weight=2 and
     contact_target="centre" gave 5.38 and 5.44 (docs/normal_reconstruction.md).
     """
 
