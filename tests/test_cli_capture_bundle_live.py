@@ -103,6 +103,27 @@ def test_bundle_without_canonical_frames_warns_that_it_has_no_unknown_object_gua
     assert read_manifest(tmp_path / "b")[1].object_signature is None
 
 
+def test_bundle_with_refine_stores_the_canonical_maps_and_loads_a_refining_corrector(tmp_path, capsys):
+    from equitac_sdk.bundle import load_bundle
+    from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
+
+    canon = tmp_path / "canon"
+    canon.mkdir()
+    for name in FRAMES[:2]:
+        shutil.copy(DATA / name, canon / name)
+    args = ["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
+            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(DATA / "background.png"),
+            "--canonical", str(canon), "--out", str(tmp_path / "b"), "--refine"]
+    assert main(args) == 0
+    assert "registration refinement on" in capsys.readouterr().out
+    m = read_manifest(tmp_path / "b")[1]
+    refs = load_references(tmp_path / "b" / m.refinement_file)
+    assert m.refinement is not None and refs.shape[0] == 2 and refs.shape[-1] == 3
+    assert isinstance(load_bundle(tmp_path / "b").estimator, RefinedYawEstimator)
+    assert main(args[:args.index("--canonical")] + ["--out", str(tmp_path / "c"), "--refine"]) == 1
+    assert "expected --canonical DIR too" in capsys.readouterr().err
+
+
 def test_live_with_the_default_bundle_on_a_mini_reports_the_background_mismatch(recordings, tmp_path, capsys):
     _, press = recordings
     rc = main(["live", "--sensor", f"replay:{press}", "--headless", "--out", str(tmp_path / "v.avi"),

@@ -3,6 +3,9 @@
     equitac bundle --reconstructor R.onnx --estimator E.onnx --background frames/background.png \\
         --canonical frames/ --out my_bundle [--name stick] [--sensor-preset gelsight_mini_processed]
 
+--refine (with --canonical) stores the canonical normal maps and turns on the
+registration refinement (estimation.refinement) of every estimate.
+
 --canonical is the folder of canonical frames the estimator was trained on
 (PNG tactile frames, as `equitac capture --frames` writes them): their normal
 maps, turned over a full circle, become the bundle's object signature, and
@@ -36,6 +39,9 @@ def register(subparsers):
                                                          "(gelsight_mini, gelsight_mini_processed, digit)")
     p.add_argument("--signature-threshold", type=float, default=None, help="unknown-object score limit "
                                                                            "(default: the guard's)")
+    p.add_argument("--refine", action="store_true",
+                   help="store the canonical frames' normal maps and turn on the registration refinement of "
+                        "each estimate (estimation.refinement; needs --canonical; off by default)")
     p.set_defaults(func=run)
 
 
@@ -74,7 +80,9 @@ def run(args) -> int:
         rec = OnnxNormalReconstructor(args.reconstructor, background=background, output_hw_px=rec_hw, sensor=sensor)
         estimator = OnnxYawEstimator(args.estimator)
         obj = args.name or str(estimator.metadata.get("training_object", "unnamed"))
-        signature, frames = None, []
+        signature, frames, maps = None, [], []
+        if args.refine and not args.canonical:
+            raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
         if args.canonical:
             frames = canonical_pngs(args.canonical)
             maps = [rec.reconstruct(read_png_rgb(p)) for p in frames]
@@ -96,10 +104,12 @@ def run(args) -> int:
                       "canonical_frames": [p.name for p in frames],
                       "command": "equitac bundle " + " ".join(shlex.quote(a) for a in sys.argv[2:]),
                       "background": Path(args.background).name})
-        folder = write_bundle(args.out, manifest, args.reconstructor, args.estimator, background=background)
+        references = np.stack([m.normals for m in maps]) if args.refine else None
+        folder = write_bundle(args.out, manifest, args.reconstructor, args.estimator, background=background,
+                              refinement_references=references)
         corrector = load_bundle(folder)
         print(f"wrote {folder} ({manifest.name}); loaded back: reconstructor {rec.calibration_id}, "
-              f"estimator {estimator.input_px} px")
+              f"estimator {estimator.input_px} px" + (", registration refinement on" if args.refine else ""))
         if frames:
             from equitac_sdk.chunk import ActionChunk
 
