@@ -17,7 +17,7 @@ Per frame (numpy + OpenCV around one onnxruntime call; no torch):
    (x along +W, y UP, z towards the camera; see reconstruction.gradients).
    Outside the mask the normals are the flat (0, 0, 1) (unless the mask config
    says otherwise), and the graph is per pixel (1x1 convolutions), so it runs
-   on the contact's pixels only, as a (1, C, 1, N) tensor: a typical press
+   on the contact's pixels only, as a (1, C, N, 1) tensor: a typical press
    costs a few percent of a full frame. Graphs of a fixed size run whole.
 
 The background defaults to the calibration background stored in the model and
