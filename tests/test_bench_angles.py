@@ -124,6 +124,22 @@ def test_each_ablation_is_the_model_it_claims(quick):
             assert meta["training_object"] == rec.object
 
 
+def test_the_refined_row_evaluates_full_fasts_model_through_the_refinement(quick):
+    from equitac_sdk.bench.angle_protocol import VariantSpec
+
+    r = quick["report"]
+    plain, refined = r.variants["full_fast"], r.variants["full_fast_refined"]
+    assert refined.training == {} and refined.spec.refine and refined.spec.model_of == "full_fast"
+    assert refined.architecture == plain.architecture and set(refined.objects) == set(plain.objects)
+    # the same model, a different estimate: the refinement moved at least one answer
+    moved = [a != b for o in plain.objects for a, b in zip(plain.objects[o].predicted_alpha_t_deg,
+                                                            refined.objects[o].predicted_alpha_t_deg)]
+    assert any(moved)
+    with pytest.raises(ValidationError, match="model_of needs a learned variant"):
+        VariantSpec(name="x", label="x", kind="baseline", input="reconstructed_normals", baseline="registration",
+                    model_of="full_fast")
+
+
 def test_a_saved_run_is_reprinted_from_its_json(quick, tmp_path):
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
