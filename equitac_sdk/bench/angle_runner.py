@@ -23,7 +23,6 @@ from typing import Any, Callable, cast
 
 import numpy as np
 
-from equitac_sdk.errors import ConfigError
 from equitac_sdk.bench.angle_data import (BACKGROUND_NOTE, ObjectData, load_object_data, make_reconstructor,
                                           make_renderer, reconstruction_quality)
 from equitac_sdk.bench.angle_metrics import error_summary, signed_angle_errors_deg
@@ -33,6 +32,7 @@ from equitac_sdk.bench.angle_schema import (SCHEMA_VERSION, AnglesReport, ErrorS
                                             VariantResult)
 from equitac_sdk.bench.angle_tables import build_table_i, build_table_ii
 from equitac_sdk.bench.report import environment, load_average, time_call
+from equitac_sdk.errors import ConfigError
 from equitac_sdk.progress import progress_bar
 
 
