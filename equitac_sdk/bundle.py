@@ -237,10 +237,10 @@ def load_bundle(path=None, clock=None, **corrector_overrides):
     estimator = OnnxYawEstimator(paths["estimator_file"])
     check_trained_resolution(estimator, manifest, paths["estimator_file"])
     if manifest.refinement is not None and manifest.refinement_file is not None:
-        from equitac_sdk.estimation.refinement import RefinedYawEstimator, RegistrationRefiner, load_references
+        from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
 
-        refiner = RegistrationRefiner(load_references(paths["refinement_file"]), manifest.refinement)
-        estimator = RefinedYawEstimator(estimator, refiner)
+        estimator = RefinedYawEstimator.on_references(estimator, load_references(paths["refinement_file"]),
+                                                      manifest.refinement)
     extra = {} if clock is None else {"clock": clock}
     return TactileCorrector(reconstructor, estimator, config, provenance=manifest, guard=bundle_guard(manifest,
                                                                                                    reconstructor),

@@ -230,8 +230,10 @@ class ActionChunk:
         validated is a rigid transform again (to rounding), so the result is
         not validated a second time: that check was most of the correct stage.
         """
+        poses = se3.turn_about_local_z(self.T_world_tcp, float(yaw_rad))  # a new float64 array: no second copy
+        poses.setflags(write=False)
         turned = object.__new__(ActionChunk)
-        object.__setattr__(turned, "T_world_tcp", _readonly(se3.turn_about_local_z(self.T_world_tcp, float(yaw_rad))))
+        object.__setattr__(turned, "T_world_tcp", poses)
         object.__setattr__(turned, "gripper", self.gripper)  # read-only, shared
         return turned
 

@@ -117,9 +117,9 @@ def reuse_model(spec: VariantSpec, data: ObjectData, models_dir: Path):
 
 def refined(estimator, spec: VariantSpec, data: ObjectData):
     """estimator followed by the registration refinement against the training object's canonical maps."""
-    from equitac_sdk.estimation.refinement import RefinedYawEstimator, RefinementConfig, RegistrationRefiner
+    from equitac_sdk.estimation.refinement import RefinedYawEstimator
 
-    return RefinedYawEstimator(estimator, RegistrationRefiner(data.training_fields(spec.input), RefinementConfig()))
+    return RefinedYawEstimator.on_references(estimator, data.training_fields(spec.input))
 
 
 def make_baseline(spec: VariantSpec, data: ObjectData):

@@ -82,11 +82,11 @@ def _with_refinement(estimator, data, repeats: int = 100):
     import cv2
     import numpy as np
 
-    from equitac_sdk.estimation.refinement import RefinedYawEstimator, RefinementConfig, RegistrationRefiner
+    from equitac_sdk.estimation.refinement import RefinedYawEstimator
 
     cv2.setNumThreads(1)
     refs = np.stack([nm.normals for nm in data.canonical_reconstructed])
-    refined = RefinedYawEstimator(estimator, RegistrationRefiner(refs, RefinementConfig()))
+    refined = RefinedYawEstimator.on_references(estimator, refs)
     maps = data.test_reconstructed
     t_est, t_ref = [], []
     for i in range(repeats + 3):

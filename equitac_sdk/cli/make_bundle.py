@@ -110,9 +110,9 @@ def run(args) -> int:
               f"median {np.median(err):.2f}, p95 {np.percentile(err, 95):.2f}, max {err.max():.2f}")
         refined_eval: dict[str, float] = {}
         if args.refine:  # the same frames through the refinement the bundle will run
-            from equitac_sdk.estimation.refinement import RefinedYawEstimator, RegistrationRefiner, RefinementConfig
+            from equitac_sdk.estimation.refinement import RefinedYawEstimator
 
-            refined = RefinedYawEstimator(estimator, RegistrationRefiner(fields, RefinementConfig()))
+            refined = RefinedYawEstimator.on_references(estimator, fields)
             err_r = angle_errors_deg(np.array([refined.estimate(m).alpha_t_rad for m in test_maps]), test.yaws_rad)
             print(f"[make-bundle] with the refinement: mean {err_r.mean():.2f} deg, median {np.median(err_r):.2f}, "
                   f"p95 {np.percentile(err_r, 95):.2f}, max {err_r.max():.2f}")

@@ -231,6 +231,12 @@ class RefinedYawEstimator:
         self.estimator = estimator
         self.refiner = refiner
 
+    @classmethod
+    def on_references(cls, estimator, references: np.ndarray,
+                      config: RefinementConfig | None = None) -> "RefinedYawEstimator":
+        """estimator refined against (n, H, W, 3) canonical normal maps (config: RefinementConfig())."""
+        return cls(estimator, RegistrationRefiner(references, config))
+
     def __getattr__(self, name):  # metadata, input_px, ... of the wrapped estimator
         return getattr(self.estimator, name)
 

@@ -19,22 +19,22 @@ MIN_DISTANCE_RGB_LEVELS = 6.0   # below this the frame matches the background as
 SWAP_RATIO = 0.5                # swapped must be at least this much closer to call it BGR
 
 
-def colour_order_distances(frame_hwc: np.ndarray, background_chw: np.ndarray,
+def colour_order_distances(frame_hwc: np.ndarray, background_hwc: np.ndarray,
                            stride: int = SAMPLE_STRIDE_PX) -> tuple[float, float]:
     """(mean |frame - bg|, mean |frame with R, B swapped - bg|) in uint8 levels on a strided grid.
 
-    frame_hwc: (H, W, 3) uint8; background_chw: (3, H, W) float32 at the same size.
+    frame_hwc: (H, W, 3) uint8; background_hwc: (H, W, 3) float32 at the same size.
     """
     f = frame_hwc[::stride, ::stride].astype(np.float32)
-    b = np.moveaxis(background_chw[:, ::stride, ::stride], 0, -1)
+    b = background_hwc[::stride, ::stride]
     as_is = float(np.mean(np.abs(f - b)))
     swapped = float(np.mean(np.abs(f[..., ::-1] - b)))
     return as_is, swapped
 
 
-def check_colour_order(frame_hwc: np.ndarray, background_chw: np.ndarray) -> None:
+def check_colour_order(frame_hwc: np.ndarray, background_hwc: np.ndarray) -> None:
     """Raise ColourOrderError when the frame looks like BGR against an RGB background."""
-    as_is, swapped = colour_order_distances(frame_hwc, background_chw)
+    as_is, swapped = colour_order_distances(frame_hwc, background_hwc)
     if as_is > MIN_DISTANCE_RGB_LEVELS and swapped < SWAP_RATIO * as_is:
         raise ColourOrderError(
             f"the tactile frame looks like BGR: it differs from the background by {as_is:.1f} levels as given and "

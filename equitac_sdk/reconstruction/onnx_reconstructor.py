@@ -89,12 +89,11 @@ def _validate_metadata(meta: dict, path: str) -> None:
 
 
 class _SizeConstants(NamedTuple):
-    """What every frame of one output size shares: (U, V) (2, h, w), the background as
-    (3, h, w) and (h, w, 3) float32 uint8 levels, and the flat normal map (h, w, 3).
+    """What every frame of one output size shares: (U, V) (2, h, w), the background
+    (h, w, 3) float32 uint8 levels, and the flat normal map (h, w, 3).
     A tuple, so the size-bounded cache counts its arrays."""
 
     uv: np.ndarray
-    bg: np.ndarray
     bg_hwc: np.ndarray
     flat: np.ndarray
 
@@ -274,12 +273,11 @@ class OnnxNormalReconstructor:
         def build():
             uv = np.stack(normalised_pixel_coordinates(hw))
             bg_hwc = np.ascontiguousarray(resize_image(background, hw), dtype=np.float32)
-            bg = bg_hwc.transpose(2, 0, 1).copy()
             flat = np.empty((hw[0], hw[1], 3), dtype=np.float32)
             flat[:] = FLAT_NORMAL
-            for a in (uv, bg, bg_hwc, flat):
+            for a in (uv, bg_hwc, flat):
                 a.setflags(write=False)
-            return _SizeConstants(uv, bg, bg_hwc, flat)
+            return _SizeConstants(uv, bg_hwc, flat)
 
         return self._cache.get_or_create((hw, id(background)), build)
 
@@ -291,7 +289,7 @@ class OnnxNormalReconstructor:
             feats = np.empty((1, FEATURE_CHANNELS[self._features], *consts.uv.shape[1:]), dtype=np.float32)
             feats[0, 3:5] = consts.uv
             if self._features == FEATURES_ABSOLUTE:
-                feats[0, 5:8] = consts.bg
+                feats[0, 5:8] = consts.bg_hwc.transpose(2, 0, 1)
             self._scratch.feats = scratch = (consts.uv, feats)
         feats = scratch[1]
         feats[0, :3] = (small if self._features == FEATURES_ABSOLUTE else diff_hwc).transpose(2, 0, 1)
@@ -308,7 +306,7 @@ class OnnxNormalReconstructor:
         feats[:3] = np.take(colour.reshape(-1, 3), pixels, axis=0).T
         feats[3:5] = np.take(consts.uv.reshape(2, -1), pixels, axis=1)
         if self._features == FEATURES_ABSOLUTE:
-            feats[5:8] = np.take(consts.bg.reshape(3, -1), pixels, axis=1)
+            feats[5:8] = np.take(consts.bg_hwc.reshape(-1, 3), pixels, axis=0).T
         return feats.reshape(1, n, pixels.size, 1)
 
     # -- inference --------------------------------------------------------------------------
@@ -326,7 +324,7 @@ class OnnxNormalReconstructor:
         consts = self._constants(hw)
         small = resize_image(img, hw)
         if self._check_colour:
-            check_colour_order(small, consts.bg)
+            check_colour_order(small, consts.bg_hwc)
         diff = np.subtract(small, consts.bg_hwc, dtype=np.float32)  # (h, w, 3), uint8 levels
         mm = mm_per_px_at(hw, self._input_hw, self._mm_per_px)
         mask = contact_mask(difference_magnitude(diff), self._contact, mm)
