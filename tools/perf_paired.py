@@ -40,9 +40,11 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("before_tree")
     ap.add_argument("--repeats", type=int, default=300)
+    ap.add_argument("--busy-cores", type=int, default=0, help="other processes spinning meanwhile (bench.busy_cores)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     cv2.setNumThreads(1)
+    from equitac_sdk.bench.busy_cores import busy_cores
     from equitac_sdk.bench.end_to_end_latency import _chunk
     from equitac_sdk.bench.report import cpu_model, load_average
     from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
@@ -60,35 +62,42 @@ def main() -> int:
         chunk = _chunk(16)
         old_chunk = OldChunk(np.array(chunk.T_world_tcp), np.array(chunk.gripper))
         print(f"[paired] before {args.before_tree} ({old.__file__}), after this tree; {cpu_model()}, "
-              f"load average {load_average()}; {args.repeats} alternated calls per frame size")
-        out = {}
-        for label, fr in (("240x320", frames), ("480x640", big)):
-            t = {"before": {k: [] for k in STAGES}, "after": {k: [] for k in STAGES}}
-            for i in range(args.repeats + 5):
-                for who, c, mk, ch in (("before", old_c, OldFrame, old_chunk), ("after", new_c, TactileFrame, chunk)):
-                    t0 = time.perf_counter()
-                    r = c.correct(ch, mk(fr[i % len(fr)], time.monotonic()))
-                    dt = (time.perf_counter() - t0) * 1e3
-                    if i < 5:
-                        continue
-                    for k in STAGES[:-1]:
-                        if k in r.timings_ms:
-                            t[who][k].append(r.timings_ms[k])
-                    t[who]["total"].append(dt)
-            ratio = np.array(t["after"]["total"]) / np.array(t["before"]["total"])
-            res = {who: {k: {"p50_ms": float(np.median(v)), "p99_ms": float(np.percentile(v, 99))}
-                         for k, v in d.items() if v} for who, d in t.items()}
-            res["after_over_before_median"] = float(np.median(ratio))
-            out[label] = res
-            for who in ("before", "after"):
-                cells = "  ".join(f"{k} {res[who][k]['p50_ms']:6.2f}" if k in res[who] else f"{k}    -  "
-                                  for k in STAGES)
-                print(f"{label} {who:6s}: {cells}  (total p99 {res[who]['total']['p99_ms']:.2f})")
-            print(f"{label} after / before, median of {len(ratio)} pairs: {res['after_over_before_median']:.3f}")
+              f"load average {load_average()}; {args.repeats} alternated calls per frame size, "
+              f"{args.busy_cores} busy cores beside it")
+        out = {"busy_cores": args.busy_cores}
+        with busy_cores(args.busy_cores):
+            _pairs(args, frames, big, old_c, OldFrame, old_chunk, new_c, TactileFrame, chunk, out)
         out["load_average_end"] = load_average()
         if args.json:
             Path(args.json).write_text(json.dumps(out, indent=2))
     return 0
+
+
+def _pairs(args, frames, big, old_c, OldFrame, old_chunk, new_c, TactileFrame, chunk, out) -> None:
+    """Alternate before / after calls on both frame sizes; fills out[size] and prints the rows."""
+    for label, fr in (("240x320", frames), ("480x640", big)):
+        t = {"before": {k: [] for k in STAGES}, "after": {k: [] for k in STAGES}}
+        for i in range(args.repeats + 5):
+            for who, c, mk, ch in (("before", old_c, OldFrame, old_chunk), ("after", new_c, TactileFrame, chunk)):
+                t0 = time.perf_counter()
+                r = c.correct(ch, mk(fr[i % len(fr)], time.monotonic()))
+                dt = (time.perf_counter() - t0) * 1e3
+                if i < 5:
+                    continue
+                for k in STAGES[:-1]:
+                    if k in r.timings_ms:
+                        t[who][k].append(r.timings_ms[k])
+                t[who]["total"].append(dt)
+        ratio = np.array(t["after"]["total"]) / np.array(t["before"]["total"])
+        res = {who: {k: {"p50_ms": float(np.median(v)), "p99_ms": float(np.percentile(v, 99))}
+                     for k, v in d.items() if v} for who, d in t.items()}
+        res["after_over_before_median"] = float(np.median(ratio))
+        out[label] = res
+        for who in ("before", "after"):
+            cells = "  ".join(f"{k} {res[who][k]['p50_ms']:6.2f}" if k in res[who] else f"{k}    -  "
+                              for k in STAGES)
+            print(f"{label} {who:6s}: {cells}  (total p99 {res[who]['total']['p99_ms']:.2f})")
+        print(f"{label} after / before, median of {len(ratio)} pairs: {res['after_over_before_median']:.3f}")
 
 
 if __name__ == "__main__":

@@ -36,6 +36,9 @@ def register(subparsers):
     p.add_argument("--with-reference", action="store_true",
                    help="also time a reference-preset estimator in the same pipeline (needs torch + escnn)")
     p.add_argument("--reference-repeats", type=int, default=10)
+    p.add_argument("--busy-cores", type=int, default=0, metavar="N",
+                   help="keep N other processes spinning while timing (a robot computer that also runs the "
+                        "policy); 0: an idle machine")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
@@ -80,6 +83,7 @@ def time_corrector(corrector, frames, chunk, repeats) -> dict:
 def run(args) -> int:
     import cv2
 
+    from equitac_sdk.bench.busy_cores import busy_cores
     from equitac_sdk.bench.report import cpu_model, load_average
     from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
     from equitac_sdk.correction.corrector import TactileCorrector
@@ -94,15 +98,10 @@ def run(args) -> int:
     rec_hw = tuple(corrector.provenance.runtime_reconstruct_hw_px)
     print(f"[latency] bundle {folder.name}: {len(frames)} frames {hw[0]}x{hw[1]} px, reconstructed at "
           f"{rec_hw[0]}x{rec_hw[1]} px, {args.steps}-step chunk, onnxruntime 1 thread, {args.repeats} calls; "
-          f"{cpu_model()}, load average {load_average()}")
-    results = {f"{preset} {hw[0]}x{hw[1]}": time_corrector(corrector, frames, chunk, args.repeats)}
+          f"{cpu_model()}, load average {load_average()}, {args.busy_cores} busy cores beside it")
+    with busy_cores(args.busy_cores):
+        results = _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector)
     large = tuple(args.large_hw)
-    if min(large) > 0 and large != hw:
-        big = np.stack([cv2.resize(f, (large[1], large[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
-        results[f"{preset} {large[0]}x{large[1]}"] = time_corrector(corrector, big, chunk, args.repeats)
-    if args.with_reference:
-        results[f"reference {hw[0]}x{hw[1]}"] = _reference(corrector, frames, chunk, args.reference_repeats,
-                                                           TactileCorrector)
     main_p50 = results[f"{preset} {hw[0]}x{hw[1]}"]["p50_ms"]
     rows = []
     for name, r in results.items():
@@ -117,8 +116,23 @@ def run(args) -> int:
                            "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
                                        "large_p50_ms": TARGET_LARGE_P50_MS,
                                        "reference_ratio": TARGET_REFERENCE_RATIO},
-                           "load_average_end": load_average(), "results": results})
+                           "busy_cores": args.busy_cores, "load_average_end": load_average(), "results": results})
     return 0
+
+
+def _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector) -> dict:
+    """Every pipeline the command times: the bundle's frames, the large frames, the reference preset."""
+    import cv2
+
+    results = {f"{preset} {hw[0]}x{hw[1]}": time_corrector(corrector, frames, chunk, args.repeats)}
+    large = tuple(args.large_hw)
+    if min(large) > 0 and large != hw:
+        big = np.stack([cv2.resize(f, (large[1], large[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
+        results[f"{preset} {large[0]}x{large[1]}"] = time_corrector(corrector, big, chunk, args.repeats)
+    if args.with_reference:
+        results[f"reference {hw[0]}x{hw[1]}"] = _reference(corrector, frames, chunk, args.reference_repeats,
+                                                           TactileCorrector)
+    return results
 
 
 def _reference(corrector, frames, chunk, repeats, TactileCorrector):

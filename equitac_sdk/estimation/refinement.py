@@ -204,8 +204,10 @@ class RegistrationRefiner:
         flipped = -turned[::-1, ::-1]  # R(pi) . turned, exactly: grid half turn, vectors negated
         # <ref_d, frame> - |ref_d|^2 / 2 = (|frame|^2 - |ref_d - frame|^2) / 2: a least-squares match. The plain
         # correlation would favour the offsets whose resampled reference happens to be a little stronger.
-        return np.stack([self._flat @ turned.reshape(-1), self._flat @ np.ascontiguousarray(flipped).reshape(-1)]) \
-            - self._half_norm2
+        # einsum, not @: a BLAS GEMV of this size runs on every core with spinning threads (16 ms instead
+        # of 1 when the other core is busy); einsum's own loop stays on the caller's core.
+        both = np.stack([turned.reshape(-1), np.ascontiguousarray(flipped).reshape(-1)])
+        return np.einsum("ij,kj->ki", self._flat, both) - self._half_norm2
 
     def refine(self, normal_map: NormalMap, estimate: YawEstimate) -> YawEstimate:
         """The estimate with alpha_t moved to the registration optimum in the window (confidence kept).

@@ -32,16 +32,19 @@ def normal_axis(normals, mask) -> tuple[float, float]:
 def in_plane_axis(nx: np.ndarray, ny: np.ndarray) -> tuple[float, float]:
     """(axis rad, coherence) of in-plane normal components (N,) float64 (see normal_axis).
 
-    w e^{2i phi} = (nx + i ny)^2 / w: the sums are dot products with 1 / w
-    (BLAS), the per-pixel guard's hottest line on a press of ~15,000 pixels.
+    w e^{2i phi} = (nx + i ny)^2 / w: the sums are dot products with 1 / w,
+    the per-pixel guard's hottest line on a press of ~15,000 pixels. einsum,
+    not np.dot: OpenBLAS runs a dot of that length on every core and its
+    threads spin, which doubles the whole correct() when the other core is
+    busy (the robot's policy; `equitac bench latency --busy-cores 2`).
     """
     w = np.sqrt(nx * nx + ny * ny)
     total = float(w.sum())
     if total <= 1e-12:
         return float("nan"), 0.0
     inv = 1.0 / np.maximum(w, 1e-12)
-    c = float(np.dot(nx * nx - ny * ny, inv))
-    s = float(np.dot(2.0 * nx * ny, inv))
+    c = float(np.einsum("i,i->", nx * nx - ny * ny, inv))
+    s = float(np.einsum("i,i->", 2.0 * nx * ny, inv))
     return float(wrap_to_half_pi(0.5 * np.arctan2(s, c))), float(np.hypot(c, s) / total)
 
 
