@@ -21,10 +21,10 @@ def _cpu_seconds(pid: int) -> float:
 def test_busy_cores_spin_and_stop():
     with busy_cores(2) as procs:
         time.sleep(1.0)
-        assert all(p.is_alive() for p in procs)
+        assert all(p.poll() is None for p in procs)
         used = [_cpu_seconds(p.pid) for p in procs]
     assert all(u > 0.2 for u in used), f"children used {used} s of CPU in 1 s; expected them to spin"
-    assert not any(p.is_alive() for p in procs)
+    assert all(p.poll() is not None for p in procs)
 
 
 def test_busy_cores_rejects_negative():

@@ -8,33 +8,33 @@ other core is busy. `equitac bench latency --busy-cores N` measures that case.
 from __future__ import annotations
 
 import contextlib
-import multiprocessing as mp
-import time
+import subprocess
+import sys
 
-
-def _spin(stop_at_s: float) -> None:  # pragma: no cover - runs in a child process
-    x = 0
-    while time.monotonic() < stop_at_s:
-        x += 1
+# A bare interpreter that counts until its deadline: no imports, no memory, no re-import of the
+# caller's __main__ (multiprocessing's spawn would run an unguarded script again in every child).
+_SPIN = "import time\nend = time.monotonic() + {max_s}\nx = 0\nwhile time.monotonic() < end:\n    x += 1\n"
 
 
 @contextlib.contextmanager
 def busy_cores(n: int, max_s: float = 3600.0):
-    """Keep n other processes spinning (pure Python, no memory) for the duration of the block.
+    """Keep n other processes spinning for the duration of the block; yields their Popen objects.
 
     Each child also stops by itself after max_s, so an interrupted benchmark leaves nothing behind.
     n = 0 is a no-op.
     """
     if n < 0:
         raise ValueError(f"busy cores n is {n}; expected 0 or more")
-    ctx = mp.get_context("spawn")  # no fork of a process that holds onnxruntime sessions
-    procs = [ctx.Process(target=_spin, args=(time.monotonic() + max_s,), daemon=True) for _ in range(n)]
-    for p in procs:
-        p.start()
+    procs = [subprocess.Popen([sys.executable, "-c", _SPIN.format(max_s=float(max_s))],
+                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL) for _ in range(n)]
     try:
         yield procs
     finally:
         for p in procs:
             p.terminate()
         for p in procs:
-            p.join(timeout=5)
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
