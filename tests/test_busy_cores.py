@@ -51,3 +51,59 @@ def test_in_plane_axis_matches_float64_dot_products():
     axis, coherence = in_plane_axis(nx, ny)
     assert axis == pytest.approx(0.5 * np.arctan2(s, c), abs=1e-12)
     assert coherence == pytest.approx(np.hypot(c, s) / w.sum(), rel=1e-12)
+
+
+def _thread_cpu_seconds() -> dict[int, float]:
+    tck = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except FileNotFoundError:  # a thread that ended meanwhile
+            continue
+        out[int(tid)] = (int(fields[11]) + int(fields[12])) / tck
+    return out
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs /proc to read per-thread CPU time")
+def test_correct_and_refinement_keep_to_the_calling_thread():
+    """No stage hands work to library worker threads (OpenBLAS spun one as long as the caller ran).
+
+    Timing-free: the CPU seconds the process's other threads use while the caller runs the hot path.
+    OpenCV is set to one thread here (its pool measured harmless, docs/performance.md); what is left
+    to use other threads is BLAS or onnxruntime.
+    """
+    import threading
+
+    import cv2
+
+    from equitac_sdk.bench.end_to_end_latency import _chunk
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
+    from equitac_sdk.estimation.refinement import RefinedYawEstimator
+    from equitac_sdk.tactile import TactileFrame
+
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        frames = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"]
+        corrector, chunk = load_bundle(DEFAULT_BUNDLE), _chunk(16)
+        maps = [corrector.reconstructor.reconstruct(f) for f in frames]
+        refined = RefinedYawEstimator.on_references(corrector.estimator, np.stack([m.normals for m in maps[:3]]))
+        for i in range(3):
+            corrector.correct(chunk, TactileFrame(frames[i], time.monotonic()))
+            refined.estimate(maps[i])
+        me = threading.get_native_id()
+        before = _thread_cpu_seconds()
+        t0 = time.process_time()
+        while time.process_time() - t0 < 1.0:
+            for i in range(len(frames)):
+                corrector.correct(chunk, TactileFrame(frames[i], time.monotonic()))
+                refined.estimate(maps[i])
+        after = _thread_cpu_seconds()
+    finally:
+        cv2.setNumThreads(threads)
+    mine = after[me] - before[me]
+    others = sum(v - before.get(t, 0.0) for t, v in after.items() if t != me)
+    assert mine > 0.5
+    assert others < 0.05 * mine, f"other threads used {others:.2f} s of CPU while the caller used {mine:.2f} s"
