@@ -86,7 +86,9 @@ class NormalMap:
     flat_outside_contact: True promises that every normal outside contact_mask
     is exactly (0, 0, 1) (what the ONNX reconstructor returns with the contact
     config's flatten_outside), so consumers may work on the contact's bounding
-    box only; False (the default) promises nothing.
+    box only; False (the default) promises nothing. A map built with True is
+    checked here (InputError if the promise does not hold); the reconstructor,
+    which keeps it by construction, uses `flat_outside` and skips the check.
     """
 
     normals: np.ndarray
@@ -103,6 +105,24 @@ class NormalMap:
         if not isinstance(self.flat_outside_contact, bool):
             raise InputError(f"flat_outside_contact is a {type(self.flat_outside_contact).__name__}; expected "
                              "True or False")
+        if self.flat_outside_contact:
+            not_flat = (n[..., 0] != 0) | (n[..., 1] != 0) | (n[..., 2] != 1)
+            count = int(np.count_nonzero(not_flat & ~m))
+            if count:
+                raise InputError(f"flat_outside_contact=True, but {count} normals outside contact_mask are not "
+                                 "exactly (0, 0, 1); expected a flat gel outside the contact, or "
+                                 "flat_outside_contact=False")
+
+    @classmethod
+    def flat_outside(cls, normals: np.ndarray, contact_mask: np.ndarray, mm_per_px: float) -> "NormalMap":
+        """A map whose producer guarantees (0, 0, 1) outside contact_mask by construction: not re-checked.
+
+        For reconstructors that write the flat normal outside the mask themselves (the check would cost
+        a pass over the whole map on every frame).
+        """
+        nm = cls(normals, contact_mask, mm_per_px)
+        object.__setattr__(nm, "flat_outside_contact", True)
+        return nm
 
     @property
     def contact_fraction(self) -> float:

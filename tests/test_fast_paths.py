@@ -143,3 +143,27 @@ def test_demo_frames_estimate_the_same_through_either_preprocessing():
             int((~nm.contact_mask).sum()), 0))
         plain = NormalMap(nm.normals, nm.contact_mask, nm.mm_per_px)
         assert corrector.estimator.estimate(nm).alpha_t_rad == corrector.estimator.estimate(plain).alpha_t_rad
+
+
+def test_a_broken_flatness_promise_is_refused_not_read_as_flat():
+    """flat_outside_contact=True lets the estimator read the contact's box only, so a map that
+    claims it while holding a tilted or NaN normal outside the mask must not get through."""
+    n, mask = flat_outside_box((240, 320), (100, 80, 30, 20), 2)
+    NormalMap(n, mask, 0.06, flat_outside_contact=True)  # the promise holds
+    for bad in ((0.6, 0.0, 0.8), (np.nan, 0.0, 1.0)):
+        broken = n.copy()
+        broken[5, 7] = bad  # far outside the box
+        with pytest.raises(InputError, match="not exactly"):
+            NormalMap(broken, mask, 0.06, flat_outside_contact=True)
+        assert not NormalMap(broken, mask, 0.06).flat_outside_contact  # the default promises nothing
+
+
+def test_the_reconstructor_keeps_its_promise_without_the_check():
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
+
+    corrector = load_bundle(DEFAULT_BUNDLE)
+    frame = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][0]
+    nm = corrector.reconstructor.reconstruct(frame)
+    assert nm.flat_outside_contact
+    outside = nm.normals[~nm.contact_mask]
+    np.testing.assert_array_equal(outside, np.broadcast_to(np.float32([0, 0, 1]), outside.shape))

@@ -343,4 +343,4 @@ class OnnxNormalReconstructor:
             # rows as 12-byte records: one scatter of N records instead of N x 3 floats
             normals.reshape(-1, 3).view(_NORMAL_RECORD).ravel()[pixels] = \
                 np.ascontiguousarray(inside).view(_NORMAL_RECORD).ravel()
-        return NormalMap(normals, mask, mm, flat_outside_contact=True)
+        return NormalMap.flat_outside(normals, mask, mm)  # flat outside by construction (above)
