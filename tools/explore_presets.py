@@ -40,8 +40,14 @@ def main() -> int:
     ap.add_argument("--object", default="key")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--candidate", action="append", required=True)
+    ap.add_argument("--epochs", type=int, default=None, help="training schedule (default: the config's 20 x 20 x 16)")
+    ap.add_argument("--steps-per-epoch", type=int, default=None)
+    ap.add_argument("--batch-size", type=int, default=None)
+    ap.add_argument("--lr", type=float, default=None)
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
+    schedule = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch,
+                                  "batch_size": args.batch_size, "lr": args.lr}.items() if v is not None}
     cv2.setNumThreads(1)
     from equitac_sdk.cli.make_bundle import angle_errors_deg
     from equitac_sdk.estimation import OnnxYawEstimator
@@ -66,7 +72,8 @@ def main() -> int:
                                       output_hw_px=None if hw == frame_hw else hw)
         fields = np.stack([rec.reconstruct(f).normals for f in train.frames])
         maps = [rec.reconstruct(f) for f in test.frames]
-        cfg = EstimatorTrainConfig(architecture=arch, seed=args.seed, threads=1, training_object=args.object)
+        cfg = EstimatorTrainConfig(architecture=arch, seed=args.seed, threads=1, training_object=args.object,
+                                   **schedule)
         model, log = train_estimator(fields, np.zeros(len(fields)), cfg, progress=lambda *_: None)
         with tempfile.TemporaryDirectory() as tmp:
             est = OnnxYawEstimator(export_estimator_onnx(model, f"{tmp}/e.onnx", cfg, training_object=args.object,
@@ -85,12 +92,14 @@ def main() -> int:
         row = {"object": args.object, "seed": args.seed, "reconstruct_hw_px": list(hw), **arch.model_dump(),
                "mean_deg": float(err.mean()), "p95_deg": float(np.percentile(err, 95)),
                "bias_deg": float(signed.mean()), "train_s": log.train_seconds,
+               "schedule": {"epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch,
+                            "batch_size": cfg.batch_size, "lr": cfg.lr},
                "network_p50_ms": 1e3 * float(np.median(t))}
         rows.append(row)
         print(f"[{args.object} seed {args.seed}] reconstruct {hw[0]}x{hw[1]}, {arch.input_px} px "
               f"{list(arch.widths)} {list(arch.kernel_px)}: mean {row['mean_deg']:.2f} p95 {row['p95_deg']:.2f} "
-              f"bias {row['bias_deg']:+.2f} deg; network p50 {row['network_p50_ms']:.2f} ms; "
-              f"trained in {log.train_seconds:.0f} s", flush=True)
+              f"bias {row['bias_deg']:+.2f} deg; network p50 {row['network_p50_ms']:.2f} ms; trained "
+              f"{cfg.epochs}x{cfg.steps_per_epoch}x{cfg.batch_size} lr {cfg.lr:g} in {log.train_seconds:.1f} s", flush=True)
         if args.json:
             with open(args.json, "w") as f:
                 json.dump(rows, f, indent=1)

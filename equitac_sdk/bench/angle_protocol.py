@@ -91,13 +91,18 @@ VARIANTS: dict[str, VariantSpec] = {v.name: v for v in (
 
 
 class TrainSchedule(BaseModel):
-    """Training length of one preset: epochs x steps_per_epoch batches of batch_size samples."""
+    """Training length of one preset: epochs x steps_per_epoch batches of batch_size samples, Adam at lr.
+
+    lr is pinned here (3e-3, the rate every documented run used) so that a change of
+    EstimatorTrainConfig's default does not silently change the benchmark.
+    """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     epochs: int = Field(gt=0)
     steps_per_epoch: int = Field(gt=0)
     batch_size: int = Field(gt=0)
+    lr: float = Field(default=3e-3, gt=0)
 
     @property
     def samples(self) -> int:

@@ -76,7 +76,7 @@ def _train_config(spec: VariantSpec, protocol: AngleProtocol, training_object: s
     return EstimatorTrainConfig(preset=cast(str, spec.preset), architecture=protocol.architecture_for(spec.name),
                                 variant=cast(Any, spec.network), input_kind="rgb" if spec.input == "rgb" else "normals",
                                 augment=cast(bool, spec.augment), epochs=s.epochs, steps_per_epoch=s.steps_per_epoch,
-                                batch_size=s.batch_size, seed=protocol.training_seed, threads=protocol.train_threads,
+                                batch_size=s.batch_size, lr=s.lr, seed=protocol.training_seed, threads=protocol.train_threads,
                                 training_object=training_object)
 
 

@@ -102,7 +102,8 @@ def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed:
     est_path = out / f"estimator_{input_kind}.onnx"
     argv = ["train-estimator", "--frames", str(frames_dir), "--out", str(est_path), "--object", object_name,
             "--preset", cfg.preset, "--seed", str(seed), "--epochs", str(cfg.epochs),
-            "--steps-per-epoch", str(cfg.steps_per_epoch), "--threads", "1"]
+            "--steps-per-epoch", str(cfg.steps_per_epoch), "--batch-size", str(cfg.batch_size),
+            "--lr", repr(cfg.lr), "--threads", "1"]
     if input_kind == "rgb":
         argv += ["--input", "rgb"]
     command = "equitac " + " ".join(shlex.quote(a) for a in argv)

@@ -86,6 +86,8 @@ class EstimatorTraining(BaseModel):
     preset: Literal["fast", "reference"] = Field(default="fast", description="architecture preset")
     epochs: int = Field(default=8, ge=1, description="training epochs")
     steps_per_epoch: int = Field(default=15, ge=1, description="batches per epoch")
+    batch_size: int = Field(default=16, ge=1, description="samples per batch (the documented runs' 16)")
+    lr: float = Field(default=3e-3, gt=0, description="Adam learning rate (the documented runs' 3e-3)")
     reconstruct_hw_px: tuple[int, int] = Field(default=(240, 320), description="normal reconstruction size (H, W) px")
 
 

@@ -98,6 +98,10 @@ class EstimatorTrainConfig(EquitacConfig):
     max_shift_px: uniform integer translation jitter in [-max_shift_px, max_shift_px] (input px),
         applied in both cases; the canonical frames are few, small shifts stand in for placement noise.
     epochs x steps_per_epoch batches of batch_size samples drawn (with replacement) from the frames.
+        The default, 8 x 15 batches of 8 at lr 1e-2 (~20 s on one core), is as accurate as the
+        earlier 20 x 20 x 16 at 3e-3 (~90-170 s) on the four Table I objects over two seeds, with
+        p95s as low or lower (docs/performance.md, "A new object: training time"): more, smaller
+        steps at a higher rate, not more samples.
     lr: Adam learning rate, cosine-decayed to lr * final_lr_fraction.
     threads: torch intra-op threads during training.
     """
@@ -110,10 +114,10 @@ class EstimatorTrainConfig(EquitacConfig):
     input_kind: InputKind = "normals"
     augment: bool = True
     max_shift_px: int = Field(default=3, ge=0)
-    epochs: int = Field(default=20, gt=0)
-    steps_per_epoch: int = Field(default=20, gt=0)
-    batch_size: int = Field(default=16, gt=0)
-    lr: float = Field(default=3e-3, gt=0)
+    epochs: int = Field(default=8, gt=0)
+    steps_per_epoch: int = Field(default=15, gt=0)
+    batch_size: int = Field(default=8, gt=0)
+    lr: float = Field(default=1e-2, gt=0)
     final_lr_fraction: float = Field(default=0.05, gt=0, le=1)
     weight_decay: float = Field(default=0.0, ge=0)
     seed: int = 0
