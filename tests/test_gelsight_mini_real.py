@@ -32,7 +32,7 @@ from equitac_sdk.tactile import NormalMap, TactileFrame  # noqa: E402
 DATA = Path(__file__).resolve().parent / "data" / "gelsight_mini"
 RECONSTRUCTOR = DATA / "reconstructor_gelsight_mini.onnx"
 TRAIN, HELD_OUT = ("000000.png", "000003.png"), "000005.png"
-# a short real training run (the CLI default is 20 x 20 x 16); enough for two frames of one object
+# a short real training run (the CLI default is 8 x 15 x 8); enough for two frames of one object
 SCHEDULE = ["--epochs", "12", "--steps-per-epoch", "10", "--batch-size", "8"]
 
 pytestmark = pytest.mark.slow

@@ -40,7 +40,7 @@ def main() -> int:
     ap.add_argument("--object", default="key")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--candidate", action="append", required=True)
-    ap.add_argument("--epochs", type=int, default=None, help="training schedule (default: the config's 20 x 20 x 16)")
+    ap.add_argument("--epochs", type=int, default=None, help="training schedule (default: the config's)")
     ap.add_argument("--steps-per-epoch", type=int, default=None)
     ap.add_argument("--batch-size", type=int, default=None)
     ap.add_argument("--lr", type=float, default=None)

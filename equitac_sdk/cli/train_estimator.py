@@ -15,11 +15,14 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from equitac_sdk.errors import ConfigError, EquitacError
+
+T_START = time.perf_counter()  # the CLI imports this module when it starts: the command's own clock
 
 
 # Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
@@ -108,11 +111,16 @@ def run(args) -> int:
               f"augment {cfg.augment}, {cfg.epochs} epochs x {cfg.steps_per_epoch} steps x {cfg.batch_size}")
         model, log = train_estimator(frames.fields, frames.alpha_t_rad, cfg, progress=print)
         hw = (int(frames.fields.shape[1]), int(frames.fields.shape[2]))
+        t_export = time.perf_counter()
         out = export_estimator_onnx(model, args.out, cfg, trained_on_hw_px=hw)
+        export_s = time.perf_counter() - t_export
     except EquitacError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print(f"trained in {log.train_seconds:.1f} s ({log.parameter_count} parameters); wrote {out}")
+    print(f"command {time.perf_counter() - T_START:.1f} s since the CLI loaded: network build {log.build_seconds:.1f} s, "
+          f"training {log.train_seconds:.1f} s, rotation self-check {log.sweep_seconds:.1f} s, export {export_s:.1f} s, "
+          "the rest is Python, torch and escnn imports and reading the frames")
     if args.log:
         Path(args.log).parent.mkdir(parents=True, exist_ok=True)
         Path(args.log).write_text(json.dumps(log.model_dump(mode="json"), indent=2))

@@ -25,6 +25,7 @@ from pydantic import BaseModel
 from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError
 from equitac_sdk.estimation.preprocess import square_normals, square_rgb01
 from equitac_sdk.geometry.so2 import decode_double_angle, wrap_to_half_pi
+from equitac_sdk.training.adam import Adam
 from equitac_sdk.training.augmentation import (augment_batch, background_rgb, rotate_label,
                                                sample_augmentation)
 from equitac_sdk.training.estimator_config import EstimatorTrainConfig
@@ -43,7 +44,9 @@ class EpochRecord(BaseModel):
 
 class TrainingLog(BaseModel):
     """What a run did. rotation_sweep_error_deg: mean |alpha error| over the training frames each
-    rotated to `sweep_angles` evenly spaced angles (a self-consistency check, not a test set)."""
+    rotated to `sweep_angles` evenly spaced angles (a self-consistency check, not a test set).
+    build_seconds / sweep_seconds: building the network and running that check (train_seconds is
+    the optimisation alone), so a user sees where the time of a new object goes."""
 
     config: EstimatorTrainConfig
     n_frames: int
@@ -52,6 +55,8 @@ class TrainingLog(BaseModel):
     train_seconds: float
     sweep_angles: int
     rotation_sweep_error_deg: float | None
+    build_seconds: float | None = None
+    sweep_seconds: float | None = None
 
 
 def _validate(fields, alpha_t_rad, input_kind):
@@ -129,8 +134,10 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
     torch.set_num_threads(cfg.threads)
     try:
         rng = np.random.default_rng(cfg.seed)
+        t_build = time.perf_counter()
         model = build_estimator_net(arch, cfg.variant, cfg.input_kind, seed=cfg.seed)
-        opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        build_s = time.perf_counter() - t_build
+        opt = Adam(model.parameters(), weight_decay=cfg.weight_decay)
         total = cfg.epochs * cfg.steps_per_epoch
         records = []
         t0 = time.perf_counter()
@@ -141,8 +148,6 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
             losses = []
             for _ in range(cfg.steps_per_epoch):
                 lr = _lr_at(step, total, cfg)
-                for g in opt.param_groups:
-                    g["lr"] = lr
                 idx = rng.integers(0, squares.shape[0], size=cfg.batch_size)
                 angles, shifts = sample_augmentation(rng, cfg.batch_size, cfg.augment, cfg.max_shift_px)
                 x, target = augment_batch(squares[idx], alpha[idx], angles, shifts, cfg.input_kind,
@@ -151,7 +156,7 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
                 loss = ((y - torch.from_numpy(target)) ** 2).sum(dim=1).mean()
                 opt.zero_grad()
                 loss.backward()
-                opt.step()
+                opt.step(lr)
                 losses.append(float(loss.detach()))
                 step += 1
                 bar.update(1)
@@ -164,13 +169,15 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
         train_s = time.perf_counter() - t0
         model.eval()
         sweep = None
+        t_sweep = time.perf_counter()
         if sweep_angles > 0:
             sweep = rotation_sweep_error_deg(model, squares, alpha, cfg.input_kind, fills, sweep_angles)
             if progress is not None:
                 progress(f"rotation sweep ({sweep_angles} angles/frame): mean |error| {sweep:.2f} deg")
+        sweep_s = time.perf_counter() - t_sweep
     finally:
         torch.set_num_threads(old_threads)
     log = TrainingLog(config=cfg, n_frames=int(squares.shape[0]), parameter_count=count_parameters(model),
                       epochs=records, train_seconds=train_s, sweep_angles=sweep_angles,
-                      rotation_sweep_error_deg=sweep)
+                      rotation_sweep_error_deg=sweep, build_seconds=build_s, sweep_seconds=sweep_s)
     return model, log
