@@ -93,8 +93,8 @@ VARIANTS: dict[str, VariantSpec] = {v.name: v for v in (
 class TrainSchedule(BaseModel):
     """Training length of one preset: epochs x steps_per_epoch batches of batch_size samples, Adam at lr.
 
-    lr is pinned here (3e-3, the rate every documented run used) so that a change of
-    EstimatorTrainConfig's default does not silently change the benchmark.
+    lr belongs to the schedule (its default, 3e-3, is the rate of every run before 2026-12-17), so
+    that a change of EstimatorTrainConfig's default does not silently change the benchmark.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
