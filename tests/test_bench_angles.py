@@ -242,3 +242,15 @@ def test_schema_page_is_generated_from_the_models():
     page = (REPO / "docs" / "angles_schema.md").read_text()
     assert page == schema_markdown(), "regenerate: python -m equitac_sdk.bench.angle_schema > docs/angles_schema.md"
     assert f"`schema_version` = **{SCHEMA_VERSION}**" in page
+
+
+def test_fast_schedule_default_is_the_estimators_own():
+    from equitac_sdk.bench.angle_protocol import FULL_PROTOCOL
+    from equitac_sdk.bench.angles import default_fast_schedule
+    from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+
+    d, s = EstimatorTrainConfig(), default_fast_schedule()
+    assert (s.epochs, s.steps_per_epoch, s.batch_size, s.lr) == (d.epochs, d.steps_per_epoch, d.batch_size, d.lr)
+    # the tables' shared schedule is a different one, with its rate pinned
+    f = FULL_PROTOCOL.fast_schedule
+    assert (f.epochs, f.steps_per_epoch, f.batch_size, f.lr) == (10, 20, 16, 3e-3)

@@ -201,9 +201,12 @@ TABLE_I_VARIANTS = ("full_fast", "full_fast_refined", "full_reference", "oracle_
                     "no_augmentation", "principal_axis", "registration")
 TABLE_II_VARIANTS = ("full_fast", "full_fast_refined", "full_reference", "oracle_fast", "principal_axis", "registration")
 
-#: The documented run (docs/angle_tables.md). The fast preset trains with its default schedule
-#: (8 x 15 x 8 at lr 1e-2 since 2026-12-17; the runs before used 10 x 20 x 16 at 3e-3, 3,200
-#: samples) and the reference preset gets a short
+#: The documented run (docs/angle_tables.md). Every fast-preset variant trains with one shared
+#: schedule, 10 x 20 x 16 at lr 3e-3 (3,200 samples; the loss has flattened by epoch 4): the
+#: estimator's newer default (8 x 15 x 8 at 1e-2, `bench angles --fast-schedule default`) suits
+#: the C8 network but not the plain-CNN ablation, which fails to train at that rate (28.1 deg
+#: mean, docs/angle_tables.md), so the tables keep the schedule all rows train under. The
+#: reference preset gets a short
 #: schedule (72 samples) evaluated on 20 of the 100 test frames: at ~2.5 s a training sample and
 #: ~0.75 s a test frame on one shared core, its default schedule (6,400 samples) would take 4-5
 #: hours per object. Together that keeps the whole run at about half an hour on 2 cores.
@@ -213,7 +216,7 @@ FULL_PROTOCOL = AngleProtocol(
     table_i_variants=TABLE_I_VARIANTS,
     table_ii_objects=TABLE_II_OBJECTS,
     table_ii_variants=TABLE_II_VARIANTS,
-    fast_schedule=TrainSchedule(epochs=8, steps_per_epoch=15, batch_size=8, lr=1e-2),
+    fast_schedule=TrainSchedule(epochs=10, steps_per_epoch=20, batch_size=16),
     reference_schedule=TrainSchedule(epochs=3, steps_per_epoch=6, batch_size=4),
     reference_n_test_frames=20,
 )

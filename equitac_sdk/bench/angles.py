@@ -27,9 +27,22 @@ def register(subparsers):
     p.add_argument("--reconstructor", metavar="ONNX", help="normal reconstructor (default: the shipped GelSight one)")
     p.add_argument("--threads", type=int, metavar="N", help="torch training threads (default: the protocol's, 1)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--fast-schedule", choices=("protocol", "default"), default="protocol",
+                   help="fast-preset variants train with the protocol's shared schedule (10 x 20 x 16 at 3e-3, "
+                        "the tables' setting) or with EstimatorTrainConfig's default (8 x 15 x 8 at 1e-2, what "
+                        "train-estimator and make-bundle use)")
     p.add_argument("--from-json", metavar="PATH", help="do not run: re-print the tables of a saved run and redraw "
                    "its figures (frames reloaded from the sim cache, same settings)")
     p.set_defaults(func=run)
+
+
+def default_fast_schedule():
+    """EstimatorTrainConfig's default schedule as a TrainSchedule (rate included)."""
+    from equitac_sdk.bench.angle_protocol import TrainSchedule
+    from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+
+    d = EstimatorTrainConfig()
+    return TrainSchedule(epochs=d.epochs, steps_per_epoch=d.steps_per_epoch, batch_size=d.batch_size, lr=d.lr)
 
 
 def run(args) -> int:
@@ -46,6 +59,8 @@ def run(args) -> int:
         if args.threads < 1:
             raise ConfigError(f"--threads is {args.threads}; expected a positive thread count")
         protocol = protocol.model_copy(update={"train_threads": args.threads})
+    if args.fast_schedule == "default" and not args.quick:
+        protocol = protocol.model_copy(update={"fast_schedule": default_fast_schedule()})
     progress = Progress()
     report, datas = run_angle_benchmark(protocol, models_dir=args.models_dir, reconstructor_path=args.reconstructor,
                                         progress=progress, command=list(sys.argv))
