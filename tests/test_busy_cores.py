@@ -11,8 +11,9 @@ from equitac_sdk.cli import main
 from equitac_sdk.geometry.contact_axes import in_plane_axis
 
 
-def _cpu_seconds(pid: int) -> float:
-    with open(f"/proc/{pid}/stat") as f:
+def _cpu_seconds(stat_path: str) -> float:
+    """utime + stime of a /proc .../stat file, s."""
+    with open(stat_path) as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
@@ -22,7 +23,7 @@ def test_busy_cores_spin_and_stop():
     with busy_cores(2) as procs:
         time.sleep(1.0)
         assert all(p.poll() is None for p in procs)
-        used = [_cpu_seconds(p.pid) for p in procs]
+        used = [_cpu_seconds(f"/proc/{p.pid}/stat") for p in procs]
     assert all(u > 0.2 for u in used), f"children used {used} s of CPU in 1 s; expected them to spin"
     assert all(p.poll() is not None for p in procs)
 
@@ -54,15 +55,12 @@ def test_in_plane_axis_matches_float64_dot_products():
 
 
 def _thread_cpu_seconds() -> dict[int, float]:
-    tck = os.sysconf("SC_CLK_TCK")
     out = {}
     for tid in os.listdir("/proc/self/task"):
         try:
-            with open(f"/proc/self/task/{tid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
+            out[int(tid)] = _cpu_seconds(f"/proc/self/task/{tid}/stat")
         except FileNotFoundError:  # a thread that ended meanwhile
             continue
-        out[int(tid)] = (int(fields[11]) + int(fields[12])) / tck
     return out
 
 

@@ -13,7 +13,6 @@ networks and reconstructions", holds the measured table.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 
@@ -49,9 +48,9 @@ def main() -> int:
     schedule = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch,
                                   "batch_size": args.batch_size, "lr": args.lr}.items() if v is not None}
     cv2.setNumThreads(1)
-    from equitac_sdk.cli.make_bundle import angle_errors_deg
+    from equitac_sdk.bench.angle_metrics import error_summary, signed_angle_errors_deg
+    from equitac_sdk.bench.report import write_json
     from equitac_sdk.estimation import OnnxYawEstimator
-    from equitac_sdk.geometry.so2 import wrap_to_half_pi
     from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
     from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, canonical_set, default_renderer, random_yaw_set
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
@@ -87,11 +86,9 @@ def main() -> int:
                 t0 = time.perf_counter()
                 est.estimate_array(x)
                 t.append(time.perf_counter() - t0)
-        err = angle_errors_deg(pred, test.yaws_rad)
-        signed = np.degrees(wrap_to_half_pi(pred + np.asarray(test.yaws_rad)))
+        signed = signed_angle_errors_deg(pred, test.yaws_rad)
         row = {"object": args.object, "seed": args.seed, "reconstruct_hw_px": list(hw), **arch.model_dump(),
-               "mean_deg": float(err.mean()), "p95_deg": float(np.percentile(err, 95)),
-               "bias_deg": float(signed.mean()), "train_s": log.train_seconds,
+               **error_summary(np.abs(signed), signed), "train_s": log.train_seconds,
                "schedule": {"epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch,
                             "batch_size": cfg.batch_size, "lr": cfg.lr},
                "network_p50_ms": 1e3 * float(np.median(t))}
@@ -100,9 +97,7 @@ def main() -> int:
               f"{list(arch.widths)} {list(arch.kernel_px)}: mean {row['mean_deg']:.2f} p95 {row['p95_deg']:.2f} "
               f"bias {row['bias_deg']:+.2f} deg; network p50 {row['network_p50_ms']:.2f} ms; trained "
               f"{cfg.epochs}x{cfg.steps_per_epoch}x{cfg.batch_size} lr {cfg.lr:g} in {log.train_seconds:.1f} s", flush=True)
-        if args.json:
-            with open(args.json, "w") as f:
-                json.dump(rows, f, indent=1)
+        write_json(args.json, {"candidates": rows})  # after every candidate: a long run keeps what it measured
     return 0
 
 
