@@ -19,7 +19,6 @@ the reconstruction error against ground truth is printed first.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 
 import cv2
@@ -57,7 +56,8 @@ def main() -> int:
         raise SystemExit(f"--modes {args.modes!r}: expected a comma list of {MODES}")
     cv2.setNumThreads(1)
     from equitac_sdk.bench.angle_data import load_object_data, make_renderer, reconstruction_quality
-    from equitac_sdk.bench.angle_metrics import signed_angle_errors_deg
+    from equitac_sdk.bench.angle_metrics import error_summary, signed_angle_errors_deg
+    from equitac_sdk.bench.report import write_json
     from equitac_sdk.bench.angle_protocol import FULL_PROTOCOL
     from equitac_sdk.estimation import OnnxYawEstimator
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
@@ -86,21 +86,19 @@ def main() -> int:
         fields = np.stack([m.normals for m in train]).astype(np.float32)
         s = p.fast_schedule
         cfg = EstimatorTrainConfig(preset="fast", seed=p.training_seed, threads=1, training_object=args.object,
-                                   epochs=s.epochs, steps_per_epoch=s.steps_per_epoch, batch_size=s.batch_size)
+                                   epochs=s.epochs, steps_per_epoch=s.steps_per_epoch, batch_size=s.batch_size,
+                                   lr=s.lr)
         model, log = train_estimator(fields, np.zeros(len(fields)), cfg, progress=lambda *_: None)
         with tempfile.TemporaryDirectory() as tmp:
             est = OnnxYawEstimator(export_estimator_onnx(model, f"{tmp}/e.onnx", cfg, training_object=args.object))
             pred = np.array([est.estimate(m).alpha_t_rad for m in test])
         signed = signed_angle_errors_deg(pred, np.asarray(d.test.yaws_rad))
-        row = {"object": args.object, "mode": mode, "mean_deg": float(np.abs(signed).mean()),
-               "p95_deg": float(np.percentile(np.abs(signed), 95)), "bias_deg": float(signed.mean()),
+        row = {"object": args.object, "mode": mode, **error_summary(np.abs(signed), signed),
                "train_s": log.train_seconds, "reconstruction": quality}
         rows.append(row)
         print(f"[{args.object}] {mode:8s}: mean {row['mean_deg']:.2f} p95 {row['p95_deg']:.2f} bias "
               f"{row['bias_deg']:+.2f} deg (trained in {log.train_seconds:.0f} s)", flush=True)
-        if args.json:
-            with open(args.json, "w") as f:
-                json.dump(rows, f, indent=1)
+        write_json(args.json, {"modes": rows})  # after every mode: a long run keeps what it measured
     return 0
 
 
