@@ -8,6 +8,7 @@ import pytest
 
 from equitac_sdk.bench.busy_cores import busy_cores
 from equitac_sdk.cli import main
+from equitac_sdk.errors import ConfigError
 from equitac_sdk.geometry.contact_axes import in_plane_axis
 
 
@@ -29,9 +30,10 @@ def test_busy_cores_spin_and_stop():
 
 
 def test_busy_cores_rejects_negative():
-    with pytest.raises(ValueError, match="expected 0 or more"):
+    with pytest.raises(ConfigError, match="expected 0 or more"):
         with busy_cores(-1):
             pass
+    assert main(["bench", "latency", "--repeats", "3", "--busy-cores", "-1"]) != 0  # one line, no traceback
 
 
 def test_bench_latency_records_busy_cores(tmp_path):

@@ -11,6 +11,8 @@ import contextlib
 import subprocess
 import sys
 
+from equitac_sdk.errors import ConfigError
+
 # A bare interpreter that counts until its deadline: no imports, no memory, no re-import of the
 # caller's __main__ (multiprocessing's spawn would run an unguarded script again in every child).
 _SPIN = "import time\nend = time.monotonic() + {max_s}\nx = 0\nwhile time.monotonic() < end:\n    x += 1\n"
@@ -24,7 +26,7 @@ def busy_cores(n: int, max_s: float = 3600.0):
     n = 0 is a no-op.
     """
     if n < 0:
-        raise ValueError(f"busy cores n is {n}; expected 0 or more")
+        raise ConfigError(f"busy cores n is {n}; expected 0 or more (--busy-cores N)")
     procs = [subprocess.Popen([sys.executable, "-c", _SPIN.format(max_s=float(max_s))],
                               stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL) for _ in range(n)]
     try:
