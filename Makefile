@@ -1,5 +1,5 @@
 # The two set-up commands of the README. Each creates .venv on first use.
-.PHONY: demo test venv check-runtime fuzz typecheck mypy test-lerobot dist
+.PHONY: demo test venv check-runtime fuzz typecheck mypy test-lerobot dist imports
 
 PY312 ?= /root/.pyenv/versions/3.12.1/bin/python
 
@@ -11,6 +11,10 @@ demo: venv
 
 test: venv
 	.venv/bin/python -m pytest -q
+
+# The import graph: fails on any cycle between the package's modules (lazy imports included).
+imports:
+	python3 tools/import_graph.py --packages
 
 # mypy (pydantic plugin) on the package, configured in pyproject.toml.
 typecheck: venv

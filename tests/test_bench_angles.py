@@ -16,13 +16,13 @@ from pydantic import ValidationError
 pytest.importorskip("taxim")
 pytest.importorskip("escnn")
 
-from equitac_sdk.bench.angle_metrics import (angle_errors_deg, error_summary, signed_angle_errors_deg,  # noqa: E402
+from equitac_sdk.bench.metrics import (angle_errors_deg, error_summary, signed_angle_errors_deg,  # noqa: E402
                                              true_alpha_t_rad)
-from equitac_sdk.bench.angle_paper import PAPER_TABLE_I_DEG, PAPER_TABLE_II_DEG  # noqa: E402
-from equitac_sdk.bench.angle_protocol import (FULL_PROTOCOL, QUICK_PROTOCOL, VARIANTS, AngleProtocol,  # noqa: E402
+from equitac_sdk.bench.angles.paper import PAPER_TABLE_I_DEG, PAPER_TABLE_II_DEG  # noqa: E402
+from equitac_sdk.bench.angles.protocol import (FULL_PROTOCOL, QUICK_PROTOCOL, VARIANTS, AngleProtocol,  # noqa: E402
                                               TrainSchedule)
-from equitac_sdk.bench.angle_runner import evaluation_plan  # noqa: E402
-from equitac_sdk.bench.angle_schema import SCHEMA_VERSION, AnglesReport, schema_markdown  # noqa: E402
+from equitac_sdk.bench.angles.runner import evaluation_plan  # noqa: E402
+from equitac_sdk.bench.angles.schema import SCHEMA_VERSION, AnglesReport, schema_markdown  # noqa: E402
 from equitac_sdk.cli import main  # noqa: E402
 from equitac_sdk.errors import InputError  # noqa: E402
 
@@ -125,7 +125,7 @@ def test_each_ablation_is_the_model_it_claims(quick):
 
 
 def test_the_refined_row_evaluates_full_fasts_model_through_the_refinement(quick):
-    from equitac_sdk.bench.angle_protocol import VariantSpec
+    from equitac_sdk.bench.angles.protocol import VariantSpec
 
     r = quick["report"]
     plain, refined = r.variants["full_fast"], r.variants["full_fast_refined"]
@@ -240,13 +240,13 @@ def test_full_protocol_is_the_papers():
 
 def test_schema_page_is_generated_from_the_models():
     page = (REPO / "docs" / "angles_schema.md").read_text()
-    assert page == schema_markdown(), "regenerate: python -m equitac_sdk.bench.angle_schema > docs/angles_schema.md"
+    assert page == schema_markdown(), "regenerate: python -m equitac_sdk.bench.angles.schema > docs/angles_schema.md"
     assert f"`schema_version` = **{SCHEMA_VERSION}**" in page
 
 
 def test_fast_schedule_default_is_the_estimators_own():
-    from equitac_sdk.bench.angle_protocol import FULL_PROTOCOL
-    from equitac_sdk.bench.angles import default_fast_schedule
+    from equitac_sdk.bench.angles.protocol import FULL_PROTOCOL
+    from equitac_sdk.bench.angles.command import default_fast_schedule
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
 
     d, s = EstimatorTrainConfig(), default_fast_schedule()

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from equitac_sdk.bench.busy_cores import busy_cores
+from equitac_sdk.bench.latency.busy_cores import busy_cores
 from equitac_sdk.cli import main
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.geometry.contact_axes import in_plane_axis
@@ -78,7 +78,7 @@ def test_correct_and_refinement_keep_to_the_calling_thread():
 
     import cv2
 
-    from equitac_sdk.bench.end_to_end_latency import _chunk
+    from equitac_sdk.bench.latency.end_to_end import _chunk
     from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
     from equitac_sdk.estimation.refinement import RefinedYawEstimator
     from equitac_sdk.tactile import TactileFrame

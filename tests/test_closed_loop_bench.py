@@ -17,9 +17,9 @@ pytest.importorskip("gymnasium")
 torch = pytest.importorskip("torch")
 torch.set_num_threads(1)
 
-from equitac_sdk.bench.closed_loop_protocol import QUICK_PROTOCOL  # noqa: E402
-from equitac_sdk.bench.closed_loop_schema import SCHEMA_VERSION, ClosedLoopReport  # noqa: E402
-from equitac_sdk.bench.closed_loop_stats import wilson_interval  # noqa: E402
+from equitac_sdk.bench.closed_loop.protocol import QUICK_PROTOCOL  # noqa: E402
+from equitac_sdk.bench.closed_loop.schema import SCHEMA_VERSION, ClosedLoopReport  # noqa: E402
+from equitac_sdk.bench.stats import wilson_interval  # noqa: E402
 from equitac_sdk.cli import main  # noqa: E402
 
 
@@ -75,9 +75,9 @@ def test_saved_run_reprints_from_json(quick, capsys):
 
 def test_disabled_corrector_episode_is_the_bare_policy_episode(quick):
     """FM wrapped by EquitacLeRobotPolicy with a disabled corrector replays the bare FM episode exactly."""
-    from equitac_sdk.bench.closed_loop_bench import make_runner
-    from equitac_sdk.bench.closed_loop_estimator import TaskBundle
-    from equitac_sdk.bench.closed_loop_policies import train_task_policy
+    from equitac_sdk.bench.closed_loop.runner import make_runner
+    from equitac_sdk.bench.closed_loop.estimator import TaskBundle
+    from equitac_sdk.bench.closed_loop.policies import train_task_policy
     from equitac_sdk.sim.closed_loop import make_env
     from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
 

@@ -2,7 +2,7 @@
 quaternion hemispheres, the tactile PCA encoder, the RGB-input stages, the protocol and schema.
 
 The episode runner, the trained policies and the CLI run on the real MuJoCo envs in
-test_closed_loop_bench.py.
+tests/test_closed_loop_bench.py.
 """
 from __future__ import annotations
 
@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 
 from equitac_sdk.adapters.action_layout import ActionLayoutConfig
 from equitac_sdk.adapters.proprioception import StatePresenter, remove_correction
-from equitac_sdk.bench.closed_loop_features import (TactilePCAEncoder, align_quaternions,
+from equitac_sdk.bench.closed_loop.features import (TactilePCAEncoder, align_quaternions,
                                                     normalize_action_quaternions, state_vector, tactile_thumbnail)
-from equitac_sdk.bench.closed_loop_protocol import FULL_PROTOCOL, QUICK_PROTOCOL
-from equitac_sdk.bench.closed_loop_stats import wilson_interval
+from equitac_sdk.bench.closed_loop.protocol import FULL_PROTOCOL, QUICK_PROTOCOL
+from equitac_sdk.bench.stats import wilson_interval
 from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
 from equitac_sdk.errors import ConfigError, InputError
 from equitac_sdk.geometry import se3
@@ -179,8 +179,8 @@ def test_wrapped_policy_sees_the_pose_without_the_correction():
     from equitac_sdk import TactileCorrector
     from equitac_sdk.adapters.flow_matching import FlowMatchingConfig, FlowMatchingPolicy
     from equitac_sdk.adapters.lerobot import EquitacLeRobotPolicy
-    from equitac_sdk.bench.closed_loop_bench import adapter_config
-    from equitac_sdk.bench.closed_loop_policies import TaskFlowPolicy
+    from equitac_sdk.bench.closed_loop.runner import adapter_config
+    from equitac_sdk.bench.closed_loop.policies import TaskFlowPolicy
 
     model = FlowMatchingPolicy(FlowMatchingConfig(state_dim=9, action_dim=8, chunk_size=4, image_feature_dim=3,
                                                   relative_dims=8, n_action_steps=2, hidden_dim=16))
@@ -222,7 +222,7 @@ def test_rgb_stages_carry_the_frame_and_refuse_normal_models():
 
 
 def test_scene_is_given_relative_to_the_tcp_by_field_name():
-    from equitac_sdk.bench.closed_loop_features import scene_axes, scene_relative_to_tcp
+    from equitac_sdk.bench.closed_loop.features import scene_axes, scene_relative_to_tcp
 
     axes = scene_axes(("cup_a_x_m", "cup_a_y_m", "cup_b_x_m", "cup_b_y_m", "rim_z_m"))
     assert axes == (0, 1, 0, 1, 2)

@@ -5,17 +5,17 @@ import argparse
 
 # name -> module defining register(subparsers)
 BENCHES = {
-    "normals": "equitac_sdk.bench.normals",
-    "circles": "equitac_sdk.bench.circles",
-    "reconstructor-latency": "equitac_sdk.bench.reconstructor_latency",
-    "estimator": "equitac_sdk.bench.estimator_accuracy",
-    "estimator-latency": "equitac_sdk.bench.estimator_latency",
-    "latency": "equitac_sdk.bench.end_to_end_latency",
-    "batch": "equitac_sdk.bench.batch_throughput",
-    "angles": "equitac_sdk.bench.angles",
-    "soak": "equitac_sdk.bench.soak",
-    "unknown-object": "equitac_sdk.bench.unknown_object",
-    "closed-loop": "equitac_sdk.bench.closed_loop",
+    "normals": "equitac_sdk.bench.normals.command",
+    "circles": "equitac_sdk.bench.normals.circles",
+    "reconstructor-latency": "equitac_sdk.bench.latency.reconstructor",
+    "estimator": "equitac_sdk.bench.angles.estimator_accuracy",
+    "estimator-latency": "equitac_sdk.bench.latency.estimator",
+    "latency": "equitac_sdk.bench.latency.end_to_end",
+    "batch": "equitac_sdk.bench.latency.batch",
+    "angles": "equitac_sdk.bench.angles.command",
+    "soak": "equitac_sdk.bench.safety.soak",
+    "unknown-object": "equitac_sdk.bench.safety.unknown_object",
+    "closed-loop": "equitac_sdk.bench.closed_loop.command",
 }
 
 

@@ -59,7 +59,7 @@ def check_bundle(folder: str | None) -> tuple[bool, str, Any]:
     ms = (time.perf_counter() - t0) * 1e3
     corrector.reset()
     ok = result.alpha_t_rad is not None
-    est = f"alpha_t {np.degrees(result.alpha_t_rad):+.1f} deg" if ok else "no estimate"
+    est = f"alpha_t {np.degrees(result.alpha_t_rad):+.1f} deg" if result.alpha_t_rad is not None else "no estimate"
     return ok, (f"bundle {path.name}: loads; one stored frame {frame.shape[1]}x{frame.shape[0]} px through "
                 f"correct(): status {result.status.value}, {est}, {ms:.0f} ms (first call)"), corrector
 

@@ -11,6 +11,10 @@ Headless mode writes a video (.mp4 / .avi) or, for a folder, a PNG sequence.
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING, cast
+
+if TYPE_CHECKING:
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor
 
 
 def register(subparsers):
@@ -41,14 +45,15 @@ def run(args) -> int:
         if args.headless and not args.out:
             raise ConfigError("--headless needs --out (a .mp4 / .avi video or a folder for PNGs)")
         corrector = load_bundle(args.bundle)
+        reconstructor = cast("OnnxNormalReconstructor", corrector.reconstructor)  # what a bundle always builds
         if args.background:
-            corrector.reconstructor.set_background(read_png_rgb(args.background))
+            reconstructor.set_background(read_png_rgb(args.background))
         sensor = open_sensor(args.sensor, args.rate_hz)
         sink = sink_for(args.out, args.fps) if args.headless or args.out else WindowSink()
         with sensor:
             if args.capture_background:
                 print(f"capturing the background ({args.capture_background} frames): do not touch the gel", flush=True)
-                corrector.reconstructor.set_background(sensor.capture_background(args.capture_background))
+                reconstructor.set_background(sensor.capture_background(args.capture_background))
             check = getattr(corrector.reconstructor, "background_check", None)
             if check is not None:
                 print(check.message)

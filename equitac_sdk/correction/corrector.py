@@ -186,9 +186,9 @@ class TactileCorrector:
 
         overrides: CorrectorConfig fields, e.g. from_bundle(k_p=0.3).
         """
-        from equitac_sdk.bundle import load_bundle
+        from equitac_sdk.bundle_format import bundle_parts
 
-        return load_bundle(path, clock=clock, **overrides)
+        return cls(**bundle_parts(path, clock=clock, **overrides))
 
     # -- state ---------------------------------------------------------------------
     @property

@@ -1,0 +1,89 @@
+"""`equitac bench closed-loop`: the paper's manipulation tables (III, IV, sample efficiency) in simulation.
+
+    equitac bench closed-loop --json results.json [--quick] [--tasks flower pour] [--episodes N] [--out-dir D]
+    equitac bench closed-loop --from-json results.json          # re-print the tables of a saved run
+
+MuJoCo tasks (equitac_sdk.sim.closed_loop) with Taxim tactile frames; FM and
+FM w/T trained on canonical demonstrations, EquiTac = FM wrapped by the SDK's
+LeRobot adapter with a corrector trained by `equitac train-estimator` on 5
+canonical frames. Prints every table beside the paper's numbers, writes the
+JSON (schema: equitac_sdk.bench.closed_loop.schema) with per-episode records,
+and the figures (--gifs adds one GIF per task, bare vs wrapped under Pert.).
+--quick is the CI smoke run (1 task, 2 episodes, tiny training; meaningless rates).
+"""
+from __future__ import annotations
+
+import sys
+
+
+def register(subparsers):
+    p = subparsers.add_parser("closed-loop", help="Table III / IV / sample efficiency in simulation vs the paper",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--json", metavar="PATH", help="write the results (ClosedLoopReport schema) here")
+    p.add_argument("--quick", action="store_true", help="smoke run: 1 task, 2 episodes, tiny training")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", help="subset of draw flower straw pour")
+    p.add_argument("--episodes", type=int, metavar="N", help="episodes per cell (default: the protocol's, 20)")
+    p.add_argument("--out-dir", default="closed_loop_out", metavar="DIR",
+                   help="models, figures and GIFs go here (default closed_loop_out)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="processes (one task per job; results do not depend on N)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.add_argument("--gifs", action="store_true", help="also record one GIF per task (bare FM vs EquiTac, Pert.)")
+    p.add_argument("--from-json", metavar="PATH", help="do not run: validate a saved run and re-print its tables")
+    p.add_argument("--from-partial", metavar="DIR", help="do not run: the report of the cells a run (full protocol, "
+                   "or --quick / --tasks / --episodes as given) finished in DIR/partial.jsonl, e.g. one cut short")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from equitac_sdk.bench.closed_loop.protocol import FULL_PROTOCOL, QUICK_PROTOCOL
+    from equitac_sdk.bench.closed_loop.schema import ClosedLoopReport
+    from equitac_sdk.bench.closed_loop.tables import print_closed_loop_tables
+    from equitac_sdk.bench.report import write_json
+    from equitac_sdk.errors import ConfigError
+
+    if args.from_json:
+        path = Path(args.from_json)
+        if not path.is_file():
+            raise ConfigError(f"--from-json {path} does not exist; expected a file written by "
+                              "`equitac bench closed-loop --json`")
+        report = ClosedLoopReport.model_validate_json(path.read_text())
+        if not args.no_plots:
+            from equitac_sdk.bench.closed_loop.plots import write_plots
+
+            report = report.model_copy(update={"plots": write_plots(report, args.out_dir)})
+        print_closed_loop_tables(report)
+        write_json(args.json, report.model_dump(mode="json"))
+        return 0
+    from equitac_sdk.bench.closed_loop.benchmark import Progress, report_from_partial, run_closed_loop_benchmark
+
+    protocol = (QUICK_PROTOCOL if args.quick else FULL_PROTOCOL).with_selection(args.tasks, args.episodes)
+    if args.from_partial:
+        report = report_from_partial(protocol, args.from_partial, list(sys.argv))
+        if not args.no_plots:
+            from equitac_sdk.bench.closed_loop.plots import write_plots
+
+            report = report.model_copy(update={"plots": write_plots(report, args.out_dir)})
+        print_closed_loop_tables(report)
+        write_json(args.json, report.model_dump(mode="json"))
+        return 0
+    if args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}; expected >= 1")
+    progress = Progress()
+    report, gifs = run_closed_loop_benchmark(protocol, args.out_dir, progress, command=list(sys.argv),
+                                             workers=args.workers, gifs=args.gifs)
+    plots = list(gifs)
+    if not args.no_plots:
+        from equitac_sdk.bench.closed_loop.plots import write_plots
+
+        plots += write_plots(report, args.out_dir)
+    report = report.model_copy(update={"plots": plots})
+    for path in plots:
+        progress(f"wrote {path}")
+    print_closed_loop_tables(report)
+    print(f"\nwall time {report.wall_s:.0f} s ({report.mode} run), load average "
+          f"{report.machine.load_average_start} -> {report.machine.load_average_end}")
+    write_json(args.json, report.model_dump(mode="json"))
+    return 0

@@ -1,0 +1,123 @@
+"""JSON schema of `equitac bench closed-loop --json` (pydantic, versioned).
+
+Same rules as the angle bench (equitac_sdk.bench.angles.schema): every model
+forbids unknown keys, units are in the field names (_s, _rad, _deg, _m), and
+SCHEMA_VERSION changes whenever a field is renamed, removed or changes
+meaning. `ClosedLoopReport.model_validate_json(text)` checks a file.
+Per-episode traces are sampled at the base policy's rate (every
+`replan_every_steps` env steps) to keep files small.
+"""
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from equitac_sdk.bench.closed_loop.protocol import ClosedLoopProtocol, Condition, Method, Task
+
+SCHEMA_VERSION = 1
+
+_STRICT = ConfigDict(frozen=True, extra="forbid")
+
+
+class EpisodeRecord(BaseModel):
+    """One seeded episode of one method: outcome and traces."""
+
+    model_config = _STRICT
+
+    task: Task
+    condition: Condition
+    method: str = Field(description="method key (see ClosedLoopProtocol.methods; sample-efficiency runs add '@N')")
+    episode: int = Field(ge=0, description="index within its cell")
+    seed: int = Field(description="env.reset seed")
+    success: bool
+    failure_reason: str = Field(description="the env's reason ('' on success; 'time_limit' when truncated)")
+    steps: int = Field(ge=0, description="env steps executed")
+    sim_time_s: float = Field(ge=0, description="simulated time at the end")
+    wall_s: float = Field(ge=0, description="wall time of the episode")
+    final_task_error: float = Field(description="the task's error measure at the end (unit: docs per task)")
+    initial_yaw_deg: float = Field(description="ground-truth in-hand yaw after reset")
+    max_abs_yaw_deg: float = Field(ge=0, description="largest |in-hand yaw| during the episode")
+    max_abs_world_yaw_error_deg: float = Field(
+        ge=0, description="largest |in-hand yaw + alpha|: how far the object was from canonical in the world")
+    statuses: dict[str, int] = Field(description="correction status -> count (empty for bare policies)")
+    trace_time_s: list[float] = Field(description="sample times of the traces (s)")
+    trace_yaw_rad: list[float] = Field(description="ground-truth in-hand yaw (rad)")
+    trace_alpha_rad: list[float] = Field(description="correction alpha applied (rad; 0 for bare policies)")
+    trace_task_error: list[float] = Field(description="the task's error measure")
+
+
+class CellResult(BaseModel):
+    """Success over the seeded episodes of one (task, condition, method)."""
+
+    model_config = _STRICT
+
+    task: Task
+    condition: Condition
+    method: str
+    n: int = Field(gt=0, description="episodes")
+    successes: int = Field(ge=0)
+    success_rate: float = Field(ge=0, le=1)
+    wilson_low: float = Field(ge=0, le=1, description="Wilson 95 % interval, lower end")
+    wilson_high: float = Field(ge=0, le=1, description="Wilson 95 % interval, upper end")
+    failure_reasons: dict[str, int] = Field(description="failure reason -> episodes")
+    paper_success_rate: float | None = Field(description="the paper's figure for this cell, None if none")
+    mean_episode_wall_s: float = Field(ge=0)
+
+
+class SampleEfficiencyPoint(BaseModel):
+    """One point of the sample-efficiency figure."""
+
+    model_config = _STRICT
+
+    method: Method
+    n_demos: int = Field(gt=0)
+    demo_condition: Condition = Field(description="condition the training demonstrations were collected in")
+    cell: CellResult
+
+
+class TrainingRecord(BaseModel):
+    """One trained component."""
+
+    model_config = _STRICT
+
+    task: Task
+    what: str = Field(description="'fm', 'fm_tactile', 'estimator_normals', 'estimator_rgb', 'fm_tactile@N'")
+    n_demos: int | None = Field(description="demonstrations (policies)")
+    n_frames: int | None = Field(description="canonical frames (estimators)")
+    train_s: float = Field(ge=0, description="wall time")
+    final_loss: float | None = Field(description="policies: mean loss of the last 100 steps")
+    command: str | None = Field(description="estimators: the public CLI command that trained it")
+    eval_mean_error_deg: float | None = Field(
+        description="estimators: mean |alpha_t + yaw| on frames rendered at random in-hand yaws")
+
+
+class MachineInfo(BaseModel):
+    """Where it ran (timings are comparable only within one run)."""
+
+    model_config = _STRICT
+
+    cpu: str
+    cores: int
+    load_average_start: tuple[float, float, float]
+    load_average_end: tuple[float, float, float]
+
+
+class ClosedLoopReport(BaseModel):
+    """Everything a run measured."""
+
+    model_config = _STRICT
+
+    schema_version: int = SCHEMA_VERSION
+    mode: str
+    protocol: ClosedLoopProtocol
+    table_iii: list[CellResult]
+    table_iv: list[CellResult]
+    proprioception: list[CellResult]
+    sample_efficiency: list[SampleEfficiencyPoint]
+    training: list[TrainingRecord]
+    episodes: list[EpisodeRecord]
+    env_notes: dict[str, str] = Field(description="per task: what the scene state holds, tolerances (from the env)")
+    machine: MachineInfo
+    wall_s: float = Field(ge=0)
+    command: list[str]
+    plots: list[str] = Field(default_factory=list, description="figures written (paths)")
+    environment: dict = Field(default_factory=dict, description="package versions (added by write_json)")

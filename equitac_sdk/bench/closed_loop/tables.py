@@ -1,0 +1,85 @@
+"""Tables of a closed-loop report, printed from the saved JSON (ClosedLoopReport), beside the paper's figures."""
+from __future__ import annotations
+
+from equitac_sdk.bench.closed_loop.paper import PAPER_SAMPLE_EFFICIENCY
+from equitac_sdk.bench.closed_loop.protocol import CONDITION_LABELS, METHOD_LABELS, TASK_LABELS
+from equitac_sdk.bench.closed_loop.schema import ClosedLoopReport
+
+
+def _cell(c) -> str:
+    if c is None:
+        return "-"
+    paper = "  -  " if c.paper_success_rate is None else f"{c.paper_success_rate:.2f}"
+    return f"{c.success_rate:.2f} [{c.wilson_low:.2f},{c.wilson_high:.2f}] ({paper})"
+
+
+def _grid(cells, tasks, methods, conditions, title: str, note: str) -> list[str]:
+    by = {(c.task, c.method, c.condition): c for c in cells}
+    w = 26
+    lines = [title, note, f"{'task':7s} {'method':30s} " + " ".join(f"{CONDITION_LABELS[c]:{w}s}" for c in conditions)]
+    for t in tasks:
+        for m in methods:
+            row = [by.get((t, m, c)) for c in conditions]
+            if all(r is None for r in row):
+                continue
+            lines.append(f"{TASK_LABELS[t]:7s} {METHOD_LABELS.get(m, m):30s} " + " ".join(f"{_cell(r):{w}s}" for r in row))
+    return lines
+
+
+def failure_lines(cells) -> list[str]:
+    out = []
+    for c in cells:
+        if c.failure_reasons:
+            reasons = ", ".join(f"{k} x{v}" for k, v in c.failure_reasons.items())
+            out.append(f"  {TASK_LABELS[c.task]} / {CONDITION_LABELS[c.condition]} / "
+                       f"{METHOD_LABELS.get(c.method, c.method)}: {reasons}")
+    return out
+
+
+def format_tables(report: ClosedLoopReport) -> str:
+    """Every table of the report as plain text (what the CLI prints and docs/closed_loop.md quotes)."""
+    p = report.protocol
+    n = p.episodes
+    lines = _grid(report.table_iii, p.tasks, p.methods, p.conditions,
+                  f"Table III: success rate over {n} seeded episodes per cell, Wilson 95 % interval, "
+                  "(paper, real robot)",
+                  "  demos per task: " + ", ".join(f"{TASK_LABELS[t]} {p.demos[t]}" for t in p.tasks)
+                  + "; FM ~ the paper's FM (RGB), FM w/T ~ FM (RGB w/T)")
+    lines += ["", "Table III failure reasons:"] + (failure_lines(report.table_iii) or ["  none"])
+    if report.table_iv:
+        conds: list = [c for c in ("no_var", "pert") if c in p.table_iv_conditions]
+        lines += [""] + _grid(report.table_iv, p.tasks, ("equitac_rgb", "equitac"), conds,
+                              "Table IV: EquiTac with an RGB-input vs a normal-map estimator (paper, real robot)",
+                              "  No Var. = the paper's w/o perturbation, Pert. = w/")
+        lines += ["Table IV failure reasons:"] + (failure_lines(report.table_iv) or ["  none"])
+    if report.proprioception:
+        conds = list(p.proprioception_conditions)
+        lines += [""] + _grid(report.proprioception, p.tasks, ("equitac", "equitac_as_measured"), conds,
+                              "Proprioception: the base policy sees T_tcp @ Rot_z(-alpha) (default) or the measured "
+                              "TCP pose", "  (no paper counterpart)")
+        lines += ["Proprioception failure reasons:"] + (failure_lines(report.proprioception) or ["  none"])
+    if report.sample_efficiency and p.sample_efficiency is not None:
+        se = p.sample_efficiency
+        lines += ["", f"Sample efficiency ({TASK_LABELS[se.task]}, evaluated under {CONDITION_LABELS[se.eval_condition]}, "
+                      f"{n} episodes): paper: EquiTac {PAPER_SAMPLE_EFFICIENCY['equitac_10_demos']:.2f} with 10 demos, "
+                      f"FM w/T at most {PAPER_SAMPLE_EFFICIENCY['fm_tactile_best_up_to_60_demos']:.2f} with up to 60",
+                  f"{'method':10s} {'demos':>6s} {'demo condition':15s} success [Wilson 95 %]   failures"]
+        for pt in report.sample_efficiency:
+            c = pt.cell
+            reasons = ", ".join(f"{k} x{v}" for k, v in c.failure_reasons.items()) or "-"
+            lines.append(f"{METHOD_LABELS.get(pt.method, pt.method):10s} {pt.n_demos:6d} "
+                         f"{CONDITION_LABELS[pt.demo_condition]:15s} {c.success_rate:.2f} "
+                         f"[{c.wilson_low:.2f},{c.wilson_high:.2f}]   {reasons}")
+    if report.training:
+        lines += ["", "Training:"]
+        for t in report.training:
+            extra = (f"loss {t.final_loss:.3f}" if t.final_loss is not None else
+                     f"mean error {t.eval_mean_error_deg:.2f} deg at random yaws" if t.eval_mean_error_deg is not None
+                     else "")
+            size = f"{t.n_demos} demos" if t.n_demos is not None else f"{t.n_frames} frames"
+            lines.append(f"  {TASK_LABELS[t.task]:7s} {t.what:20s} {size:10s} {t.train_s:6.0f} s  {extra}")
+    return "\n".join(lines)
+
+
+def print_closed_loop_tables(report: ClosedLoopReport) -> None:
+    print(format_tables(report))

@@ -1,0 +1,154 @@
+"""`equitac bench latency`: raw tactile frame in, corrected 16-step chunk out, one core.
+
+Times `TactileCorrector.correct()` on the bundle's stored demo frames (real
+contact, so every stage runs) with onnxruntime limited to one intra-op
+thread and OpenCV to one thread, and breaks the time down by stage. With
+--with-reference it also times the pipeline with a reference-preset
+estimator (the paper's 240 px, 16/32/64/128 network; built untrained, since
+latency does not depend on the weights) to show how far it is from real time.
+"""
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from equitac_sdk.bench.report import latency_stats_ms, print_table, write_json
+from equitac_sdk.progress import progress_bar
+
+#: issue 13's targets, one core: a raw 240x320 frame -> a corrected 16-step chunk, and a 480x640 frame
+TARGET_P50_MS = 5.0
+TARGET_P99_MS = 7.0
+TARGET_LARGE_P50_MS = 6.0
+TARGET_REFERENCE_RATIO = 300.0
+STAGES = ("reconstruct", "guard", "estimate", "correct")
+
+
+def register(subparsers):
+    p = subparsers.add_parser("latency", help="end-to-end correct() latency (raw 240x320 frame -> 16-step chunk)")
+    p.add_argument("--bundle", default=None, help="bundle folder (default: the shipped one)")
+    p.add_argument("--repeats", type=int, default=300)
+    p.add_argument("--steps", type=int, default=16, help="chunk length")
+    p.add_argument("--large-hw", type=int, nargs=2, default=(480, 640), metavar=("H", "W"),
+                   help="also time frames delivered at this size (the demo frames resized; 0 0: skip)")
+    p.add_argument("--with-reference", action="store_true",
+                   help="also time a reference-preset estimator in the same pipeline (needs torch + escnn)")
+    p.add_argument("--reference-repeats", type=int, default=10)
+    p.add_argument("--busy-cores", type=int, default=0, metavar="N",
+                   help="keep N other processes spinning while timing (a robot computer that also runs the "
+                        "policy); 0: an idle machine")
+    p.add_argument("--json", default=None)
+    p.set_defaults(func=run)
+
+
+def _chunk(steps):
+    from equitac_sdk.chunk import ActionChunk
+    from equitac_sdk.geometry.se3 import homogeneous, rot_z
+
+    T = homogeneous(np.repeat(rot_z(0.3)[None], steps, 0), np.stack([np.linspace(0.4, 0.5, steps),
+                                                                    np.zeros(steps), np.full(steps, 0.2)], -1))
+    return ActionChunk.from_matrices(T, np.full(steps, 0.5))
+
+
+def time_corrector(corrector, frames, chunk, repeats) -> dict:
+    """Latency of correct() over `repeats` calls cycling through frames, plus per-stage p50."""
+    from equitac_sdk.tactile import TactileFrame
+
+    stages: dict[str, list[float]] = {k: [] for k in STAGES}
+    totals: list[float] = []
+    statuses: dict[str, int] = {}
+    bar = progress_bar(repeats + 5, "correct() latency", unit="call")
+    for i in range(repeats + 5):
+        bar.update(1)
+        frame = TactileFrame(frames[i % len(frames)], time.monotonic())
+        t0 = time.perf_counter()
+        result = corrector.correct(chunk, frame)
+        dt = time.perf_counter() - t0
+        if i < 5:
+            continue  # warm-up
+        totals.append(dt)
+        statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
+        for k in stages:
+            if k in result.timings_ms:
+                stages[k].append(result.timings_ms[k])
+    bar.close()
+    out = latency_stats_ms(totals)
+    out["stage_p50_ms"] = {k: float(np.median(v)) for k, v in stages.items() if v}
+    out["statuses"] = statuses
+    return out
+
+
+def run(args) -> int:
+    import cv2
+
+    from equitac_sdk.bench.latency.busy_cores import busy_cores
+    from equitac_sdk.bench.report import cpu_model, load_average
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
+    from equitac_sdk.correction.corrector import TactileCorrector
+
+    cv2.setNumThreads(1)
+    folder = Path(args.bundle) if args.bundle else DEFAULT_BUNDLE
+    corrector = load_bundle(folder)
+    frames = np.load(folder / "demo_frames.npz")["frames"]
+    chunk = _chunk(args.steps)
+    preset = corrector.provenance.training.get("preset", "?")
+    hw = tuple(frames.shape[1:3])
+    rec_hw = tuple(corrector.provenance.runtime_reconstruct_hw_px)
+    print(f"[latency] bundle {folder.name}: {len(frames)} frames {hw[0]}x{hw[1]} px, reconstructed at "
+          f"{rec_hw[0]}x{rec_hw[1]} px, {args.steps}-step chunk, onnxruntime 1 thread, {args.repeats} calls; "
+          f"{cpu_model()}, load average {load_average()}, {args.busy_cores} busy cores beside it")
+    with busy_cores(args.busy_cores):
+        results = _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector)
+    large = tuple(args.large_hw)
+    main_p50 = results[f"{preset} {hw[0]}x{hw[1]}"]["p50_ms"]
+    rows = []
+    for name, r in results.items():
+        s = r["stage_p50_ms"]
+        rows.append([name, r["n"], r["p50_ms"], r["p99_ms"], *[s.get(k, float("nan")) for k in STAGES],
+                     f"{r['p50_ms'] / main_p50:.1f}x"])
+    print_table(f"end-to-end correct() latency, one core (ms); targets p50 <= {TARGET_P50_MS:g}, "
+                f"p99 <= {TARGET_P99_MS:g}, {large[0]}x{large[1]} p50 <= {TARGET_LARGE_P50_MS:g}, reference / fast "
+                f">= {TARGET_REFERENCE_RATIO:g}x",
+                ["pipeline", "n", "p50", "p99", *[f"{k} p50" for k in STAGES], f"p50 / {preset}"], rows)
+    write_json(args.json, {"bundle": str(folder), "steps": args.steps, "reconstruct_hw_px": list(rec_hw),
+                           "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
+                                       "large_p50_ms": TARGET_LARGE_P50_MS,
+                                       "reference_ratio": TARGET_REFERENCE_RATIO},
+                           "busy_cores": args.busy_cores, "load_average_end": load_average(), "results": results})
+    return 0
+
+
+def _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector) -> dict:
+    """Every pipeline the command times: the bundle's frames, the large frames, the reference preset."""
+    import cv2
+
+    results = {f"{preset} {hw[0]}x{hw[1]}": time_corrector(corrector, frames, chunk, args.repeats)}
+    large = tuple(args.large_hw)
+    if min(large) > 0 and large != hw:
+        big = np.stack([cv2.resize(f, (large[1], large[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
+        results[f"{preset} {large[0]}x{large[1]}"] = time_corrector(corrector, big, chunk, args.repeats)
+    if args.with_reference:
+        results[f"reference {hw[0]}x{hw[1]}"] = _reference(corrector, frames, chunk, args.reference_repeats,
+                                                           TactileCorrector)
+    return results
+
+
+def _reference(corrector, frames, chunk, repeats, TactileCorrector):
+    """The same pipeline with an untrained reference-preset estimator (latency only)."""
+    from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+    from equitac_sdk.training.estimator_net import build_estimator_net
+    from equitac_sdk.training.export_estimator import export_estimator_onnx
+
+    cfg = EstimatorTrainConfig(preset="reference")
+    model = build_estimator_net(cfg.arch, seed=0).eval()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_estimator_onnx(model, Path(tmp) / "reference.onnx", cfg, training_object="untrained")
+        # Confidence of an untrained net is arbitrary: accept every estimate so all stages run.
+        ref = TactileCorrector(corrector.reconstructor, OnnxYawEstimator(path),
+                               corrector.config.model_copy(update={"min_confidence": 0.0}), guard=corrector.guard)
+        print(f"[latency] reference preset ({cfg.arch.input_px} px, widths {list(cfg.arch.widths)}), "
+              f"{repeats} calls")
+        return time_corrector(ref, frames, chunk, repeats)

@@ -1,0 +1,143 @@
+"""`equitac bench unknown-object`: how often the unknown-object guard refuses, own object vs every other.
+
+Protocol (simulation, every frame re-rendered by Taxim, never an image turn):
+for each library object, its signature is fitted on the canonical frames a
+bundle is trained on (canonical_set: 5 frames at yaw 0, seed 0), reconstructed
+as `equitac make-bundle` does (shipped calibration, the simulated sensor's
+background and contact threshold); then every object's random-yaw test set
+(random_yaw_set: 100 yaws in [-90, 90) deg, seed 1) is scored. The diagonal is
+the false-refusal rate (aim <= 1 %), the rest the refusal rate (aim >= 99 %).
+
+Real data: the GelSight Mini stick frames (tests/data/gelsight_mini) through
+the imported gs_sdk calibration: a signature fitted on two of them scores the
+third and all three turned by 24 angles (false refusals), and the default
+bundle's signature (a simulated key) scores them all (refusals).
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REAL_DATA = Path(__file__).resolve().parents[3] / "tests" / "data" / "gelsight_mini"
+REAL_FRAMES = ("000000.png", "000003.png", "000005.png")
+
+
+def register(subparsers):
+    p = subparsers.add_parser("unknown-object", help="unknown-object guard: false refusals vs refusals of other objects")
+    p.add_argument("--objects", nargs="+", default=None, help="library objects (default: all)")
+    p.add_argument("--test-frames", type=int, default=100, help="random-yaw frames per object")
+    p.add_argument("--canonical-frames", type=int, default=5)
+    p.add_argument("--threshold", type=float, default=None, help="signature threshold (default: the guard's)")
+    p.add_argument("--real-data", default=str(REAL_DATA), help="folder of the real Mini frames ('' to skip)")
+    p.add_argument("--json", default=None)
+    p.set_defaults(func=run)
+
+
+def sim_maps(name, n_canonical, n_test, reconstructor):
+    from equitac_sdk.sim.dataset import canonical_set, random_yaw_set
+
+    can = canonical_set(name, n_frames=n_canonical, seed=0)
+    test = random_yaw_set(name, n=n_test, seed=1)
+    return ([reconstructor.reconstruct(f) for f in can.frames], [reconstructor.reconstruct(f) for f in test.frames],
+            test.yaws_rad)
+
+
+def refusal_rate(signature, maps) -> tuple[float, list]:
+    scores = [signature.score(m)[0] if m.contact_mask.any() else float("inf") for m in maps]
+    return float(np.mean([s > signature.threshold for s in scores])), scores
+
+
+def real_rows(folder, threshold, default_signature):
+    import cv2
+
+    from equitac_sdk.guards import fit_signature
+    from equitac_sdk.guards.unknown_object import rotated_maps
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor
+    from equitac_sdk.tactile import NormalMap
+
+    folder = Path(folder)
+    rec = OnnxNormalReconstructor(folder / "reconstructor_gelsight_mini.onnx")
+    maps = [rec.reconstruct(np.ascontiguousarray(cv2.imread(str(folder / f))[..., ::-1])) for f in REAL_FRAMES]
+    extra = {} if threshold is None else {"threshold": threshold}
+    sig = fit_signature(maps[:2], trained_on="stick", **extra)
+    angles = np.radians(np.arange(0, 360, 15.0))
+    turned = [NormalMap(n, m, nm.mm_per_px) for nm in maps for n, m in rotated_maps(nm.normals, nm.contact_mask,
+                                                                                      angles)]
+    held = [NormalMap(n, m, maps[2].mm_per_px) for n, m in rotated_maps(maps[2].normals, maps[2].contact_mask,
+                                                                        angles)]
+    own_all, s_all = refusal_rate(sig, turned)
+    own_held, s_held = refusal_rate(sig, held)
+    key_all, s_key = refusal_rate(default_signature, turned)
+    return {
+        "stick_signature_from": list(REAL_FRAMES[:2]),
+        "held_out_frame_turned_24x": {"false_refusal": own_held, "max_score": float(np.max(s_held))},
+        "all_three_turned_24x": {"false_refusal": own_all, "max_score": float(np.max(s_all))},
+        "default_bundle_signature_on_stick": {"refusal": key_all, "min_score": float(np.min(s_key)),
+                                              "trained_on": default_signature.trained_on},
+        "threshold": sig.threshold,
+    }
+
+
+def run(args) -> int:
+    from equitac_sdk.bench.report import print_table, write_json
+    from equitac_sdk.bundle import read_manifest
+    from equitac_sdk.errors import EquitacError
+    from equitac_sdk.guards import fit_signature
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
+    from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, default_renderer
+    from equitac_sdk.sim.objects import OBJECTS
+
+    try:
+        names = list(args.objects or OBJECTS)
+        path = default_reconstructor_path()
+        contact = OnnxNormalReconstructor(path).contact_config.model_copy(
+            update={"threshold_rgb_levels": SIM_CONTACT_THRESHOLD_RGB_LEVELS})
+        rec = OnnxNormalReconstructor(path, background=default_renderer().background(), contact_config=contact)
+        data = {}
+        for k, n in enumerate(names):
+            print(f"[bench unknown-object] {k + 1}/{len(names)} {n}: rendering / reconstructing", file=sys.stderr,
+                  flush=True)
+            data[n] = sim_maps(n, args.canonical_frames, args.test_frames, rec)
+        extra = {} if args.threshold is None else {"threshold": args.threshold}
+        sigs = {n: fit_signature(data[n][0], trained_on=n, **extra) for n in names}
+        matrix = {a: {b: refusal_rate(sigs[a], data[b][1])[0] for b in names} for a in names}
+        rows = [[a] + [100.0 * matrix[a][b] for b in names] for a in names]
+        print_table(f"refused % (rows: signature of, columns: frames of; {args.test_frames} random yaws each; "
+                    f"threshold {sigs[names[0]].threshold})", ["signature"] + names, rows)
+        own = [matrix[a][a] for a in names]
+        others = [matrix[a][b] for a in names for b in names if a != b]
+        print(f"\nfalse refusal on own frames: mean {100 * np.mean(own):.1f} %, max {100 * np.max(own):.1f} % "
+              f"({names[int(np.argmax(own))]}); refusal of other objects: mean {100 * np.mean(others):.1f} %, "
+              f"min {100 * np.min(others):.1f} %; pairs refused >= 99 %: {sum(v >= 0.99 for v in others)}/"
+              f"{len(others)}")
+        payload = {"protocol": {"objects": names, "test_frames": args.test_frames,
+                                "canonical_frames": args.canonical_frames, "threshold": sigs[names[0]].threshold},
+                   "refusal_matrix": matrix}
+        if args.real_data:
+            from equitac_sdk.bundle import DEFAULT_BUNDLE
+
+            _, manifest = read_manifest(DEFAULT_BUNDLE)
+            default_sig = manifest.object_signature
+            if default_sig is None:
+                print("the default bundle has no object signature; real-data rows use the key's signature from "
+                      "this run", file=sys.stderr)
+                default_sig = sigs.get("key") or fit_signature(sim_maps("key", args.canonical_frames, 1, rec)[0],
+                                                               trained_on="key")
+            real = real_rows(args.real_data, args.threshold, default_sig)
+            print_table("real GelSight Mini stick (imported gs_sdk calibration)", ["case", "rate %", "score"], [
+                ["stick signature (2 frames) on held-out frame x24 turns: false refusal",
+                 100 * real["held_out_frame_turned_24x"]["false_refusal"], real["held_out_frame_turned_24x"]["max_score"]],
+                ["stick signature on all 3 frames x24 turns: false refusal",
+                 100 * real["all_three_turned_24x"]["false_refusal"], real["all_three_turned_24x"]["max_score"]],
+                [f"default bundle ({default_sig.trained_on}) signature on the stick x72: refusal",
+                 100 * real["default_bundle_signature_on_stick"]["refusal"],
+                 real["default_bundle_signature_on_stick"]["min_score"]]])
+            payload["real_gelsight_mini"] = real
+        write_json(args.json, payload)
+    except EquitacError as exc:
+        print(f"equitac bench unknown-object: {exc}", file=sys.stderr)
+        return 1
+    return 0

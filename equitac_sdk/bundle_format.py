@@ -1,0 +1,347 @@
+"""The bundle format: everything `TactileCorrector` needs, in one folder (`equitac_sdk.bundle` is the public face).
+
+A bundle folder holds `bundle.json` (the manifest below), the normal
+reconstructor ONNX and the yaw estimator ONNX. One call loads it:
+`TactileCorrector.from_bundle(path)`; without a path, the default bundle that
+ships with the package (trained on Taxim frames of the demo object rendered
+from the real GelSight calibration; regenerate with `equitac make-bundle`).
+
+A bundle is data from outside: loading it trusts nothing. File names in the
+manifest must be plain names of files inside the folder (no separators, no
+'..', no absolute paths; a symlink must resolve inside the folder), and every
+file's size and sha256 recorded at write time are checked before a model is
+opened, so a truncated, bit-flipped or swapped model fails with a
+ModelFileError naming the file instead of being run. Any malformed manifest
+raises ModelMetadataError.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from equitac_sdk.correction.config import CorrectorConfig
+from equitac_sdk.correction.protocols import YawEstimator
+from equitac_sdk.errors import ModelFileError, ModelMetadataError
+from equitac_sdk.estimation.refinement import RefinementConfig
+from equitac_sdk.guards.unknown_object import ObjectSignature
+from equitac_sdk.reconstruction.contact import ContactMaskConfig
+from equitac_sdk.reconstruction.sensor import SensorModel
+
+BUNDLE_FORMAT_VERSION = 2
+MANIFEST_NAME = "bundle.json"
+MAX_MANIFEST_BYTES = 1 << 20
+DEFAULT_BUNDLE = Path(__file__).resolve().parent / "assets" / "default_bundle"
+
+
+class FileRecord(BaseModel):
+    """Size and sha256 of one bundle file, recorded at write time and checked at load."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    size_bytes: int = Field(ge=0)
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+
+class BundleManifest(BaseModel):
+    """Contents of bundle.json."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    format_version: int = Field(default=BUNDLE_FORMAT_VERSION, description="Layout version of this manifest.")
+    name: str
+    created: str = Field(default_factory=lambda: time.strftime("%Y-%m-%dT%H:%M:%S"))
+    reconstructor_file: str = "reconstructor.onnx"
+    estimator_file: str = "estimator.onnx"
+    background_file: str | None = Field(
+        default=None, description="No-contact frame (PNG, RGB) of the sensor the bundle was made for; None = the "
+                          "reconstructor's calibration background. On a real sensor, capture your own at start-up "
+                          "and call corrector.reconstructor.set_background(frame).")
+    reconstruct_hw_px: tuple[int, int] | None = Field(
+        default=None, description="(H, W) px normals are reconstructed at, whatever the size of the frame (the "
+                                  "size the estimator was trained on); None = frame_hw_px.")
+    frame_hw_px: tuple[int, int] = Field(description="(H, W) px of the raw tactile frames the bundle expects.")
+    contact_mask: ContactMaskConfig | None = Field(
+        default=None, description="Contact-mask settings for this bundle's sensor; None = those stored in the reconstructor.")
+    corrector: CorrectorConfig = Field(default_factory=CorrectorConfig)
+    training: dict = Field(default_factory=dict, description="Provenance: object, preset, seed, frames, command.")
+    object_signature: ObjectSignature | None = Field(
+        default=None, description="What the estimator was trained on (equitac_sdk.guards.unknown_object): frames "
+                                  "unlike it are refused as unknown_object. None = no unknown-object guard.")
+    sensor: SensorModel | None = Field(
+        default=None, description="The sensor the bundle was made for; checked against the reconstructor's "
+                                  "calibration (aspect, mm/px) at load time.")
+    refinement_file: str | None = Field(
+        default=None, description="Canonical normal maps (.npz, estimation.refinement.save_references) that the "
+                                  "optional registration refinement matches frames against; None = no refinement.")
+    refinement: RefinementConfig | None = Field(
+        default=None, description="Settings of the optional refinement of each yaw estimate "
+                                  "(estimation.refinement); used only together with refinement_file.")
+    files: dict[str, FileRecord] = Field(
+        default_factory=dict, description="Size and sha256 of every file named above, checked at load.")
+
+    def file_fields(self) -> dict[str, str]:
+        """Field name -> file name of the bundle's own files (reconstructor, estimator, background if any)."""
+        fields = {"reconstructor_file": self.reconstructor_file, "estimator_file": self.estimator_file}
+        if self.background_file is not None:
+            fields["background_file"] = self.background_file
+        if self.refinement_file is not None:
+            fields["refinement_file"] = self.refinement_file
+        return fields
+
+    def file_names(self) -> list[str]:
+        return list(self.file_fields().values())
+
+    @property
+    def runtime_reconstruct_hw_px(self) -> tuple[int, int]:
+        """(H, W) px the runtime reconstructs every frame at: reconstruct_hw_px, else frame_hw_px.
+
+        A frame of another size (a 480x640 camera mode for a 240x320 bundle) is
+        area-resized to it first: the work and the estimator's input do not
+        depend on what the camera delivers.
+        """
+        hw = self.reconstruct_hw_px if self.reconstruct_hw_px is not None else self.frame_hw_px
+        return (int(hw[0]), int(hw[1]))
+
+
+def check_file_name(name, field: str) -> str:
+    """A manifest file name must be a plain file name: no folders, no '..', not absolute."""
+    if not isinstance(name, str) or not name or name in (".", "..") or "\x00" in name:
+        raise ModelMetadataError(f"bundle {field} is {name!r}; expected a plain file name such as 'estimator.onnx'")
+    if "/" in name or "\\" in name or os.sep in name or (os.altsep and os.altsep in name) or Path(name).is_absolute():
+        raise ModelMetadataError(f"bundle {field} {name!r} names a path; expected a plain file name inside the "
+                                 "bundle folder (no separators, no '..', no absolute path)")
+    if len(name.encode("utf-8", "surrogatepass")) > 255:
+        raise ModelMetadataError(f"bundle {field} is {len(name)} characters long; expected a file name of at most 255 bytes")
+    return name
+
+
+def bundle_file(folder: Path, name: str, field: str) -> Path:
+    """folder / name, checked to be a regular file that (after symlinks) lies inside the folder."""
+    check_file_name(name, field)
+    try:
+        root = folder.resolve(strict=True)
+        path = (folder / name).resolve(strict=True)
+    except (OSError, RuntimeError) as exc:
+        raise ModelFileError(f"bundle {field} {name!r} is missing from {folder} ({exc.__class__.__name__}); "
+                             "expected the file written with the bundle") from exc
+    if path.parent != root:
+        raise ModelFileError(f"bundle {field} {name!r} resolves to {path}, outside the bundle folder {root}; "
+                             "expected a file inside the bundle")
+    if not path.is_file():
+        raise ModelFileError(f"bundle {field} {name!r} is not a regular file; expected the file written with the bundle")
+    return path
+
+
+def file_record(path: Path) -> FileRecord:
+    """Size and sha256 of a file (read in 1 MiB blocks)."""
+    digest = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+            size += len(block)
+    return FileRecord(size_bytes=size, sha256=digest.hexdigest())
+
+
+def verify_bundle_files(folder: Path, manifest: BundleManifest) -> dict[str, Path]:
+    """Check every file of the manifest against its record; return field name -> path."""
+    paths = {}
+    for field, name in manifest.file_fields().items():
+        path = bundle_file(folder, name, field)
+        record = manifest.files.get(name)
+        if record is None:
+            raise ModelMetadataError(f"bundle manifest has no size/sha256 record for {name!r}; expected one per file "
+                                     "(write bundles with equitac_sdk.bundle.write_bundle)")
+        actual = file_record(path)
+        if actual.size_bytes != record.size_bytes or actual.sha256 != record.sha256:
+            raise ModelFileError(
+                f"bundle file {name!r} does not match its manifest record (size {actual.size_bytes} vs "
+                f"{record.size_bytes} bytes, sha256 {actual.sha256[:12]}... vs {record.sha256[:12]}...): it was "
+                "changed, truncated or replaced after the bundle was written; expected the original file")
+        paths[field] = path
+    return paths
+
+
+def _bundle_folder(path) -> Path:
+    if not isinstance(path, (str, os.PathLike)):
+        raise ModelFileError(f"bundle path is a {type(path).__name__}; expected a folder path (str or Path)")
+    return Path(path)
+
+
+def read_manifest(path) -> tuple[Path, BundleManifest]:
+    """(folder, validated manifest) of a bundle folder; file names checked, file contents not yet."""
+    folder = _bundle_folder(path)
+    manifest_path = folder / MANIFEST_NAME
+    try:
+        if not manifest_path.is_file():
+            raise ModelFileError(f"{folder} is not a bundle: {MANIFEST_NAME} missing; expected a folder written by "
+                                 "`equitac make-bundle` or equitac_sdk.bundle.write_bundle")
+        if manifest_path.stat().st_size > MAX_MANIFEST_BYTES:
+            raise ModelMetadataError(f"{manifest_path} is {manifest_path.stat().st_size} bytes; expected a manifest "
+                                     f"of at most {MAX_MANIFEST_BYTES} bytes")
+        raw = json.loads(manifest_path.read_bytes().decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ModelMetadataError(f"{manifest_path} is not valid UTF-8 JSON ({exc.__class__.__name__}: {exc}); "
+                                 "expected the bundle manifest") from None
+    except OSError as exc:
+        raise ModelFileError(f"bundle {folder} cannot be read ({exc.__class__.__name__}: {exc}); expected a bundle "
+                             "folder") from exc
+    if not isinstance(raw, dict):
+        raise ModelMetadataError(f"{manifest_path} holds a JSON {type(raw).__name__}; expected an object with the "
+                                 "bundle manifest fields")
+    if raw.get("format_version") != BUNDLE_FORMAT_VERSION:
+        hint = (" (a version-1 bundle has no file hashes: re-create it, or run "
+                "equitac_sdk.bundle.rehash_bundle(folder) if you trust its files)") if raw.get("format_version") == 1 else ""
+        raise ModelMetadataError(f"{manifest_path} has format_version {raw.get('format_version')!r:.40}; "
+                                 f"this SDK reads {BUNDLE_FORMAT_VERSION}{hint}")
+    try:
+        manifest = BundleManifest.model_validate(raw)
+    except (ValidationError, RecursionError, ValueError, TypeError) as exc:
+        raise ModelMetadataError(f"{manifest_path} does not match the bundle manifest: {exc}") from None
+    for field, name in manifest.file_fields().items():
+        check_file_name(name, field)
+    for name in manifest.files:
+        check_file_name(name, "files")
+    return folder, manifest
+
+
+def bundle_parts(path=None, clock=None, **corrector_overrides) -> dict:
+    """The keyword arguments of a `TactileCorrector` built from a bundle folder (default: the shipped one).
+
+    Returns reconstructor, estimator, config, provenance (the manifest), guard and,
+    when given, clock. Kept apart from the corrector so that the corrector can
+    load a bundle without this module importing the corrector (no import cycle).
+    clock: monotonic seconds for stale-frame and rate checks (default time.monotonic).
+    corrector_overrides: CorrectorConfig fields to change, e.g. k_p=0.3.
+    """
+    from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor
+
+    folder, manifest = read_manifest(DEFAULT_BUNDLE if path is None else path)
+    config = CorrectorConfig.model_validate({**manifest.corrector.model_dump(), **corrector_overrides})
+    paths = verify_bundle_files(folder, manifest)
+    background = None
+    if manifest.background_file is not None:
+        background = read_png_rgb(paths["background_file"])
+    reconstructor = OnnxNormalReconstructor(paths["reconstructor_file"], background=background,
+                                            output_hw_px=manifest.runtime_reconstruct_hw_px,
+                                            contact_config=manifest.contact_mask, sensor=manifest.sensor)
+    expected = tuple(manifest.frame_hw_px)
+    if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
+        raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "
+                                 f"{tuple(reconstructor.input_hw_px)} px")
+    network = OnnxYawEstimator(paths["estimator_file"])
+    check_trained_resolution(network, manifest, paths["estimator_file"])
+    estimator: YawEstimator = network
+    if manifest.refinement is not None and manifest.refinement_file is not None:
+        from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
+
+        estimator = RefinedYawEstimator.on_references(network, load_references(paths["refinement_file"]),
+                                                      manifest.refinement)
+    parts: dict = {"reconstructor": reconstructor, "estimator": estimator, "config": config, "provenance": manifest,
+             "guard": bundle_guard(manifest, reconstructor)}
+    if clock is not None:
+        parts["clock"] = clock
+    return parts
+
+
+def check_trained_resolution(estimator, manifest: BundleManifest, path) -> None:
+    """ModelMetadataError unless the bundle reconstructs at the size the (normal-map) estimator was trained on.
+
+    Normals reconstructed at another size are another input (finer or coarser
+    rim, another area average into the network's crop): the estimator would
+    run, silently less accurate. Estimators exported before the size was
+    recorded (no trained_on_hw_px) are not checked.
+    """
+    trained = estimator.metadata.get("trained_on_hw_px")
+    if trained is None or estimator.input_kind != "normals":
+        return
+    runtime = tuple(manifest.runtime_reconstruct_hw_px)
+    if tuple(int(v) for v in trained) != runtime:
+        raise ModelMetadataError(
+            f"{path}: the estimator was trained on normal maps of {tuple(trained)} px but the bundle reconstructs at "
+            f"{runtime} px; expected the same size (set reconstruct_hw_px to {tuple(trained)}, or retrain)")
+
+
+def bundle_guard(manifest: BundleManifest, reconstructor):
+    """The frame guards a bundle runs: background checks always, the unknown-object guard if it has a signature."""
+    from equitac_sdk.guards import BackgroundCheckGuard, FrameGuards, UnknownObjectGuard, WholeFrameContactGuard
+
+    guards = [WholeFrameContactGuard(), BackgroundCheckGuard(reconstructor)]
+    if manifest.object_signature is not None:
+        guards.append(UnknownObjectGuard(manifest.object_signature))
+    return FrameGuards(guards)
+
+
+def _same_aspect(a, b) -> bool:
+    return a[0] * b[1] == a[1] * b[0]
+
+
+def read_png_rgb(path) -> np.ndarray:
+    """A PNG on disk (BGR, as OpenCV writes it) -> (H, W, 3) uint8 RGB."""
+    import cv2
+
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ModelFileError(f"{path} could not be read as a PNG image; expected the bundle's background frame")
+    return np.ascontiguousarray(bgr[..., ::-1])
+
+
+def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None,
+                 refinement_references=None) -> Path:
+    """Write a bundle folder: copies both ONNX files next to bundle.json and records their sha256.
+
+    background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
+    manifest.background_file (default name background.png).
+    refinement_references: optional (n, H, W, 3) canonical normal maps for the registration
+    refinement (estimation.refinement), stored as manifest.refinement_file (default
+    refinement.npz); manifest.refinement defaults to RefinementConfig() then. Off otherwise.
+    """
+    import cv2
+
+    folder = Path(folder)
+    if refinement_references is not None:
+        from equitac_sdk.estimation.refinement import save_references
+
+        update = {"refinement_file": manifest.refinement_file or "refinement.npz",
+                  "refinement": manifest.refinement or RefinementConfig()}
+        manifest = manifest.model_copy(update=update)
+        check_file_name(manifest.refinement_file, "refinement_file")
+        folder.mkdir(parents=True, exist_ok=True)
+        save_references(folder / manifest.refinement_file, refinement_references)
+    for name in manifest.file_names():
+        check_file_name(name, "file")
+    folder.mkdir(parents=True, exist_ok=True)
+    if background is not None:
+        if manifest.background_file is None:
+            manifest = manifest.model_copy(update={"background_file": "background.png"})
+        cv2.imwrite(str(folder / manifest.background_file), np.ascontiguousarray(background[..., ::-1]))
+    for source, name in ((reconstructor_path, manifest.reconstructor_file), (estimator_path, manifest.estimator_file)):
+        if Path(source).resolve() != (folder / name).resolve():
+            shutil.copyfile(source, folder / name)
+    return rehash_bundle(folder, manifest)
+
+
+def rehash_bundle(folder, manifest: BundleManifest | None = None) -> Path:
+    """Record the current size and sha256 of every bundle file in bundle.json (format version 2).
+
+    For bundles you made or trust: it declares the files as they are now the
+    bundle's files. manifest: the manifest to write (default: read bundle.json,
+    accepting format version 1).
+    """
+    folder = Path(folder)
+    if manifest is None:
+        raw = json.loads((folder / MANIFEST_NAME).read_text())
+        raw["format_version"] = BUNDLE_FORMAT_VERSION
+        manifest = BundleManifest.model_validate(raw)
+    records = {name: file_record(bundle_file(folder, name, "file")) for name in manifest.file_names()}
+    manifest = manifest.model_copy(update={"format_version": BUNDLE_FORMAT_VERSION, "files": records})
+    (folder / MANIFEST_NAME).write_text(manifest.model_dump_json(indent=2) + "\n")
+    return folder
