@@ -8,7 +8,8 @@ The policy's actions are UR / RTDE TCP poses [x, y, z, rx, ry, rz] + gripper
 (ActionLayoutConfig.ur_rtde()). Tactile frames come from the Taxim-simulated
 GelSight holding the demo object at an in-hand yaw of 20 deg (no hardware
 needed). The script runs the usual LeRobot loop (`select_action` per control
-step), prints what the corrector did, then lifts the object off the gel
+step), prints what the corrector did (while the first large correction
+settles, the base policy's queue is held and its last action re-served), then lifts the object off the gel
 (the correction is held: the wrist does not snap back) and, after reset()
 (a new grasp), checks that the wrapped policy's actions without contact are
 bit for bit the base policy's.
@@ -101,7 +102,11 @@ def main(argv=None) -> int:
     sensor = TaximSimTactileSensor({"object_name": DEMO_OBJECT, "out_hw_px": hw, "render_hw_px": hw,
                                     "initial_yaw_rad": math.radians(20.0)})
     corrector = TactileCorrector.from_bundle()
-    policy = EquitacLeRobotPolicy(base, corrector, LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde()),
+    # the recommended setting: the state holds the TCP pose in the action's own layout, so the base
+    # policy is shown the pose without the correction; settling (on by default) holds the base
+    # policy's queue while the first large correction turns the wrist
+    policy = EquitacLeRobotPolicy(base, corrector, LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde(),
+                                                                        state_layout=ActionLayoutConfig.ur_rtde()),
                                   frame_source=sensor)
     print(f"policy: {type(base).__name__} (wrapped: {type(policy).__name__}); sensor: {sensor.name}, "
           f"object in hand at +20.0 deg")
@@ -113,23 +118,22 @@ def main(argv=None) -> int:
             for step in range(args.steps):
                 torch.manual_seed(step)
                 action = policy.select_action(batch)
-                torch.manual_seed(step)
-                ref = twin.select_action(batch)
+                ref = policy.last_base_actions  # the base policy's action it served (repeated while settling)
                 r = policy.last_reports[0]
                 R_rel = (se3.axis_angle_to_matrix(ref[0, 3:6].double().numpy()).T
                          @ se3.axis_angle_to_matrix(action[0, 3:6].double().numpy()))
                 d_rot = math.degrees(math.atan2(R_rel[1, 0], R_rel[0, 0]))  # turn about TCP z
                 print(f"step {step:2d}: {tuple(action.shape)} {action.dtype} status={r.status:<14} "
                       f"alpha={math.degrees(corrector.alpha_rad):+6.2f} deg, TCP turned about z by {d_rot:+6.2f} deg, "
-                      f"position/gripper identical: {torch.equal(action[:, :3], ref[:, :3]) and torch.equal(action[:, 6], ref[:, 6])}")
+                      f"position/gripper identical: {torch.equal(action[:, :3], ref[:, :3]) and torch.equal(action[:, 6], ref[:, 6])}"
+                      + ("; settling: the base policy's queue is held" if policy.settling else ""))
             # lift the object off the gel: the correction is held (the wrist does not snap back) ...
             alpha_held = corrector.alpha_rad
             sensor.set_contact(False)
             sensor.read_after_change()
             torch.manual_seed(100)
             a = policy.select_action(batch)
-            torch.manual_seed(100)
-            ref = twin.select_action(batch)
+            ref = policy.last_base_actions
             R_rel = (se3.axis_angle_to_matrix(ref[0, 3:6].double().numpy()).T
                      @ se3.axis_angle_to_matrix(a[0, 3:6].double().numpy()))
             d_rot = math.degrees(math.atan2(R_rel[1, 0], R_rel[0, 0]))

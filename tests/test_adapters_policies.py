@@ -133,7 +133,8 @@ def test_with_contact_only_the_rotation_dims_change_by_the_reported_yaw(scene):
 def test_select_action_keeps_the_base_queue_and_corrects_each_served_action(scene):
     base, twin = fm_policy(), fm_policy()
     c = corrector()
-    wrapped = EquitacLeRobotPolicy(base, c, frame_source=fresh(scene["contact"]))
+    # settling off: every call serves the base policy's next action (settling is tested below)
+    wrapped = EquitacLeRobotPolicy(base, c, {"settle": {"enabled": False}}, frame_source=fresh(scene["contact"]))
     batch = fm_batch()
     alphas = []
     for k in range(2 * FM_CFG.n_action_steps):
@@ -148,6 +149,32 @@ def test_select_action_keeps_the_base_queue_and_corrects_each_served_action(scen
     assert np.all(np.diff(np.abs(alphas)) > 0)
     wrapped.reset()
     assert c.alpha_rad == 0.0 and len(base._queue) == 0
+
+
+def test_while_a_correction_settles_select_action_holds_the_base_queue_and_resumes(scene):
+    """Settling: the base policy is not called (its queue stands still) until |alpha_t - alpha| is small."""
+    base, twin = fm_policy(), fm_policy()
+    c = corrector()
+    wrapped = EquitacLeRobotPolicy(base, c, {"settle": {"threshold_deg": 1.0, "release_deg": 0.5}},
+                                   frame_source=fresh(scene["contact"]))
+    batch = fm_batch()
+    first = wrapped.select_action(batch, noise=noise(seed=0))
+    twin.select_action(batch, noise=noise(seed=0))
+    gap = abs(wrapped.last_reports[0].correction.alpha_t_rad - c.alpha_rad)
+    assert np.degrees(gap) > 1.0 and wrapped.settling  # the first step of a large correction opens a hold
+    queue_during_hold, held_calls = len(base._queue), 0
+    while wrapped.settling:
+        a = wrapped.select_action(batch, noise=noise(seed=99))
+        held_calls += 1
+        assert len(base._queue) == queue_during_hold  # the base policy was not asked
+        assert torch.equal(a[:, :3], first[:, :3])  # the same base action, re-corrected
+        np.testing.assert_allclose(rotations(a)[0], rotations(wrapped.last_base_actions)[0] @ se3.rot_z(c.alpha_rad),
+                                   atol=2e-6)
+        assert held_calls < 100
+    assert held_calls >= 1 and np.degrees(abs(wrapped.last_reports[0].correction.alpha_t_rad - c.alpha_rad)) < 0.5
+    wrapped.select_action(batch, noise=noise(seed=1))  # settled: the base queue moves on
+    assert len(base._queue) == queue_during_hold - 1
+    assert wrapped.settlers[0].events and wrapped.settlers[0].events[0].ended == "settled"
 
 
 def test_generic_callable_numpy_in_numpy_out_and_chunks_in_chunks_out(scene):

@@ -29,6 +29,10 @@ class FlowMatchingConfig(EquitacConfig):
     state_min_std: per state dim floors instead of min_std for the state
         (None: min_std everywhere), e.g. a larger one for an orientation the
         demonstrations hold fixed but a residual correction turns at run time.
+    tactile_min_std: floor of the tactile features' std instead of min_std
+        (None: min_std). Features that carry no information in canonical
+        demonstrations (noise components of a tactile encoder) would otherwise
+        turn a small deviation of the contact at run time into a many-sigma input.
     learning_rate, batch_size, training_steps, seed: training (training.py).
     """
 
@@ -48,6 +52,7 @@ class FlowMatchingConfig(EquitacConfig):
     relative_dims: int = Field(default=7, ge=0)
     min_std: float = Field(default=1e-6, ge=0.0)
     state_min_std: tuple[float, ...] | None = None
+    tactile_min_std: float | None = Field(default=None, ge=0.0)
     learning_rate: float = Field(default=3e-3, gt=0.0)
     batch_size: int = Field(default=128, ge=1)
     training_steps: int = Field(default=3000, ge=1)

@@ -79,7 +79,8 @@ class FlowMatchingPolicy(nn.Module):
 
         Dims that never change (a constant gripper command) get std 1, so they
         are centred but not blown up; the others at least config.min_std
-        (config.state_min_std per state dim, if set).
+        (config.state_min_std per state dim and config.tactile_min_std for the
+        tactile features, if set).
         """
         for key, name in ((STATE, "state"), (ACTION, "action"), (IMAGE, "image"), (TACTILE, "tactile")):
             dim = getattr(self, f"{name}_mean").numel()
@@ -94,6 +95,8 @@ class FlowMatchingPolicy(nn.Module):
             floor = torch.full_like(std, self.config.min_std)
             if key == STATE and self.config.state_min_std is not None:
                 floor = torch.tensor(self.config.state_min_std, dtype=std.dtype)
+            if key == TACTILE and self.config.tactile_min_std is not None:
+                floor = torch.full_like(std, self.config.tactile_min_std)
             std = torch.where(std > 1e-6, torch.maximum(std, floor), torch.ones_like(std))
             getattr(self, f"{name}_std").copy_(std)
 

@@ -3,9 +3,10 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, model_validator
 
 from equitac_sdk.configuration import EquitacConfig
+from equitac_sdk.correction.settling import SettleConfig
 
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 
@@ -23,10 +24,23 @@ class LeRobotAdapterConfig(EquitacConfig):
         calls see it (equitac_sdk.correction.frame_memo); results are identical.
     state_layout / proprioception / state_key: what the base policy sees of
         the robot (equitac_sdk.adapters.proprioception). With state_layout
-        (where the measured TCP pose sits in batch[state_key]) and
-        "correction_removed", the base policy gets T_tcp @ Rot_z(-alpha): the
-        pose without the correction EquiTac applied; None or "as_measured"
-        passes the state through.
+        (where the measured TCP pose or joints sit in batch[state_key]) and
+        "correction_reached" (default), the base policy gets T_tcp @
+        Rot_z(-a) with a the correction the wrist has reached (joints: the
+        joints of that pose, by IK); "correction_removed" uses the commanded
+        alpha; "as_measured" passes the state through. state_layout None: the
+        wrapper infers it where it can (see EquitacLeRobotPolicy) and warns
+        once otherwise.
+    tactile_view / tactile_view_key: what a tactile-conditioned base policy
+        sees of the contact (equitac_sdk.adapters.tactile_view): "canonical"
+        turns batch[tactile_view_key] (default: tactile_key) back by the
+        current estimate about the pad centre; "raw" passes it through. The
+        corrector always reads the raw frame.
+    settle: while |alpha_t - alpha| is large, hold the base policy's progress
+        (select_action repeats the last base action, predict_action_chunk
+        returns the last base chunk, both re-corrected with the newest frame:
+        the base policy is not called, so its queue and clock stand still),
+        bounded by settle.max_settle_s (equitac_sdk.correction.settling).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -41,7 +55,23 @@ class LeRobotAdapterConfig(EquitacConfig):
                                   "(control loop faster than the sensor); the results are identical.")
     state_layout: ActionLayoutConfig | None = Field(
         default=None, description="Where the measured TCP pose sits in the state vector; None: state passed as is.")
-    proprioception: Literal["correction_removed", "as_measured"] = Field(
-        default="correction_removed",
-        description="Present the TCP pose with the correction removed (T_tcp @ Rot_z(-alpha)) or as measured.")
+    proprioception: Literal["correction_reached", "correction_removed", "as_measured"] = Field(
+        default="correction_reached",
+        description="What the base policy is shown of the TCP: the measured pose with the correction the wrist "
+                    "has reached removed, with the commanded correction removed, or as measured "
+                    "(equitac_sdk.adapters.proprioception).")
     state_key: str = Field(default="observation.state", description="Batch entry with the robot state (B, S).")
+    tactile_view: Literal["raw", "canonical"] = Field(
+        default="raw", description="'canonical': the base policy's tactile image turned back by the estimate.")
+    tactile_view_key: str | None = Field(
+        default=None, description="Batch entry of the base policy's tactile image (B, H, W, C) or (B, C, H, W); "
+                                  "None: tactile_key.")
+    settle: SettleConfig = Field(default_factory=SettleConfig,
+                                 description="Hold the base policy's progress while a correction settles.")
+
+    @model_validator(mode="after")
+    def _tactile_view_has_a_key(self):
+        if self.tactile_view == "canonical" and (self.tactile_view_key or self.tactile_key) is None:
+            raise ValueError("tactile_view 'canonical' needs tactile_view_key (or tactile_key): the batch entry of "
+                             "the base policy's tactile image")
+        return self

@@ -35,13 +35,47 @@ from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayo
 from equitac_sdk.adapters.frames import FrameFeed
 from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
 from equitac_sdk.adapters.reports import ThreadReports
-from equitac_sdk.adapters.proprioception import StatePresenter
+from equitac_sdk.adapters.proprioception import CorrectionHistory, StatePresenter
+from equitac_sdk.adapters.tactile_view import canonical_tactile_batch
 from equitac_sdk.correction.corrector import TactileCorrector
 from equitac_sdk.correction.frame_memo import memoize_stages
+from equitac_sdk.correction.settling import Settler
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.configuration import coerce_config
 
 _POLICY_METHODS = ("select_action", "predict_action_chunk", "reset")
+
+
+class ProprioceptionWarning(UserWarning):
+    """The wrapped policy may see the turned TCP pose: no state_layout was set and none could be inferred."""
+
+
+def declared_state_width(policy, state_key: str) -> int | None:
+    """Width S of the policy's declared state feature (LeRobot: config.input_features[state_key].shape), or None."""
+    features = getattr(getattr(policy, "config", None), "input_features", None)
+    if not isinstance(features, dict) or state_key not in features:
+        return None
+    shape = getattr(features[state_key], "shape", None)
+    try:
+        dims = tuple(int(v) for v in shape)
+    except (TypeError, ValueError):
+        return None
+    return dims[-1] if dims else None
+
+
+def infer_state_layout(layout: ActionLayoutConfig, state_width: int | None) -> ActionLayoutConfig | None:
+    """The state layout when the state mirrors the action (same width as the action layout), else None.
+
+    LeRobot datasets recorded from a TCP-pose (or joint) teleoperation usually
+    store the state in the action's own layout; a state of any other width is
+    not guessed at.
+    """
+    if state_width is None:
+        return None
+    width = layout.action_dim if layout.action_dim is not None else layout.min_action_dim
+    if state_width != width:
+        return None
+    return layout if layout.action_dim is not None else layout.model_copy(update={"action_dim": state_width})
 
 
 def _as_config(config) -> LeRobotAdapterConfig:
@@ -99,9 +133,33 @@ class EquitacLeRobotPolicy:
                 memoize_stages(c)
         self.__dict__["layout"] = ActionLayout(self.adapter_config.layout, kinematics)
         cfg = self.adapter_config
+        self.__dict__["state_layout_source"] = "config" if cfg.state_layout is not None else "none"
+        self.__dict__["_warn_on_state"] = False
+        if cfg.state_layout is None and cfg.proprioception != "as_measured":
+            width = declared_state_width(policy, cfg.state_key)
+            inferred = infer_state_layout(cfg.layout, width)
+            if inferred is not None:
+                cfg = cfg.model_copy(update={"state_layout": inferred})
+                self.__dict__["adapter_config"] = cfg
+                self.__dict__["state_layout_source"] = (f"inferred: {cfg.state_key} declares {width} dims, the "
+                                                        "action layout's width")
+            elif width is not None:
+                self._warn_turned_pose(f"{cfg.state_key} declares {width} dims, not the action layout's "
+                                       f"{cfg.layout.action_dim or cfg.layout.min_action_dim}")
+            else:
+                self.__dict__["_warn_on_state"] = True  # no declared features: warn if a state shows up
         self.__dict__["feed"] = FrameFeed(frame_source, cfg.tactile_key, cfg.tactile_timestamp_key)
-        self.__dict__["presenter"] = StatePresenter(cfg.state_layout, cfg.proprioception, cfg.state_key)
+        self.__dict__["presenter"] = StatePresenter(cfg.state_layout, cfg.proprioception, cfg.state_key, kinematics)
+        self.__dict__["histories"] = [CorrectionHistory() for _ in self.correctors]
         self.__dict__["last_base_actions"] = None
+        self.__dict__["settlers"] = [Settler(cfg.settle) for _ in self.correctors]
+        self.__dict__["_last_alpha_t"] = [None] * len(self.correctors)  # newest applied estimate per element
+        self.__dict__["_last_normal_maps"] = [None] * len(self.correctors)  # its frame's NormalMap (tactile view)
+
+    @property
+    def settling(self) -> bool:
+        """True while a correction settles: the base policy is not called, its last actions are re-corrected."""
+        return any(s.holding for s in self.settlers)
 
     @property
     def last_reports(self) -> list:
@@ -110,13 +168,19 @@ class EquitacLeRobotPolicy:
 
     # -- the LeRobot interface ---------------------------------------------------------------
     def select_action(self, batch, *args, **kwargs):
-        """The base's select_action(batch) (B, D), corrected as B 1-step chunks."""
-        actions = self.base_policy.select_action(self._present(batch), *args, **kwargs)
+        """The base's select_action(batch) (B, D), corrected as B 1-step chunks (while settling: the last one)."""
+        held = self._held_actions(per_step=True)
+        if held is not None:
+            return self._correct(held, batch, per_step=True, enabled=self.adapter_config.correct_select_action)
+        actions = self._postprocess(self.base_policy.select_action(self._present(batch), *args, **kwargs))
         return self._correct(actions, batch, per_step=True, enabled=self.adapter_config.correct_select_action)
 
     def predict_action_chunk(self, batch, *args, **kwargs):
-        """The base's predict_action_chunk(batch) (B, m, D), corrected."""
-        actions = self.base_policy.predict_action_chunk(self._present(batch), *args, **kwargs)
+        """The base's predict_action_chunk(batch) (B, m, D), corrected (while settling: the last one)."""
+        held = self._held_actions(per_step=False)
+        if held is not None:
+            return self._correct(held, batch, per_step=False, enabled=self.adapter_config.correct_predict_action_chunk)
+        actions = self._postprocess(self.base_policy.predict_action_chunk(self._present(batch), *args, **kwargs))
         return self._correct(actions, batch, per_step=False, enabled=self.adapter_config.correct_predict_action_chunk)
 
     def reset(self):
@@ -124,19 +188,90 @@ class EquitacLeRobotPolicy:
         out = self.base_policy.reset()
         for c in self.correctors:
             c.reset()
+        for s in self.settlers:
+            s.reset()
+        for h in self.histories:
+            h.clear()
+        self.__dict__["_last_alpha_t"] = [None] * len(self.correctors)
+        self.__dict__["_last_normal_maps"] = [None] * len(self.correctors)
         self._reports.set([])
         self.__dict__["last_base_actions"] = None
+        self.__dict__["_last_per_step"] = None
         return out
 
     # -- internals ------------------------------------------------------------------------------
+    def _warn_turned_pose(self, why: str) -> None:
+        import warnings
+
+        warnings.warn(
+            f"EquitacLeRobotPolicy: no state_layout ({why}), so the base policy is shown the measured TCP pose, "
+            "turned by EquiTac's correction: a policy trained on canonical demonstrations then adds the turn again "
+            "(measured: 0 successes in every closed-loop cell, docs/closed_loop.md). Set "
+            "LeRobotAdapterConfig(state_layout=ActionLayoutConfig(...)) to where the pose or joints sit in the "
+            "state, or proprioception='as_measured' if the state holds no pose.", ProprioceptionWarning,
+            stacklevel=3)
+
     def _present(self, batch):
-        """The batch the base policy sees: proprioception with the correction removed (config), else itself."""
-        return self.presenter.present(batch, [c.alpha_rad for c in self.correctors])
+        """The batch the base policy sees: proprioception with the correction removed and the tactile image
+        turned back by the estimate (config), else the batch itself."""
+        if self._warn_on_state and isinstance(batch, dict) and self.adapter_config.state_key in batch:
+            self.__dict__["_warn_on_state"] = False
+            self._warn_turned_pose(f"the batch has {self.adapter_config.state_key!r} and the policy declares no "
+                                   "input features to infer it from")
+        shown = self.presenter.present(batch, [c.alpha_rad for c in self.correctors], self.histories)
+        cfg = self.adapter_config
+        if cfg.tactile_view != "canonical":
+            return shown
+        key = cfg.tactile_view_key or cfg.tactile_key
+        if not isinstance(shown, dict) or key not in shown:
+            from equitac_sdk.errors import InputError
+
+            raise InputError(f"tactile_view 'canonical' but the batch has no {key!r} entry; expected the base "
+                             "policy's tactile image there (or set tactile_view='raw')")
+        self._estimate_now(batch)
+        if not any(a is not None for a in self._last_alpha_t):
+            return shown
+        angles = [None if a is None else c.config.yaw_sign * a for a, c in zip(self._last_alpha_t, self.correctors)]
+        backgrounds = [getattr(c.reconstructor, "background", None) for c in self.correctors]
+        return {**shown, key: canonical_tactile_batch(shown[key], angles, backgrounds=backgrounds,
+                                                      normal_maps=self._last_normal_maps)}
+
+    def _estimate_now(self, batch) -> None:
+        """The estimate of the current frame, before the base policy sees its tactile image.
+
+        correct(..., commit=False) on a one-step probe chunk: the corrector's
+        state is unchanged, and with reuse_unchanged_frames the correction that
+        follows reuses this frame's reconstruction and estimate (no extra cost).
+        A refused frame keeps the previous estimate.
+        """
+        import numpy as np
+
+        from equitac_sdk.chunk import ActionChunk
+
+        frames = self.feed.frames(len(self.correctors), batch)
+        probe = ActionChunk.from_matrices(np.eye(4)[None])
+        for i, (c, frame) in enumerate(zip(self.correctors, frames)):
+            if frame is None:
+                continue
+            result = c.correct(probe, frame, commit=False)
+            if result.applied and result.alpha_t_rad is not None:
+                self._last_alpha_t[i] = result.alpha_t_rad
+                # the frame's normals (the memo's, computed by the probe) re-shade the turned contact
+                self._last_normal_maps[i] = c.reconstructor.reconstruct(frame.image)
+
+    def _postprocess(self, actions):
+        return actions if self.postprocessor is None else self.postprocessor(actions)
+
+    def _held_actions(self, *, per_step: bool):
+        """The last base actions while settling (same kind of call as before), else None."""
+        last = self.last_base_actions
+        if not self.settling or last is None or self.__dict__.get("_last_per_step") != per_step:
+            return None  # nothing to hold, or the last output came from the other method
+        return last
 
     def _correct(self, actions, batch, *, per_step: bool, enabled: bool):
-        if self.postprocessor is not None:
-            actions = self.postprocessor(actions)
         self.__dict__["last_base_actions"] = actions
+        self.__dict__["_last_per_step"] = per_step
         if not enabled:
             self._reports.set([])
             return actions
@@ -147,7 +282,18 @@ class EquitacLeRobotPolicy:
         out, reports = self.layout.correct(actions, self.correctors if batched else self.correctors[0],
                                            frames if batched else frames[0], per_step=per_step)
         self._reports.set(reports)
+        self.note_corrections(reports)
         return out
+
+    def note_corrections(self, reports) -> None:
+        """Keep the settling state and the estimate of the tactile view up to date with corrections made
+        outside the wrapper's calls (a two-rate loop re-correcting the rest of the base chunk at sensor rate
+        with the same correctors): one ActionCorrectionReport per batch element."""
+        for i, (settler, report) in enumerate(zip(self.settlers, reports)):
+            settler.observe(report.correction)
+            self.histories[i].record(report.correction)
+            if report.applied and report.correction is not None:
+                self._last_alpha_t[i] = report.correction.alpha_t_rad
 
     def __getattr__(self, name):
         # Only called for attributes not found on the wrapper: forward to the base policy.

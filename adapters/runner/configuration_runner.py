@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 from pydantic import ConfigDict, Field
+
 from equitac_sdk.configuration import EquitacConfig
+from equitac_sdk.correction.settling import SettleConfig
 
 
 class RunnerConfig(EquitacConfig):
@@ -22,6 +24,10 @@ class RunnerConfig(EquitacConfig):
     watchdog_timeout_s: a callback (chunk_fn, sensor.read, sink) busy longer
         than this stops the run ("watchdog"); the thread stuck in it is
         reported and can never reach the sink afterwards.
+    settle: while |alpha_t - alpha| is large, the base chunk's progress is
+        held (the steps already executed stop advancing, the robot keeps the
+        current corrected target) and chunk_fn is not called; bounded by
+        settle.max_settle_s (equitac_sdk.correction.settling).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -35,6 +41,8 @@ class RunnerConfig(EquitacConfig):
     sensor_timeout_s: float = Field(default=0.5, gt=0.0)
     join_timeout_s: float = Field(default=2.0, gt=0.0, le=60.0)
     watchdog_timeout_s: float = Field(default=2.0, gt=0.0, le=600.0)
+    settle: SettleConfig = Field(default_factory=SettleConfig,
+                                 description="Hold the base chunk's progress while a correction settles.")
 
     @property
     def chunk_period_s(self) -> float:

@@ -37,6 +37,7 @@ from equitac_sdk.adapters.runner.configuration_runner import RunnerConfig
 from equitac_sdk.adapters.runner.deadline_stats import DeadlineStats, DeadlineSummary
 from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.configuration import coerce_config
+from equitac_sdk.correction.settling import Settler
 from equitac_sdk.errors import ChunkError, ConfigError, SensorError
 from equitac_sdk.tactile import TactileFrame
 
@@ -64,6 +65,8 @@ class RunReport:
     stop_reason: str = ""
     blocked_threads: tuple = ()
     extra: dict = field(default_factory=dict)
+    #: settling (RunnerConfig.settle): holds, settled_s, ended_at_bound
+    settle: dict = field(default_factory=dict)
 
     def format(self) -> str:
         lines = [
@@ -77,6 +80,9 @@ class RunReport:
             f"(consumer too slow): {self.frames_dropped}",
             f"  final correction alpha: {self.final_alpha_rad:+.4f} rad",
         ]
+        if self.settle:
+            lines.append(f"  settling: {self.settle.get('holds', 0)} hold(s), {self.settle.get('settled_s', 0.0):.3f} s "
+                         f"held, {self.settle.get('ended_at_bound', 0)} ended at max_settle_s")
         lines += [f"  error: {e}" for e in self.errors]
         lines += [f"  blocked: {b}" for b in self.blocked_threads]
         return "\n".join(lines)
@@ -95,6 +101,9 @@ class TwoRateRunner:
     on_stop: (RunReport) -> None, called once when the run has stopped (from
         the thread that called run()), after which the sink is never called.
     clock: monotonic seconds, the clock of the frame timestamps.
+    Settling (config.settle): while `settler.holding`, chunk_fn is not called
+    and the published chunk's progress stands still; `policy_time_s()` is the
+    clock minus the time held, the base policy's own notion of time.
     """
 
     def __init__(self, chunk_fn, sensor, corrector, sink=None, config: RunnerConfig | dict | None = None,
@@ -120,6 +129,12 @@ class TwoRateRunner:
         self._sink_lock = threading.Lock()
         self._sink_open = False
         self._busy: dict = {}  # thread name -> (what, since monotonic s)
+        self.settler = Settler(self.config.settle)
+        self._chunk_paused_s = 0.0  # settler.paused_s when the current base chunk was published
+
+    def policy_time_s(self) -> float:
+        """The base policy's clock: the runner's clock minus the time its progress was held (s)."""
+        return self._clock() - self.settler.paused_s
 
     def stop(self, reason: str = "stop() called") -> None:
         """Ask both threads to stop (returns at once; run() joins them)."""
@@ -140,6 +155,10 @@ class TwoRateRunner:
         next_due = self._clock()
         try:
             while not self._stop.is_set():
+                if self.settler.holding:  # defer replanning while the correction settles
+                    self._stop.wait(min(period, 0.005))
+                    next_due = self._clock()
+                    continue
                 t0 = self._clock()
                 with self._busy_in("policy thread", "chunk_fn()"):
                     chunk = self.chunk_fn()
@@ -148,6 +167,7 @@ class TwoRateRunner:
                     raise ChunkError(f"chunk_fn returned a {type(chunk).__name__}; expected an ActionChunk")
                 with self._lock:
                     self._base = (chunk, t1)
+                    self._chunk_paused_s = self.settler.paused_s
                 self.chunk_stats.record(t1 - t0, deadline)
                 next_due += period
                 now = self._clock()
@@ -169,15 +189,17 @@ class TwoRateRunner:
                                       "(RGB image + monotonic capture time)")
                 t_recv = self._clock()
                 with self._lock:
-                    base = self._base
+                    base, paused_at_publish = self._base, self._chunk_paused_s
                 if base is None:
                     self.frames_without_chunk += 1
                     continue
                 chunk, t_chunk = base
                 step = cfg.step_period_s or cfg.chunk_period_s / len(chunk)
-                k = min(int(max(t_recv - t_chunk, 0.0) / step), len(chunk) - 1)
+                held = self.settler.paused_s - paused_at_publish  # this chunk's progress held so far
+                k = min(int(max(t_recv - t_chunk - held, 0.0) / step), len(chunk) - 1)
                 remaining = chunk if k == 0 else chunk[k:]
                 result = self.corrector.correct(remaining, frame)
+                self.settler.observe(result)
                 with self._sink_lock:
                     if not self._sink_open:
                         return  # the run stopped while this frame was corrected: never send after the stop
@@ -229,6 +251,8 @@ class TwoRateRunner:
         self._errors, self._stop_reason, self._base = [], "", None
         self._busy = {}
         self._sink_open = True
+        self.settler.reset()
+        self._chunk_paused_s = 0.0
         self.chunk_stats = DeadlineStats("base policy (chunks)")
         self.correction_stats = DeadlineStats("correction (frame capture -> corrected chunk sent)")
         self.compute_stats = DeadlineStats("of which correct() + sink (frame received -> sent)")
@@ -261,7 +285,7 @@ class TwoRateRunner:
             statuses=dict(self.statuses), frames_without_chunk=self.frames_without_chunk,
             frames_dropped=getattr(self.sensor, "frames_dropped", 0) - dropped0, errors=tuple(self._errors),
             stopped_cleanly=not blocked, final_alpha_rad=float(alpha),
-            stop_reason=self._stop_reason, blocked_threads=blocked)
+            stop_reason=self._stop_reason, blocked_threads=blocked, settle=self.settler.summary())
         if self.on_stop is not None:
             self.on_stop(report)
         return report

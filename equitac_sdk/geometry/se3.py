@@ -214,3 +214,15 @@ def yaw_of(R):
     """Heading of the x axis of (..., 3, 3) rotations in the parent's xy plane (rad)."""
     R = np.asarray(R, dtype=np.float64)
     return np.arctan2(R[..., 1, 0], R[..., 0, 0])
+
+
+def twist_about_z(R):
+    """Angle (rad, in (-pi, pi]) of the twist about the local z axis in the swing-twist split of (..., 3, 3) R.
+
+    R = R_swing @ Rot_z(twist) with R_swing tilting z without turning about it:
+    the part of a relative orientation that is a turn about the finger normal
+    (a held object's yaw), with any tilt of the normal left out. Equal to the
+    angle for a pure Rot_z; from the quaternion, 2 atan2(q_z, q_w).
+    """
+    q = matrix_to_quat_xyzw(R)
+    return 2.0 * np.arctan2(q[..., 2], q[..., 3])

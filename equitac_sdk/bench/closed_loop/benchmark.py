@@ -4,8 +4,9 @@ Per task: collect the canonical demonstrations with the scripted expert,
 train FM and FM w/T on them, train and bundle EquiTac's estimator(s) with
 the public CLI, then run every cell (condition x method) on the same seeds.
 EquiTac is FM wrapped by the SDK's EquitacLeRobotPolicy (the adapter a real
-robot uses) with the task's TactileCorrector; "equitac_as_measured" is the
-same with the base policy seeing the measured (corrected) TCP pose.
+robot uses) with the task's TactileCorrector and the adapter's recommended
+settings (EQUITAC_OPTIONS); the ablations change one setting each
+(ABLATION_OPTIONS).
 Progress lines go to `progress` throughout, with a rough time left.
 """
 from __future__ import annotations
@@ -22,9 +23,9 @@ import numpy as np
 from equitac_sdk.bench.closed_loop.protocol import ClosedLoopProtocol
 from equitac_sdk.bench.closed_loop.schema import (SCHEMA_VERSION, CellResult, ClosedLoopReport, EpisodeRecord,
                                                   MachineInfo, SampleEfficiencyPoint, TrainingRecord)
-from equitac_sdk.bench.stats import wilson_interval
-from equitac_sdk.bench.closed_loop.runner import make_runner
+from equitac_sdk.bench.closed_loop.runner import ABLATION_OPTIONS, EQUITAC_OPTIONS, make_runner
 from equitac_sdk.bench.report import load_average
+from equitac_sdk.bench.stats import wilson_interval
 
 
 class Progress:
@@ -49,17 +50,26 @@ def episode_record(task, condition, method, index, outcome, every: int) -> Episo
     """EpisodeOutcome -> EpisodeRecord, traces sampled every `every` steps."""
     sl = slice(0, None, every)
     yaw_deg = np.degrees(outcome.yaw_rad) if len(outcome.yaw_rad) else np.zeros(1)
-    world = np.degrees(outcome.yaw_rad + outcome.alpha_rad) if len(outcome.yaw_rad) else np.zeros(1)
+    residual = np.degrees(outcome.yaw_rad + outcome.alpha_rad) if len(outcome.yaw_rad) else np.zeros(1)
+    held = np.degrees(np.abs(outcome.held_yaw_error_rad)) if len(outcome.held_yaw_error_rad) else np.zeros(1)
+    drift = np.degrees(np.abs(outcome.base_drift_rad)) if len(outcome.base_drift_rad) else np.zeros(1)
     err = outcome.task_error
+    settle = outcome.settle or {}
     return EpisodeRecord(
         task=task, condition=condition, method=method, episode=index, seed=outcome.seed, success=outcome.success,
         failure_reason=outcome.failure_reason, steps=outcome.steps, sim_time_s=outcome.sim_time_s,
         wall_s=outcome.wall_s, final_task_error=float(err[-1]) if len(err) else float("nan"),
         initial_yaw_deg=float(np.degrees(outcome.initial_yaw_rad)), max_abs_yaw_deg=float(np.abs(yaw_deg).max()),
-        max_abs_world_yaw_error_deg=float(np.abs(world).max()), statuses=outcome.statuses,
+        max_abs_in_hand_residual_deg=float(np.abs(residual).max()), max_abs_held_yaw_error_deg=float(held.max()),
+        late_abs_held_yaw_error_deg=float(held[len(held) // 2:].mean()), max_abs_base_drift_deg=float(drift.max()),
+        settle_holds=int(settle.get("holds", 0)), settled_s=float(settle.get("settled_s", 0.0)),
+        settle_ended_at_bound=int(settle.get("ended_at_bound", 0)), statuses=outcome.statuses,
         trace_time_s=[float(v) for v in outcome.time_s[sl]], trace_yaw_rad=[float(v) for v in outcome.yaw_rad[sl]],
         trace_alpha_rad=[float(v) for v in outcome.alpha_rad[sl]],
-        trace_task_error=[float(v) for v in err[sl]])
+        trace_task_error=[float(v) for v in err[sl]],
+        trace_held_yaw_error_rad=[float(v) for v in outcome.held_yaw_error_rad[sl]],
+        trace_base_drift_rad=[float(v) for v in outcome.base_drift_rad[sl]],
+        trace_settling=[bool(v) for v in outcome.settling[sl]])
 
 
 def cell_result(task, condition, method, records, paper) -> CellResult:
@@ -92,11 +102,12 @@ class ClosedLoopBenchmark:
     def _planned_episodes(self, tasks=None, with_se: bool = True) -> int:
         p = self.protocol
         tasks = p.tasks if tasks is None else tasks
-        per_task = len(p.conditions) * len(p.methods) + len(p.table_iv_conditions) + len(p.proprioception_conditions)
+        per_task = (len(p.conditions) * len(p.methods) + len(p.table_iv_conditions)
+                    + len(p.ablation_conditions) * len(p.ablations))
         per_task += len([c for c in p.table_iv_conditions if c not in p.conditions or "equitac" not in p.methods])
         cells = len(tasks) * per_task
         if p.sample_efficiency is not None and with_se:
-            cells += len(p.sample_efficiency.demo_counts) + 1
+            cells += len(p.sample_efficiency.demo_counts) + len(p.sample_efficiency.lag_curve_s) + 1
         return cells * p.episodes
 
     def _eta(self) -> str:
@@ -167,8 +178,9 @@ class ClosedLoopBenchmark:
         self._log_line({"training": self.training[-1].model_dump()})
         return b
 
-    def collect(self, task, n, condition, reorienting: bool = False):
-        """n successful demonstrations (tactile frames kept as thumbnails); reorienting: see ReorientingExpert."""
+    def collect(self, task, n, condition, reorienting: bool = False, lag_s: float = 0.25, error_deg: float = 0.0):
+        """n successful demonstrations (tactile frames kept as thumbnails); reorienting: see ReorientingExpert
+        (lag_s: its reaction time, error_deg: RMS of its misjudgement of the yaw)."""
         from equitac_sdk.bench.closed_loop.features import tactile_thumbnail
         from equitac_sdk.sim.closed_loop.expert import collect_demonstrations
 
@@ -177,11 +189,13 @@ class ClosedLoopBenchmark:
         t0 = time.perf_counter()
         push = Disturbance(amplitude_m=self.protocol.disturbance_m.get(task, 0.0))
         if reorienting:
-            demos = collect_reorienting_demonstrations(task, n, self.protocol.demo_seed, condition, disturbance=push)
+            demos = collect_reorienting_demonstrations(task, n, self.protocol.demo_seed, condition, disturbance=push,
+                                                       lag_s=lag_s, error_deg=error_deg)
         else:
             demos = collect_demonstrations(task, n, seed=self.protocol.demo_seed, condition=condition,
                                            keep_tactile=tactile_thumbnail, progress=False, disturbance=push)
-        who = "reorienting expert" if reorienting else "scripted expert"
+        who = (f"reorienting operator ({lag_s:.2f} s reaction, {error_deg:.1f} deg RMS misjudgement)" if reorienting
+               else "scripted expert")
         self.progress(f"{task}: {len(demos)} {condition} demonstrations by the {who} in "
                       f"{time.perf_counter() - t0:.0f} s")
         return demos
@@ -214,7 +228,8 @@ class ClosedLoopBenchmark:
         bundle = self.train_bundle(task, objects, "normals")
         bundle_rgb = self.train_bundle(task, objects, "rgb") if p.table_iv_conditions else None
         self.parts[task] = (fmt if p.equitac_base.get(task) == "fm_tactile" else fm, bundle)
-        conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.proprioception_conditions]))
+        conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.ablation_conditions]))
+        ablations = [m for m in p.ablations if m != "equitac_raw_tactile" or p.equitac_base.get(task) == "fm_tactile"]
         for condition in conditions:
             env = make_env(task, condition)
             plan = []
@@ -223,8 +238,8 @@ class ClosedLoopBenchmark:
             if condition in p.table_iv_conditions:
                 plan += [("equitac", paper_table_iv("equitac", task, condition)),
                          ("equitac_rgb", paper_table_iv("equitac_rgb", task, condition))]
-            if condition in p.proprioception_conditions:
-                plan += [("equitac", None), ("equitac_as_measured", None)]
+            if condition in p.ablation_conditions:
+                plan += [("equitac", None)] + [(m, None) for m in ablations]
             for method, paper in plan:
                 if (task, condition, method) in self.cells:
                     continue
@@ -239,16 +254,17 @@ class ClosedLoopBenchmark:
             return make_runner(env, fm, r)
         if method == "fm_tactile":
             return make_runner(env, fmt, r)
-        if method == "equitac":
-            return make_runner(env, base, r, bundle)
         if method == "equitac_rgb":
-            return make_runner(env, base, r, bundle_rgb)
-        if method == "equitac_as_measured":
-            return make_runner(env, base, r, bundle, proprioception="as_measured")
+            return make_runner(env, base, r, bundle_rgb, adapter_options=EQUITAC_OPTIONS)
+        if method in ABLATION_OPTIONS:
+            proprioception, options = ABLATION_OPTIONS[method]
+            return make_runner(env, base, r, bundle, proprioception=proprioception,
+                               adapter_options={**EQUITAC_OPTIONS, **options})
         raise ValueError(method)
 
     def run_sample_efficiency(self) -> None:
-        """FM w/T on demo_counts reorientation demos vs EquiTac on equitac_demos canonical ones."""
+        """FM w/T on demo_counts reorientation demos (and at the lag curve's operator lags) vs EquiTac on
+        equitac_demos canonical ones."""
         from equitac_sdk.bench.closed_loop.estimator import TaskBundle
         from equitac_sdk.sim.closed_loop import make_env
 
@@ -256,14 +272,18 @@ class ClosedLoopBenchmark:
         if se is None:
             return
         env = make_env(se.task, se.eval_condition)
-        for n in se.demo_counts:
-            demos = self.collect(se.task, n, se.demo_condition, reorienting=True)
-            policy = self.train_policy(se.task, demos, True, f"fm_tactile@{n}")
+        points = [(n, se.operator_lag_s) for n in se.demo_counts]
+        points += [(se.lag_curve_demos, lag) for lag in se.lag_curve_s if (se.lag_curve_demos, lag) not in points]
+        for n, lag in points:
+            demos = self.collect(se.task, n, se.demo_condition, reorienting=True, lag_s=lag,
+                                 error_deg=se.operator_error_deg)
+            tag = f"fm_tactile@{n}" if lag == se.operator_lag_s else f"fm_tactile@{n}@lag{lag:g}"
+            policy = self.train_policy(se.task, demos, True, tag)
             del demos
-            cell = self.run_cell(se.task, se.eval_condition, f"fm_tactile@{n}",
-                                 make_runner(env, policy, p.replan_every_steps), None)
-            self.sample_efficiency.append(SampleEfficiencyPoint(method="fm_tactile", n_demos=n,
-                                                                demo_condition=se.demo_condition, cell=cell))
+            cell = self.run_cell(se.task, se.eval_condition, tag, make_runner(env, policy, p.replan_every_steps), None)
+            self.sample_efficiency.append(SampleEfficiencyPoint(
+                method="fm_tactile", n_demos=n, demo_condition=se.demo_condition, operator_lag_s=lag,
+                operator_error_deg=se.operator_error_deg, cell=cell))
             self._log_line({"sample_efficiency": self.sample_efficiency[-1].model_dump()})
         key = (se.task, se.eval_condition, "equitac")
         if se.equitac_demos == p.demos[se.task] and key in self.cells:
@@ -274,9 +294,11 @@ class ClosedLoopBenchmark:
             folder = self.out_dir / "models" / se.task / "bundle_normals"
             bundle = TaskBundle(folder, "normals", "", 0, 0.0, "", 0.0)
             cell = self.run_cell(se.task, se.eval_condition, f"equitac@{se.equitac_demos}",
-                                 make_runner(env, fm, p.replan_every_steps, bundle), None)
+                                 make_runner(env, fm, p.replan_every_steps, bundle, adapter_options=EQUITAC_OPTIONS),
+                                 None)
         self.sample_efficiency.append(SampleEfficiencyPoint(method="equitac", n_demos=se.equitac_demos,
-                                                            demo_condition="no_var", cell=cell))
+                                                            demo_condition="no_var", operator_lag_s=None,
+                                                            operator_error_deg=None, cell=cell))
         self._log_line({"sample_efficiency": self.sample_efficiency[-1].model_dump()})
         env.close()
 
@@ -285,10 +307,10 @@ class ClosedLoopBenchmark:
         t3 = [c for (t, cond, m), c in self.cells.items() if cond in p.conditions and m in p.methods]
         t4 = [c for (t, cond, m), c in self.cells.items()
               if cond in p.table_iv_conditions and m in ("equitac", "equitac_rgb")]
-        pr = [c for (t, cond, m), c in self.cells.items()
-              if cond in p.proprioception_conditions and m in ("equitac", "equitac_as_measured")]
+        ab = [c for (t, cond, m), c in self.cells.items()
+              if cond in p.ablation_conditions and (m == "equitac" or m in p.ablations)]
         return ClosedLoopReport(
-            schema_version=SCHEMA_VERSION, mode=p.mode, protocol=p, table_iii=t3, table_iv=t4, proprioception=pr,
+            schema_version=SCHEMA_VERSION, mode=p.mode, protocol=p, table_iii=t3, table_iv=t4, ablations=ab,
             sample_efficiency=getattr(self, "sample_efficiency", []), training=self.training, episodes=self.records,
             env_notes=self.env_notes,
             machine=MachineInfo(cpu=platform.processor() or platform.machine(), cores=os.cpu_count() or 0,
@@ -297,10 +319,11 @@ class ClosedLoopBenchmark:
 
 
 def collect_reorienting_demonstrations(task: str, n: int, seed: int, condition: str, max_attempts=None,
-                                       disturbance=None) -> list:
+                                       disturbance=None, lag_s: float = 0.25, error_deg: float = 0.0) -> list:
     """n successful episodes of the ReorientingExpert (seeds seed, seed + 1, ...), thumbnails kept.
 
-    disturbance: an expert.Disturbance (arm pushes the operator corrects), None for none.
+    disturbance: an expert.Disturbance (arm pushes the operator corrects), None for none;
+    lag_s / error_deg: the operator's reaction time (s) and yaw misjudgement (deg RMS).
     """
     from equitac_sdk.bench.closed_loop.features import tactile_thumbnail
     from equitac_sdk.errors import InputError
@@ -308,7 +331,7 @@ def collect_reorienting_demonstrations(task: str, n: int, seed: int, condition: 
     from equitac_sdk.sim.closed_loop.expert import run_episode
 
     env = make_env(task, condition)
-    expert = ReorientingExpert(task, disturbance)
+    expert = ReorientingExpert(task, disturbance, lag_s=lag_s, error_deg=error_deg)
     episodes: list = []
     s, limit = int(seed), 3 * n if max_attempts is None else int(max_attempts)
     while len(episodes) < n:
@@ -324,6 +347,9 @@ def collect_reorienting_demonstrations(task: str, n: int, seed: int, condition: 
 
 
 def _reorienting_expert_class():
+    import math
+
+    from equitac_sdk.errors import ConfigError
     from equitac_sdk.sim.closed_loop.env import action_to_pose, pose_to_action
     from equitac_sdk.sim.closed_loop.expert import ScriptedExpert
     from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
@@ -332,33 +358,46 @@ def _reorienting_expert_class():
         """The scripted operator who also watches the object and turns the gripper back by the in-hand yaw.
 
         The paper's sample-efficiency demonstrations "explicitly demonstrate
-        reorientation"; this operator sees the in-hand yaw theta (privileged,
-        as a human sees the object) and sends plan @ Rot_z(-theta), following
-        a change of theta with a first-order lag of REACTION_S (a person reacts).
+        reorientation" with a SpaceMouse; this operator sees the in-hand yaw
+        theta (privileged, as a human sees the object) `lag_s` late (a reaction
+        time) and misjudges it by a constant error drawn per episode
+        (N(0, error_deg^2)), and sends plan @ Rot_z(-(theta_seen + error)).
         """
 
-        REACTION_S = 0.15
+        def __init__(self, task, horizon, noise, disturbance, lag_s: float, error_deg: float):
+            super().__init__(task, horizon, noise, disturbance)
+            if not (0.0 <= lag_s <= 2.0 and 0.0 <= error_deg <= 20.0):
+                raise ConfigError(f"operator lag {lag_s} s / error {error_deg} deg; expected 0..2 s and 0..20 deg")
+            self.lag_s, self.error_deg = float(lag_s), float(error_deg)
 
         def reset(self, env, seed):
             super().reset(env, seed)
-            self._env, self._turn = env.unwrapped, None
+            self._env, self._seen = env.unwrapped, []
+            self._error_rad = math.radians(self.error_deg) * float(np.random.default_rng([int(seed), 7]).normal())
+
+        def _theta_seen(self, t_s: float) -> float:
+            """The in-hand yaw as the operator sees it at t_s: the one lag_s earlier (linear between samples)."""
+            self._seen.append((t_s, self._env.in_hand_yaw_rad))
+            times = np.array([t for t, _ in self._seen])
+            yaws = np.array([y for _, y in self._seen])
+            return float(np.interp(t_s - self.lag_s, times, yaws))
 
         def act(self, obs):
             chunk = super().act(obs)
-            theta = self._env.in_hand_yaw_rad
-            a = min(1.0, 3 * self._env.dt_s / self.REACTION_S)  # act() runs every 3 steps
-            self._turn = -theta if self._turn is None else self._turn + a * (-theta - self._turn)
+            t = float(np.asarray(obs["time_s"]).reshape(-1)[0])
+            turn = -(self._theta_seen(t) + self._error_rad)
             T = np.stack([action_to_pose(c)[0] for c in chunk])
-            return np.stack([pose_to_action(t, c[7]) for t, c in zip(apply_yaw_in_tcp_frame(T, self._turn), chunk)])
+            return np.stack([pose_to_action(t_, c[7]) for t_, c in zip(apply_yaw_in_tcp_frame(T, turn), chunk)])
 
     return _ReorientingExpert
 
 
-def ReorientingExpert(task: str, disturbance=None):
+def ReorientingExpert(task: str, disturbance=None, lag_s: float = 0.25, error_deg: float = 0.0):
     """A ScriptedExpert that compensates the in-hand yaw (see _ReorientingExpert); built lazily (sim extra)."""
     from equitac_sdk.sim.closed_loop.expert import DEFAULT_HORIZON, Disturbance, OperatorNoise
 
-    return _reorienting_expert_class()(task, DEFAULT_HORIZON, OperatorNoise(), disturbance or Disturbance())
+    return _reorienting_expert_class()(task, DEFAULT_HORIZON, OperatorNoise(), disturbance or Disturbance(),
+                                       lag_s, error_deg)
 
 
 def held_object_names(env) -> list[str]:

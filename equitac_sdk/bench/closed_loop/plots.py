@@ -144,7 +144,7 @@ def write_gifs(protocol, bench, out_dir, progress=print, condition: str = "pert"
     """One GIF per task: the bare base policy | EquiTac on the same Pert. seed, rendered every 3rd step (10 Hz)."""
     import imageio.v2 as imageio
 
-    from equitac_sdk.bench.closed_loop.runner import make_runner
+    from equitac_sdk.bench.closed_loop.runner import EQUITAC_OPTIONS, make_runner
     from equitac_sdk.sim.closed_loop import make_env
 
     out = Path(out_dir)
@@ -156,7 +156,7 @@ def write_gifs(protocol, bench, out_dir, progress=print, condition: str = "pert"
         base = METHOD_LABELS[protocol.equitac_base.get(task, "fm")].split(" (")[0]  # FM, or FM w/T for Straw
         env = make_env(task, condition, render_mode="rgb_array")
         bare = make_runner(env, fm, r, render_every_steps=r).run_episode(seed)
-        wrapped = make_runner(env, fm, r, bundle, render_every_steps=r).run_episode(seed)
+        wrapped = make_runner(env, fm, r, bundle, render_every_steps=r, adapter_options=EQUITAC_OPTIONS).run_episode(seed)
         env.close()
         n = max(len(bare.frames), len(wrapped.frames))
         frames = []

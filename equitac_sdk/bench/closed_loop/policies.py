@@ -161,7 +161,7 @@ def train_task_policy(episodes: list, cfg, with_tactile: bool, seed: int, scene_
         hidden_dim=cfg.hidden_dim, n_layers=cfg.n_layers, n_euler_steps=cfg.n_euler_steps,
         n_action_steps=min(3, cfg.chunk_size), relative_dims=cfg.relative_dims, min_std=cfg.min_std,
         state_min_std=(cfg.min_std,) * 3 + (cfg.orientation_min_std,) * 4 + (cfg.min_std,) * (STATE_DIM - 7),
-        learning_rate=cfg.learning_rate,
+        tactile_min_std=cfg.tactile_min_std, learning_rate=cfg.learning_rate,
         batch_size=cfg.batch_size, training_steps=cfg.training_steps, seed=seed)
     model, report = train_on_arrays(arrays, fm_cfg, log)
     return TaskFlowPolicy(model, q_ref, axes, encoder, cfg.sampling_noise_scale), report

@@ -6,8 +6,10 @@ counts: Draw 20, Flower 10, Straw 40, Pour 10). Table IV: EquiTac with the
 normal-map estimator vs an estimator on raw tactile RGB, No Var. and Pert.
 Sample efficiency (paper Fig. 6): FM w/T trained on 10 / 20 / 40 / 60
 demonstrations that include reorientations vs EquiTac on 10 canonical ones,
-Flower task. The proprioception study: EquiTac with the base policy seeing the
-TCP pose with the correction removed (the adapters' default) vs as measured.
+Flower task, and FM w/T against the reorienting operator's reaction time. The
+ablations: EquiTac with one of its base-policy-view settings changed (no
+settling, the commanded instead of the reached correction removed from the
+pose, the pose as measured, the raw tactile image for a tactile base policy).
 
 Two protocols ship: FULL_PROTOCOL (the documented run, 35 min on 2
 cores) and QUICK_PROTOCOL (the CI smoke run: one task, two episodes, tiny
@@ -25,7 +27,11 @@ from equitac_sdk.errors import ConfigError
 
 Task = Literal["draw", "flower", "straw", "pour"]
 Condition = Literal["no_var", "var_init", "pert"]
-Method = Literal["fm", "fm_tactile", "equitac", "equitac_rgb", "equitac_as_measured"]
+Method = Literal["fm", "fm_tactile", "equitac", "equitac_rgb", "equitac_as_measured", "equitac_no_settle",
+                 "equitac_commanded", "equitac_raw_tactile"]
+#: EquiTac's ablations: each changes one of the wrapper's base-policy-view settings (LeRobotAdapterConfig)
+ABLATIONS: tuple[Method, ...] = ("equitac_no_settle", "equitac_commanded", "equitac_as_measured",
+                                 "equitac_raw_tactile")
 
 TASKS: tuple[Task, ...] = ("draw", "flower", "straw", "pour")
 CONDITIONS: tuple[Condition, ...] = ("no_var", "var_init", "pert")
@@ -37,7 +43,14 @@ METHOD_LABELS = {
     "equitac": "EquiTac",
     "equitac_rgb": "EquiTac (RGB input)",
     "equitac_as_measured": "EquiTac, proprio. as measured",
+    "equitac_no_settle": "EquiTac, no settling",
+    "equitac_commanded": "EquiTac, commanded alpha removed",
+    "equitac_raw_tactile": "EquiTac, raw tactile view",
 }
+#: human simple visual reaction time (s): 0.2-0.25 s in healthy adults (Woods et al. 2015, "Factors
+#: influencing the latency of simple reaction time", Front. Hum. Neurosci. 9:131); a teleoperator also has
+#: to judge the angle and move a SpaceMouse, so the default operator reacts after HUMAN_REACTION_S
+HUMAN_REACTION_S = 0.25
 #: the paper's demonstration counts (Table III header)
 PAPER_DEMOS = {"draw": 20, "flower": 10, "straw": 40, "pour": 10}
 DEMO_DISTURBANCE_M = {"draw": 0.002, "flower": 0.004, "straw": 0.004, "pour": 0.004}
@@ -72,6 +85,13 @@ class PolicyTraining(BaseModel):
         description="action dims predicted as offsets from the state (8: pose and gripper; 3, an absolute "
                     "orientation, failed No Var.: 0 / 6 Flower episodes vs 5 / 6)")
     tactile_feature_dim: int = Field(default=8, ge=1, description="FM w/T: PCA components of the tactile frame")
+    tactile_min_std: float = Field(
+        default=0.1, ge=0.0,
+        description="FM w/T: std floor of the tactile features. In canonical demonstrations only the first "
+                    "component varies (the object's identity: the two straws are 0.93 apart, std 0.40); the others "
+                    "are sensor noise (std ~0.02), so a contact a few degrees off canonical (0.1 ~ 3 deg of raw turn, "
+                    "or the residual of the tactile view) read as a 3-5 sigma input and sent the straw to the wrong "
+                    "cup (2 of 10 Straw Var. Init. episodes with the view, 0 of 10 with the canonical frame itself)")
     sampling_noise_scale: float = Field(default=0.0, ge=0.0,
                                         description="x0 ~ N(0, (s sigma)^2 I) at sampling; 0 integrates from the mean")
     threads: int = Field(default=1, ge=1, description="torch threads while training and sampling")
@@ -102,6 +122,17 @@ class SampleEfficiency(BaseModel):
     demo_condition: Condition = Field(default="pert", description="condition the reorientation demos are collected in")
     eval_condition: Condition = Field(default="pert", description="condition of the evaluation episodes")
     equitac_demos: int = Field(default=10, ge=1, description="canonical demos EquiTac's base policy gets")
+    operator_lag_s: float = Field(
+        default=HUMAN_REACTION_S, gt=0, le=2.0,
+        description="the reorienting operator's reaction time (s): a change of the in-hand yaw is seen this late "
+                    "(human simple visual reaction time, protocol.HUMAN_REACTION_S)")
+    operator_error_deg: float = Field(
+        default=3.0, ge=0, le=20.0,
+        description="RMS of the operator's misjudgement of the yaw (deg; drawn once per episode). An assumption, "
+                    "not a measurement: a few degrees is what a person sees of a held object's turn")
+    lag_curve_s: tuple[float, ...] = Field(
+        default=(0.0, 0.15, 0.5), description="further operator lags (s) for the curve, at lag_curve_demos")
+    lag_curve_demos: int = Field(default=20, ge=1, description="demonstrations per point of the lag curve")
 
 
 class ClosedLoopProtocol(BaseModel):
@@ -133,8 +164,10 @@ class ClosedLoopProtocol(BaseModel):
     estimator: EstimatorTraining = Field(default_factory=EstimatorTraining)
     table_iv_conditions: tuple[Condition, ...] = Field(default=("no_var", "pert"),
                                                        description="EquiTac normal vs RGB input (empty: skip)")
-    proprioception_conditions: tuple[Condition, ...] = Field(
-        default=("var_init", "pert"), description="EquiTac with proprioception as measured (empty: skip)")
+    ablations: tuple[Method, ...] = Field(default=ABLATIONS, description="EquiTac ablation rows (empty: skip); "
+                                          "equitac_raw_tactile runs only where EquiTac wraps FM w/T")
+    ablation_conditions: tuple[Condition, ...] = Field(
+        default=("var_init", "pert"), description="conditions of the ablation rows")
     sample_efficiency: SampleEfficiency | None = Field(default_factory=SampleEfficiency)
     training_seed: int = Field(default=0, description="seed of every training run")
 
@@ -168,7 +201,7 @@ QUICK_PROTOCOL = ClosedLoopProtocol(
     mode="quick", tasks=("flower",), conditions=("pert",), episodes=2,
     policy=PolicyTraining(hidden_dim=64, n_layers=2, training_steps=150, batch_size=128, tactile_feature_dim=4),
     estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3),
-    table_iv_conditions=("pert",), proprioception_conditions=("pert",),
-    sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2),
+    table_iv_conditions=("pert",), ablation_conditions=("pert",), ablations=("equitac_no_settle",),
+    sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2, lag_curve_s=(0.5,), lag_curve_demos=2),
     demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2},
 )

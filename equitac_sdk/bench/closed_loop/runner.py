@@ -23,7 +23,6 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
@@ -68,6 +67,16 @@ class EpisodeOutcome:
     statuses: dict
     initial_yaw_rad: float = 0.0
     frames: list = field(default_factory=list)
+    #: the held object's world yaw against where the demonstrations hold it (rad, per step):
+    #: env.held_yaw_rad() minus the plan's turn at the base policy's time (0 except Pour's tilt)
+    held_yaw_error_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the base policy's own commanded orientation (the uncorrected target sent this step) against
+    #: the demonstrations' at its time (rad, per step): its drift, which no corrector undoes
+    base_drift_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: per step: True while the base chunk's progress was held for a settling correction
+    settling: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    #: the settler's summary: holds, settled_s, ended_at_bound (zeros for a bare policy)
+    settle: dict = field(default_factory=dict)
 
 
 def _to_numpy_2d(actions) -> np.ndarray:
@@ -113,53 +122,111 @@ class ClosedLoopRunner:
         self.frames.frame = TactileFrame(np.asarray(obs["tactile"]), t)
 
     def run_episode(self, seed: int) -> EpisodeOutcome:
-        """reset(seed) and step until terminated or truncated."""
+        """reset(seed) and step until terminated or truncated.
+
+        Settling (a wrapped policy's adapter_config.settle): while the wrapper's
+        settler holds, the executed index of the base chunk does not advance
+        (the robot keeps the current target, re-corrected every step), no
+        replan is made, and the base policy's clock (the observation's time_s)
+        stands still: it is shown env time minus the time held so far.
+        """
         t_wall = time.perf_counter()
         if hasattr(self.policy, "set_seed"):
             self.policy.set_seed(seed)
         self.policy.reset()
         obs, info = self.env.reset(seed=int(seed))
+        env = self.env.unwrapped
+        demo_yaw = getattr(env, "demonstrated_yaw_rad", lambda t_s: 0.0)  # a user's env may not have a plan
         initial_yaw = float(info.get("in_hand_yaw_rad", np.nan))
         self._observe(obs)
         corrector = self.policy.correctors[0] if self.wrapped else None
         layout = self.policy.layout if self.wrapped else None
+        settler = self.policy.settlers[0] if self.wrapped and hasattr(self.policy, "settlers") else None
         times, yaws, alphas, errors, frames = [], [], [], [], []
+        held_err, drift, holds = [], [], []
         statuses: Counter = Counter()
         base, executed, step = None, 0, 0
         terminated = truncated = False
         while not (terminated or truncated):
-            if base is None or step % self.replan_every_steps == 0 or executed >= len(base):
-                out = _to_numpy_2d(self.policy.predict_action_chunk(self.batch_fn(obs)))
+            paused = settler.paused_s if settler is not None else 0.0
+            holding = settler is not None and settler.holding
+            if not holding and (base is None or step % self.replan_every_steps == 0 or executed >= len(base)):
+                policy_obs = obs if paused == 0.0 else {**obs, "time_s": np.asarray(obs["time_s"]) - paused}
+                out = _to_numpy_2d(self.policy.predict_action_chunk(self.batch_fn(policy_obs)))
                 base = _to_numpy_2d(self.policy.last_base_actions) if self.wrapped else out
                 executed = 0
                 action = out[0]
                 if self.wrapped:
                     statuses[self.policy.last_reports[0].status] += 1
             else:
+                executed = min(executed, len(base) - 1)
                 action = base[executed]
                 if layout is not None:
                     rest, reports = layout.correct(base[executed:], corrector, self.frames.frame)
                     statuses[reports[0].status] += 1
                     action = np.asarray(rest, np.float64)[0]
+                    if hasattr(self.policy, "note_corrections"):
+                        self.policy.note_corrections(reports)
+            held_now = settler is not None and settler.holding
+            t_policy = float(np.asarray(obs["time_s"]).reshape(-1)[0]) - paused
+            drift.append(self._base_yaw_rad(base[min(executed, len(base) - 1)]) - demo_yaw(t_policy))
             obs, _, terminated, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
-            executed += 1
+            if not held_now:
+                executed += 1
             step += 1
             self._observe(obs)
             times.append(float(np.asarray(obs["time_s"]).reshape(-1)[0]))
             yaws.append(float(info["in_hand_yaw_rad"]))
             alphas.append(corrector.alpha_rad if corrector is not None else 0.0)
             errors.append(float(info.get("task_error", np.nan)))
+            paused_after = settler.paused_s if settler is not None else 0.0
+            held_err.append(float(info.get("held_yaw_rad", np.nan)) - demo_yaw(times[-1] - paused_after))
+            holds.append(held_now)
             if self.render_every_steps and step % self.render_every_steps == 1:
                 frames.append(self.env.render())
         success = bool(info.get("success", False))
         reason = "" if success else (str(info.get("failure_reason", "")) or ("time_limit" if truncated else "unknown"))
+        settle = settler.summary() if settler is not None else {"holds": 0, "settled_s": 0.0, "ended_at_bound": 0}
         return EpisodeOutcome(int(seed), success, reason, step, times[-1] if times else 0.0,
                               time.perf_counter() - t_wall, np.array(times), np.array(yaws), np.array(alphas),
-                              np.array(errors), dict(statuses), initial_yaw, frames)
+                              np.array(errors), dict(statuses), initial_yaw, frames,
+                              held_yaw_error_rad=_wrap_pi(np.array(held_err)), base_drift_rad=_wrap_pi(np.array(drift)),
+                              settling=np.array(holds, dtype=bool), settle=settle)
+
+    @staticmethod
+    def _base_yaw_rad(action) -> float:
+        """Twist about TCP z of the base policy's target orientation against the canonical one (rad)."""
+        from equitac_sdk.geometry.se3 import quat_xyzw_to_matrix, twist_about_z
+        from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL
+
+        q = np.asarray(action[3:7], dtype=np.float64)
+        return float(twist_about_z(R_WORLD_TCP_CANONICAL.T @ quat_xyzw_to_matrix(q / np.linalg.norm(q))))
 
 
-def adapter_config(proprioception: Literal["correction_removed", "as_measured"] = "correction_removed"):
-    """The wrapper's settings for the closed-loop action (8,) and state (9,) layouts."""
+def _wrap_pi(angle_rad: np.ndarray) -> np.ndarray:
+    return (angle_rad + np.pi) % (2 * np.pi) - np.pi
+
+
+#: EquiTac's wrapper settings on top of the adapter's defaults (settling, the reached correction removed
+#: from the pose): the base policy's tactile image turned back by the estimate (FM w/T reads it)
+EQUITAC_OPTIONS: dict = {"tactile_view": "canonical",
+                         "tactile_view_key": "observation.images.tactile"}  # policies.TACTILE_IMAGE
+#: method -> (proprioception mode or None for the default, adapter options replacing EQUITAC_OPTIONS' keys)
+ABLATION_OPTIONS: dict = {
+    "equitac": (None, {}),
+    "equitac_no_settle": (None, {"settle": {"enabled": False}}),
+    "equitac_commanded": ("correction_removed", {}),
+    "equitac_as_measured": ("as_measured", {}),
+    "equitac_raw_tactile": (None, {"tactile_view": "raw"}),
+}
+
+
+def adapter_config(proprioception: str | None = None, **options):
+    """The wrapper's settings for the closed-loop action (8,) and state (9,) layouts.
+
+    proprioception: a LeRobotAdapterConfig.proprioception mode (None: the adapter's default).
+    options: further LeRobotAdapterConfig fields (settle, tactile_view, ...), the adapter's defaults otherwise.
+    """
     from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
     from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
 
@@ -167,13 +234,15 @@ def adapter_config(proprioception: Literal["correction_removed", "as_measured"] 
         layout=ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7, action_dim=8),
         state_layout=ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7,
                                         action_dim=9),
-        proprioception=proprioception)
+        **({} if proprioception is None else {"proprioception": proprioception}), **options)
 
 
 def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
-                proprioception: Literal["correction_removed", "as_measured"] = "correction_removed",
-                render_every_steps: int = 0, **corrector_overrides):
-    """A ClosedLoopRunner for a bare policy (bundle None) or EquiTac = base wrapped with the bundle's corrector."""
+                proprioception: str | None = None, render_every_steps: int = 0, adapter_options: dict | None = None, **corrector_overrides):
+    """A ClosedLoopRunner for a bare policy (bundle None) or EquiTac = base wrapped with the bundle's corrector.
+
+    adapter_options: LeRobotAdapterConfig fields on top of adapter_config's (e.g. {"settle": {"enabled": False}}).
+    """
     from equitac_sdk.adapters.lerobot.modeling_lerobot import EquitacLeRobotPolicy
     from equitac_sdk.bench.closed_loop.estimator import load_corrector
     from equitac_sdk.bench.closed_loop.policies import observation_batch
@@ -188,6 +257,7 @@ def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
                                 render_every_steps=render_every_steps)
     clock, frames = SimClock(), LatestFrame()
     corrector = load_corrector(bundle, clock, **corrector_overrides)
-    policy = EquitacLeRobotPolicy(base_policy, corrector, adapter_config(proprioception), frame_source=frames)
+    policy = EquitacLeRobotPolicy(base_policy, corrector, adapter_config(proprioception, **(adapter_options or {})),
+                                  frame_source=frames)
     return ClosedLoopRunner(env, policy, batch_fn, clock=clock, frames=frames, replan_every_steps=replan_every_steps,
                             render_every_steps=render_every_steps)

@@ -13,7 +13,11 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from equitac_sdk.bench.closed_loop.protocol import ClosedLoopProtocol, Condition, Method, Task
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: version 2 (issue 19): the true metric (held object's world yaw error, the base policy's commanded
+#: drift, traces of both), settling per episode, max_abs_world_yaw_error_deg renamed
+#: max_abs_in_hand_residual_deg (it is |yaw + alpha|, what the corrector drives to zero), the
+#: "proprioception" table generalised to "ablations", sample efficiency against operator lag.
 
 _STRICT = ConfigDict(frozen=True, extra="forbid")
 
@@ -36,13 +40,28 @@ class EpisodeRecord(BaseModel):
     final_task_error: float = Field(description="the task's error measure at the end (unit: docs per task)")
     initial_yaw_deg: float = Field(description="ground-truth in-hand yaw after reset")
     max_abs_yaw_deg: float = Field(ge=0, description="largest |in-hand yaw| during the episode")
-    max_abs_world_yaw_error_deg: float = Field(
-        ge=0, description="largest |in-hand yaw + alpha|: how far the object was from canonical in the world")
+    max_abs_in_hand_residual_deg: float = Field(
+        ge=0, description="largest |in-hand yaw + alpha|: the corrector's own residual (it drives it to zero by "
+                          "construction; not the object's world error)")
+    max_abs_held_yaw_error_deg: float = Field(
+        ge=0, description="largest |held object's world yaw - the demonstrations'| (sim state: the held body's "
+                          "orientation against the canonical grasp's, Pour's planned tilt removed)")
+    late_abs_held_yaw_error_deg: float = Field(
+        ge=0, description="mean |held yaw error| over the second half of the episode: where the object sat while "
+                          "the task was done")
+    max_abs_base_drift_deg: float = Field(
+        ge=0, description="largest |base policy's own commanded orientation - the demonstrations'| about TCP z")
+    settle_holds: int = Field(ge=0, description="settling holds (the base chunk's progress held)")
+    settled_s: float = Field(ge=0, description="total time held for settling (s)")
+    settle_ended_at_bound: int = Field(ge=0, description="holds that ended at max_settle_s, not settled")
     statuses: dict[str, int] = Field(description="correction status -> count (empty for bare policies)")
     trace_time_s: list[float] = Field(description="sample times of the traces (s)")
     trace_yaw_rad: list[float] = Field(description="ground-truth in-hand yaw (rad)")
     trace_alpha_rad: list[float] = Field(description="correction alpha applied (rad; 0 for bare policies)")
     trace_task_error: list[float] = Field(description="the task's error measure")
+    trace_held_yaw_error_rad: list[float] = Field(description="held object's world yaw error (rad, true metric)")
+    trace_base_drift_rad: list[float] = Field(description="base policy's commanded orientation drift (rad)")
+    trace_settling: list[bool] = Field(description="True while the base chunk's progress was held")
 
 
 class CellResult(BaseModel):
@@ -71,6 +90,10 @@ class SampleEfficiencyPoint(BaseModel):
     method: Method
     n_demos: int = Field(gt=0)
     demo_condition: Condition = Field(description="condition the training demonstrations were collected in")
+    operator_lag_s: float | None = Field(
+        description="FM w/T: the reorienting operator's reaction time (s); None for EquiTac")
+    operator_error_deg: float | None = Field(
+        description="FM w/T: the operator's yaw misjudgement, RMS (deg); None for EquiTac")
     cell: CellResult
 
 
@@ -111,7 +134,7 @@ class ClosedLoopReport(BaseModel):
     protocol: ClosedLoopProtocol
     table_iii: list[CellResult]
     table_iv: list[CellResult]
-    proprioception: list[CellResult]
+    ablations: list[CellResult] = Field(description="EquiTac with one of its base-policy-view settings changed")
     sample_efficiency: list[SampleEfficiencyPoint]
     training: list[TrainingRecord]
     episodes: list[EpisodeRecord]

@@ -19,7 +19,8 @@ Observation (dict): "q" (6,) rad measured joints; "tcp_pose" (7,) measured TCP
 float64, what a camera-based tracker would report (task fixtures, m; the task's
 `scene_fields`; never the in-hand yaw); "tactile" (240, 320, 3) uint8 RGB Taxim
 frame of the current contact (nearest 0.5 deg cache frame + sensor noise);
-"time_s" (1,). info: "in_hand_yaw_rad" (ground truth, logs only), "success",
+"time_s" (1,). info: "in_hand_yaw_rad" (ground truth, logs only), "held_yaw_rad" (the
+held object's world yaw against the canonical grasp's, held_yaw_rad()), "success",
 "failure_reason" ("" while running or on success), "task_error" (task-specific,
 unit in docs/closed_loop_envs.md), plus "held_object", "condition", "poke"
 (dict or None), "ik_ok".
@@ -56,7 +57,8 @@ from equitac_sdk.sim.closed_loop import conditions as cond
 from equitac_sdk.sim.closed_loop.scene import ENV_DT_S, SUBSTEPS_PER_STEP, build_scene, site_pose
 from equitac_sdk.sim.closed_loop.tactile_cache import DEFAULT_STEP_DEG, load_or_build
 from equitac_sdk.sim.closed_loop.tasks import TASKS
-from equitac_sdk.sim.closed_loop.tasks.base import Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState, Task
+from equitac_sdk.sim.closed_loop.tasks.base import (Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState, Task,
+                                                     interpolate_keyframes)
 
 TACTILE_HW_PX = (240, 320)
 #: After the poke's push the object coasts; at rest (below this hinge speed) its turn is recorded.
@@ -134,6 +136,7 @@ class EquitacTaskEnv(gym.Env):
                                        np.array([1.5, 1.5, 1.5, 1, 1, 1, 1, 1.0]), dtype=np.float64)
         self.layout: Any = None  # tasks.base.Layout after reset()
         self._episode: Any = None  # tasks.base.Episode after reset()
+        self._plan: Any = None  # the task plan's keyframes after reset() (demonstrated_yaw_rad)
 
     # -- episode --------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -167,6 +170,7 @@ class EquitacTaskEnv(gym.Env):
         self._t = 0.0
         self._steps = 0
         self._episode = self.task.new_episode(self.layout)
+        self._plan = self.task.plan(self.layout, self.measured_T_world_tcp()[:3, 3])
         self.initial_yaw_rad = theta0
         return self._observation(), self._info(success=False, reason="", err=float("nan"), ik_ok=True)
 
@@ -251,6 +255,23 @@ class EquitacTaskEnv(gym.Env):
         """Ground-truth hinge angle (rad): for logs and tests, never for policies."""
         return float(self.data.qpos[self.scene.hinge_qpos_adr])
 
+    def held_yaw_rad(self) -> float:
+        """The held object's world yaw (rad) about the finger normal, against the canonical grasp's.
+
+        The twist about TCP z of R_canonical^T @ R_world_held (se3.twist_about_z):
+        0 when the object sits in the world as the demonstrations hold it at the
+        start (canonical TCP orientation, in-hand yaw 0), whatever the wrist and
+        the hinge did to get there. Read from the sim state, for logs and metrics.
+        """
+        R = self.data.xmat[self.scene.held_body].reshape(3, 3)
+        return float(se3.twist_about_z(R_WORLD_TCP_CANONICAL.T @ R))
+
+    def demonstrated_yaw_rad(self, t_s: float) -> float:
+        """The turn about TCP z the demonstrations' plan has at task time t_s (rad): Pour's tilt, else 0."""
+        if self._episode is None:
+            raise ConfigError("demonstrated_yaw_rad() before reset(); call env.reset(seed=...) first")
+        return float(interpolate_keyframes(self._plan, float(t_s))[1])
+
     def measured_T_world_tcp(self) -> np.ndarray:
         """(4, 4) TCP pose from MuJoCo (world = base_link), m."""
         return site_pose(self.data, self.scene.tcp_site)
@@ -266,7 +287,7 @@ class EquitacTaskEnv(gym.Env):
                 "tactile": frame, "time_s": np.array([self._t])}
 
     def _info(self, *, success: bool, reason: str, err: float, ik_ok: bool) -> dict:
-        return {"in_hand_yaw_rad": self.in_hand_yaw_rad, "success": bool(success), "failure_reason": reason,
+        return {"in_hand_yaw_rad": self.in_hand_yaw_rad, "held_yaw_rad": self.held_yaw_rad(), "success": bool(success), "failure_reason": reason,
                 "task_error": float(err), "held_object": self.layout.held_object, "condition": self.condition.name,
                 "initial_yaw_rad": self.initial_yaw_rad, "poke": None if self.poke is None else dict(self.poke),
                 "ik_ok": ik_ok, "seed": self.seed_value}

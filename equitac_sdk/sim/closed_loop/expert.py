@@ -29,7 +29,7 @@ import numpy as np
 from equitac_sdk.errors import ConfigError, InputError
 from equitac_sdk.sim.closed_loop.env import pose_to_action
 from equitac_sdk.sim.closed_loop.tasks import TASKS
-from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL, Keyframe, rot_tcp_z
+from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL, interpolate_keyframes, rot_tcp_z
 
 DEFAULT_HORIZON = 16
 DEFAULT_REPLAN_EVERY = 3
@@ -63,22 +63,6 @@ class Disturbance:
 
     amplitude_m: float = 0.0
     hz: tuple[float, float] = (0.2, 0.8)
-
-
-def _ease(u: float) -> float:
-    u = min(max(u, 0.0), 1.0)
-    return u * u * (3.0 - 2.0 * u)
-
-
-def interpolate_keyframes(keyframes: list[Keyframe], t_s: float) -> tuple[np.ndarray, float]:
-    """(position (3,) m, phi rad) of the plan at t_s: ease-in-out between keyframes, held after the last."""
-    if t_s <= keyframes[0].t_s:
-        return np.array(keyframes[0].position_m, float), keyframes[0].phi_rad
-    for a, b in zip(keyframes[:-1], keyframes[1:]):
-        if t_s <= b.t_s:
-            u = _ease((t_s - a.t_s) / max(b.t_s - a.t_s, 1e-9))
-            return a.position_m + u * (b.position_m - a.position_m), a.phi_rad + u * (b.phi_rad - a.phi_rad)
-    return np.array(keyframes[-1].position_m, float), keyframes[-1].phi_rad
 
 
 class ScriptedExpert:
