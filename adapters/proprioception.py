@@ -170,6 +170,8 @@ class StatePresenter:
     def _joints_without(self, T_world_tcp: np.ndarray, q_measured: np.ndarray) -> np.ndarray:
         """Joints (nq,) that put the TCP at T_world_tcp, seeded at the measured joints (the same branch)."""
         kin = self.layout.kinematics if self.layout is not None else None
+        if kin is None:
+            raise ConfigError("a joint-space state_layout needs the wrapper's kinematics (RobotKinematics) for FK / IK")
         res = kin.inverse_kinematics(T_world_tcp, q_measured, position_tol_m=1e-9, rotation_tol_rad=1e-9)
         if not res.success:
             raise InputError(f"joint-space proprioception: the pose without the correction has no IK solution "

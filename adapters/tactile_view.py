@@ -108,7 +108,7 @@ def turn_back_contact(image: np.ndarray, angle_rad: float, background: np.ndarra
                               "(h, w, C) with the image's C")
     h, w = img.shape[:2]
     if bg.shape[:2] != (h, w):
-        bg = cv2.resize(bg, (w, h), interpolation=cv2.INTER_AREA)
+        bg = np.asarray(cv2.resize(bg, (w, h), interpolation=cv2.INTER_AREA), dtype=np.float32)
     if np.issubdtype(img.dtype, np.floating) and float(np.max(img, initial=0.0)) <= 1.0:
         bg = bg / np.float32(255.0)
     delta = img.astype(np.float32)
@@ -122,7 +122,7 @@ def turn_back_contact(image: np.ndarray, angle_rad: float, background: np.ndarra
         J = shading_matrix(delta, normals, mask)
         if J is not None:
             M = reshade_matrix(J, angle_rad).astype(np.float32)
-            turned = cv2.transform(turned, M) if turned.shape[2] <= 4 else turned @ M.T
+            turned = np.asarray(cv2.transform(turned, M) if turned.shape[2] <= 4 else turned @ M.T, dtype=np.float32)
     turned += bg
     if np.issubdtype(img.dtype, np.integer):
         info = np.iinfo(img.dtype)

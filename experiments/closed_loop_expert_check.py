@@ -27,13 +27,13 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000, help="seed of episode 0 (the bench's episode_seed)")
     p.add_argument("--json", default=None)
-    p.add_argument("--plot", default=None, help="PNG of episode 0 under Pert.: in-hand yaw, yaw + alpha, task error")
+    p.add_argument("--plot", default=None, help="PNG of episode 0 under Pert.: in-hand yaw and alpha, the held object's world yaw error, task error")
     args = p.parse_args(argv)
 
     from pathlib import Path
 
     from equitac_sdk.bench.closed_loop.benchmark import cell_result, episode_record
-    from equitac_sdk.bench.closed_loop.runner import make_runner
+    from equitac_sdk.bench.closed_loop.runner import EQUITAC_OPTIONS, make_runner
     from equitac_sdk.bench.closed_loop.estimator import TaskBundle
     from equitac_sdk.bench.closed_loop.features import scene_axes
     from equitac_sdk.bench.closed_loop.policies import ExpertChunkPolicy
@@ -49,14 +49,14 @@ def main(argv=None) -> int:
         env = make_env(args.task, condition)
         expert = ExpertChunkPolicy(args.task, env, q_ref, scene_axes(TASKS[args.task].scene_fields))
         for method, runner in (("expert", make_runner(env, expert, 3)),
-                               ("expert+equitac", make_runner(env, expert, 3, bundle))):
+                               ("expert+equitac", make_runner(env, expert, 3, bundle, adapter_options=EQUITAC_OPTIONS))):
             recs = [episode_record(args.task, condition, method, i, runner.run_episode(args.seed + i), 3)
                     for i in range(args.episodes)]
             cell = cell_result(args.task, condition, method, recs, None)
             reasons = ", ".join(f"{k} x{v}" for k, v in cell.failure_reasons.items()) or "-"
             print(f"{args.task} {condition:8s} {method:15s} {cell.successes}/{cell.n} = {cell.success_rate:.2f} "
-                  f"[{cell.wilson_low:.2f}, {cell.wilson_high:.2f}]  largest |yaw + alpha| mean "
-                  f"{sum(r.max_abs_world_yaw_error_deg for r in recs) / len(recs):.1f} deg; failures: {reasons}",
+                  f"[{cell.wilson_low:.2f}, {cell.wilson_high:.2f}]  late |held object's world yaw error| mean "
+                  f"{sum(r.late_abs_held_yaw_error_deg for r in recs) / len(recs):.1f} deg; failures: {reasons}",
                   flush=True)
             cells.append(cell)
             records += recs

@@ -43,6 +43,9 @@ def test_bench_latency_records_busy_cores(tmp_path):
     data = json.loads(out.read_text())
     assert data["busy_cores"] == 1
     assert data["results"]["fast 240x320"]["n"] == 3
+    view = data["base_policy_view"]  # what the wrappers add for the base policy's view (issue 19)
+    assert view["settling + sent-target history"]["runs"] == "per correct() call"
+    assert all(r["n"] >= 3 and r["p50_ms"] > 0 for r in view.values())
 
 
 def test_in_plane_axis_matches_float64_dot_products():

@@ -39,11 +39,12 @@ def test_quick_run_json_validates_against_the_schema(quick):
     assert {(c.task, c.condition, c.method) for c in report.table_iii} == {
         (t, c, m) for t in p.tasks for c in p.conditions for m in p.methods}
     assert {c.method for c in report.table_iv} == {"equitac", "equitac_rgb"}
-    assert {c.method for c in report.proprioception} == {"equitac", "equitac_as_measured"}
-    assert [pt.n_demos for pt in report.sample_efficiency if pt.method == "fm_tactile"] == list(
-        p.sample_efficiency.demo_counts)
+    assert {c.method for c in report.ablations} == {"equitac", *p.ablations}
+    se = p.sample_efficiency
+    assert [(pt.n_demos, pt.operator_lag_s) for pt in report.sample_efficiency if pt.method == "fm_tactile"] == (
+        [(n, se.operator_lag_s) for n in se.demo_counts] + [(se.lag_curve_demos, lag) for lag in se.lag_curve_s])
     # every cell is computed from its own episode records
-    for cell in report.table_iii + report.table_iv + report.proprioception:
+    for cell in report.table_iii + report.table_iv + report.ablations:
         recs = [r for r in report.episodes if (r.task, r.condition, r.method) == (cell.task, cell.condition, cell.method)]
         assert len(recs) == cell.n == p.episodes
         assert [r.seed for r in recs] == [p.episode_seed + i for i in range(p.episodes)]
@@ -53,6 +54,11 @@ def test_quick_run_json_validates_against_the_schema(quick):
     for r in report.episodes:
         n = len(r.trace_time_s)
         assert n > 0 and len(r.trace_yaw_rad) == len(r.trace_alpha_rad) == len(r.trace_task_error) == n
+        assert len(r.trace_held_yaw_error_rad) == len(r.trace_base_drift_rad) == len(r.trace_settling) == n
+        # the true metric is the sim's, not yaw + alpha: for a bare policy it is the in-hand yaw plus its drift
+        assert r.max_abs_held_yaw_error_deg >= 0 and r.late_abs_held_yaw_error_deg <= r.max_abs_held_yaw_error_deg
+        if r.method.startswith("fm"):
+            assert r.settle_holds == 0 and not any(r.trace_settling)
         assert r.success == (r.failure_reason == "")
         if r.method.startswith("fm"):
             assert r.statuses == {} and not any(r.trace_alpha_rad)
@@ -108,3 +114,61 @@ def test_partial_log_rebuilds_the_finished_cells(quick):
     assert {key(c): c.successes for c in partial.table_iii} == {key(c): c.successes for c in full.table_iii}
     assert len(partial.episodes) == len(full.episodes)
     assert len(partial.sample_efficiency) == len(full.sample_efficiency)
+
+
+def test_settling_holds_the_base_chunk_and_the_policy_clock_and_resumes_within_the_bound(quick):
+    """Var. Init.: the first large correction holds the base chunk (the same target position is re-sent,
+    turned), no replan is made, the base policy's clock stands still, and the chunk resumes within
+    max_settle_s."""
+    import gymnasium
+
+    from equitac_sdk.bench.closed_loop.estimator import TaskBundle
+    from equitac_sdk.bench.closed_loop.features import scene_axes
+    from equitac_sdk.bench.closed_loop.policies import ExpertChunkPolicy
+    from equitac_sdk.bench.closed_loop.runner import EQUITAC_OPTIONS, make_runner
+    from equitac_sdk.correction.settling import SettleConfig
+    from equitac_sdk.geometry import se3
+    from equitac_sdk.sim.closed_loop import make_env
+    from equitac_sdk.sim.closed_loop.tasks import TASKS
+    from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL
+
+    class Recorder(gymnasium.Wrapper):
+        def reset(self, **kw):
+            self.actions = []
+            return self.env.reset(**kw)
+
+        def step(self, action):
+            self.actions.append(np.array(action))
+            return self.env.step(action)
+
+    out, _ = quick
+    bundle = TaskBundle(out / "models" / "flower" / "bundle_normals", "normals", "", 0, 0.0, "", 0.0)
+    env = Recorder(make_env("flower", "var_init"))
+    expert = ExpertChunkPolicy("flower", env, se3.matrix_to_quat_xyzw(R_WORLD_TCP_CANONICAL),
+                               scene_axes(TASKS["flower"].scene_fields))
+    times_seen = []
+    act = expert.predict_action_chunk
+    expert.predict_action_chunk = lambda batch: (times_seen.append(float(batch["obs"]["time_s"][0])), act(batch))[1]
+    cfg = SettleConfig()
+    # the quick run's estimator (2 frames, 6 steps) is unsure of itself: accept its estimates, the runner is tested
+    o = make_runner(env, expert, 3, bundle, adapter_options={**EQUITAC_OPTIONS, "settle": cfg},
+                    min_confidence=0.0).run_episode(1000)
+    env.close()
+    held = o.settling
+    assert held.any() and o.settle["holds"] >= 1
+    dt = 1.0 / 30.0
+    assert o.settle["settled_s"] == pytest.approx(held.sum() * dt, abs=1e-6)
+    actions = np.stack(env.actions)
+    first = int(np.argmax(held))
+    runs = np.split(np.arange(len(held)), np.flatnonzero(np.diff(held.astype(int))) + 1)
+    for run in runs:
+        if not held[run[0]]:
+            continue
+        assert len(run) * dt <= cfg.max_settle_s + dt + 1e-9  # bounded
+        # while held, the robot keeps the same target position (only the turn about TCP z changes)
+        np.testing.assert_array_equal(actions[run, :3], np.repeat(actions[run[:1], :3], len(run), 0))
+    # and afterwards the base chunk moves on
+    after = first + int(np.flatnonzero(~held[first:])[0])
+    assert np.abs(actions[-1, :3] - actions[after, :3]).max() > 1e-3
+    # the base policy's clock stood still: after the hold it is behind the env's time by the time held
+    assert times_seen[-1] == pytest.approx(o.time_s[-1] - o.settle["settled_s"], abs=0.15)

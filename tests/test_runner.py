@@ -229,3 +229,33 @@ def test_a_read_that_returns_a_raw_array_stops_the_run_before_the_sink_sees_anyt
                            config=FAST_STOP).run()
     assert sent == [] and report.stop_reason == "sensor thread error"
     assert any("expected a TactileFrame" in e for e in report.errors)
+
+
+def test_while_a_correction_settles_the_base_chunk_and_chunk_fn_are_held_and_resume_within_the_bound(sim):
+    """Settling (RunnerConfig.settle): the first large correction (the object sits 20 deg off) holds the base
+    chunk's progress and defers chunk_fn; both resume once the gap is closed, within max_settle_s."""
+    corrector = make_corrector(sim)
+    chunk = base_chunk()
+    calls, sent = [], []
+
+    def chunk_fn():
+        calls.append(time.monotonic())
+        return chunk
+
+    cfg = RunnerConfig(chunk_rate_hz=20.0, sensor_rate_hz=60.0, duration_s=2.0, sensor_timeout_s=5.0,
+                       step_period_s=0.05, settle={"threshold_deg": 3.0, "release_deg": 1.0, "max_settle_s": 0.8})
+    runner = TwoRateRunner(chunk_fn, sim, corrector, config=cfg,
+                           sink=lambda r: sent.append((runner.settler.holding, len(r.chunk))))
+    report = runner.run()
+    print(report.format())
+    assert report.stopped_cleanly and report.settle["holds"] >= 1
+    events = runner.settler.events
+    assert events and all(e.duration_s <= cfg.settle.max_settle_s + 0.05 for e in events)
+    assert report.settle["settled_s"] == pytest.approx(sum(e.duration_s for e in events), abs=0.2)
+    for e in events:  # chunk_fn was not called inside a hold (20 ms margins for the two threads' race)
+        assert not [t for t in calls if e.start_s + 0.02 < t < e.start_s + e.duration_s - 0.02]
+    # while held, the remaining chunk does not shrink (at most the step in flight when the hold began)
+    held_lengths = [n for holding, n in sent if holding]
+    assert held_lengths and max(held_lengths) - min(held_lengths) <= 1
+    assert any(not holding for holding, _ in sent[len(held_lengths):])  # and it resumed
+    assert "settling:" in report.format()

@@ -46,12 +46,14 @@ class ActionLayoutConfig(EquitacConfig):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    action_space: Literal["tcp_pose", "joint_positions"] = "tcp_pose"
+    action_space: Literal["tcp_pose", "joint_positions"] = Field(
+        default="tcp_pose", description="'tcp_pose': the dims are a TCP pose T_world_tcp in pose_format; "
+                                        "'joint_positions': joint positions (rad), corrected through FK -> IK.")
     pose_format: PoseFormat = "pos_axis_angle"
-    pose_start_index: int = Field(default=0, ge=0)
+    pose_start_index: int = Field(default=0, ge=0, description="First action dim of the TCP pose.")
     position_unit_m: float = Field(default=1.0, gt=0.0, allow_inf_nan=False)
-    joint_start_index: int = Field(default=0, ge=0)
-    n_joints: int = Field(default=6, ge=1)
+    joint_start_index: int = Field(default=0, ge=0, description="First action dim of the joint positions.")
+    n_joints: int = Field(default=6, ge=1, description="Number of joint positions (the kinematics' nq).")
     gripper_index: int | None = Field(default=6, ge=0)
     action_dim: int | None = Field(default=None, ge=1)
 

@@ -54,7 +54,9 @@ class LeRobotAdapterConfig(EquitacConfig):
         default=True, description="Skip reconstruct + estimate when a call sees the same pixels as the last one "
                                   "(control loop faster than the sensor); the results are identical.")
     state_layout: ActionLayoutConfig | None = Field(
-        default=None, description="Where the measured TCP pose sits in the state vector; None: state passed as is.")
+        default=None, description="Where the measured TCP pose or joints sit in the state vector; None: inferred "
+                                  "when the policy declares a state of the action's width, else the state is passed "
+                                  "as is and the wrapper warns once (ProprioceptionWarning).")
     proprioception: Literal["correction_reached", "correction_removed", "as_measured"] = Field(
         default="correction_reached",
         description="What the base policy is shown of the TCP: the measured pose with the correction the wrist "

@@ -56,6 +56,8 @@ def declared_state_width(policy, state_key: str) -> int | None:
     if not isinstance(features, dict) or state_key not in features:
         return None
     shape = getattr(features[state_key], "shape", None)
+    if shape is None:
+        return None
     try:
         dims = tuple(int(v) for v in shape)
     except (TypeError, ValueError):

@@ -232,7 +232,7 @@ class ClosedLoopBenchmark:
         ablations = [m for m in p.ablations if m != "equitac_raw_tactile" or p.equitac_base.get(task) == "fm_tactile"]
         for condition in conditions:
             env = make_env(task, condition)
-            plan = []
+            plan: list[tuple[str, float | None]] = []
             if condition in p.conditions:
                 plan += [(m, paper_table_iii(m, task, condition)) for m in p.methods]
             if condition in p.table_iv_conditions:

@@ -2,8 +2,9 @@
 
 write_plots(report, out_dir) redraws everything from the JSON alone:
     closed_loop_table_iii.png     success rate per task x condition x method, Wilson 95 % bars, paper ticks
-    closed_loop_traces_TASK.png   one Pert. episode (same seed) per method: in-hand yaw, alpha, task error
-    closed_loop_sample_efficiency.png
+    closed_loop_traces_TASK.png   one Var. Init. episode (same seed) per method: in-hand yaw and alpha, the
+                                  true metric (held object's world yaw error, base drift), task error
+    closed_loop_sample_efficiency.png   success against demonstrations, and against the operator's lag
 write_gifs(protocol, bench, out_dir) replays one Pert. episode per task with the
 bare FM and with EquiTac (same seed, rendered offscreen) side by side.
 """
@@ -20,7 +21,8 @@ import numpy as np  # noqa: E402
 from equitac_sdk.bench.closed_loop.protocol import CONDITION_LABELS, METHOD_LABELS, TASK_LABELS  # noqa: E402
 
 _COLORS = {"expert": "tab:red", "expert+equitac": "tab:cyan", "fm": "tab:gray", "fm_tactile": "tab:orange", "equitac": "tab:blue", "equitac_rgb": "tab:purple",
-           "equitac_as_measured": "tab:green"}
+           "equitac_as_measured": "tab:green", "equitac_no_settle": "tab:olive", "equitac_commanded": "tab:brown",
+           "equitac_raw_tactile": "tab:pink"}
 
 
 def plot_table_iii(report, path) -> Path:
@@ -56,26 +58,31 @@ def plot_table_iii(report, path) -> Path:
     return Path(path)
 
 
-def plot_traces(report, task, path, condition: str = "pert", episode: int = 0,
-                methods=("fm", "fm_tactile", "equitac")) -> Path | None:
-    """report: anything with .episodes (EpisodeRecord list)."""
+def plot_traces(report, task, path, condition: str = "var_init", episode: int = 0,
+                methods=("fm", "fm_tactile", "equitac", "equitac_no_settle", "equitac_commanded")) -> Path | None:
+    """report: anything with .episodes (EpisodeRecord list). The middle panel is the true metric."""
     recs = [r for r in report.episodes if r.task == task and r.condition == condition and r.episode == episode
             and r.method in methods]
     if not recs:
         return None
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6.5), sharex=True)
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     for r in recs:
         t = np.asarray(r.trace_time_s)
         col = _COLORS.get(r.method)
-        lab = f"{METHOD_LABELS.get(r.method, r.method)} ({'success' if r.success else r.failure_reason})"
+        lab = f"{METHOD_LABELS.get(r.method, r.method)} ({'success' if r.success else r.failure_reason[:40]})"
         axes[0].plot(t, np.degrees(r.trace_yaw_rad), color=col, label=lab)
-        axes[1].plot(t, np.degrees(np.asarray(r.trace_yaw_rad) + np.asarray(r.trace_alpha_rad)), color=col)
-        axes[1].plot(t, np.degrees(r.trace_alpha_rad), color=col, ls="--")
+        axes[0].plot(t, np.degrees(r.trace_alpha_rad), color=col, ls="--")
+        axes[1].plot(t, np.degrees(r.trace_held_yaw_error_rad), color=col)
+        axes[1].plot(t, np.degrees(r.trace_base_drift_rad), color=col, ls=":")
+        held = np.asarray(r.trace_settling, dtype=bool)
+        if held.any():
+            axes[1].fill_between(t, -1, 1, where=held, color=col, alpha=0.15, step="mid", lw=0)
         axes[2].plot(t, r.trace_task_error, color=col)
-    axes[0].set_ylabel("in-hand yaw (deg)")
-    axes[1].set_ylabel("yaw + alpha (solid),\nalpha (dashed) (deg)")
+    axes[0].set_ylabel("in-hand yaw (solid),\nalpha (dashed) (deg)")
+    axes[1].set_ylabel("held object's world yaw error\n(solid), base drift (dotted) (deg)")
+    axes[1].axhline(0.0, color="k", lw=0.5)
     axes[2].set_ylabel("task error")
-    axes[2].set_xlabel("time (s)")
+    axes[2].set_xlabel("time (s); shaded: settling")
     axes[0].legend(fontsize=7)
     axes[0].set_title(f"{TASK_LABELS[task]}, {CONDITION_LABELS[condition]}, seed {recs[0].seed}", fontsize=10)
     fig.tight_layout()
@@ -88,28 +95,39 @@ def plot_sample_efficiency(report, path) -> Path | None:
     pts = report.sample_efficiency
     if not pts:
         return None
-    fig, ax = plt.subplots(figsize=(5, 3.6))
-    fmt = [pt for pt in pts if pt.method == "fm_tactile"]
+    se = report.protocol.sample_efficiency
+    fig, (ax, ax_lag) = plt.subplots(1, 2, figsize=(9.5, 3.6), sharey=True)
+    fmt = [pt for pt in pts if pt.method == "fm_tactile" and pt.operator_lag_s == se.operator_lag_s]
     eq = [pt for pt in pts if pt.method == "equitac"]
+
+    def bars(points, xs, axis, **style):
+        y = np.array([pt.cell.success_rate for pt in points])
+        err = [y - [pt.cell.wilson_low for pt in points], [pt.cell.wilson_high for pt in points] - y]
+        axis.errorbar(xs, y, yerr=err, capsize=3, **style)
+
     if fmt:
-        n = [pt.n_demos for pt in fmt]
-        y = np.array([pt.cell.success_rate for pt in fmt])
-        err = [y - [pt.cell.wilson_low for pt in fmt], [pt.cell.wilson_high for pt in fmt] - y]
-        ax.errorbar(n, y, yerr=err, marker="o", capsize=3, color=_COLORS["fm_tactile"],
-                    label="FM w/T, demos with reorientations")
+        bars(fmt, [pt.n_demos for pt in fmt], ax, marker="o", color=_COLORS["fm_tactile"],
+             label=f"FM w/T, demos with reorientations (operator lag {se.operator_lag_s:.2f} s)")
     for pt in eq:
-        c = pt.cell
-        ax.errorbar([pt.n_demos], [c.success_rate], yerr=[[c.success_rate - c.wilson_low], [c.wilson_high - c.success_rate]],
-                    marker="*", ms=12, capsize=3, color=_COLORS["equitac"], ls="none",
-                    label=f"EquiTac, {pt.n_demos} canonical demos")
+        for axis in (ax, ax_lag):
+            bars([pt], [pt.n_demos] if axis is ax else [0.0], axis, marker="*", ms=12, ls="none",
+                 color=_COLORS["equitac"], label=f"EquiTac, {pt.n_demos} canonical demos")
     ax.axhline(0.90, color=_COLORS["equitac"], ls=":", lw=1, label="paper: EquiTac 0.90 (10 demos)")
     ax.axhline(0.75, color=_COLORS["fm_tactile"], ls=":", lw=1, label="paper: FM w/T best 0.75 (60 demos)")
-    se = report.protocol.sample_efficiency
     ax.set_xlabel("demonstrations")
     ax.set_ylabel(f"success ({CONDITION_LABELS[se.eval_condition]})")
     ax.set_ylim(0, 1.05)
     ax.set_title(f"Sample efficiency, {TASK_LABELS[se.task]}", fontsize=10)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6)
+    curve = sorted((pt for pt in pts if pt.method == "fm_tactile" and pt.n_demos == se.lag_curve_demos
+                    and pt.operator_lag_s is not None), key=lambda pt: pt.operator_lag_s)
+    if curve:
+        bars(curve, [pt.operator_lag_s for pt in curve], ax_lag, marker="o", color=_COLORS["fm_tactile"],
+             label=f"FM w/T, {se.lag_curve_demos} demos")
+    ax_lag.axvspan(0.2, 0.25, color="k", alpha=0.1, label="human simple reaction time")
+    ax_lag.set_xlabel(f"reorienting operator's lag (s), misjudgement {se.operator_error_deg:.1f} deg RMS")
+    ax_lag.set_title("FM w/T against the operator's lag", fontsize=10)
+    ax_lag.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

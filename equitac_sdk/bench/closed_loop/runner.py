@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -145,7 +146,8 @@ class ClosedLoopRunner:
         times, yaws, alphas, errors, frames = [], [], [], [], []
         held_err, drift, holds = [], [], []
         statuses: Counter = Counter()
-        base, executed, step = None, 0, 0
+        base: Any = None  # the base chunk being executed (H, D)
+        executed, step = 0, 0
         terminated = truncated = False
         while not (terminated or truncated):
             paused = settler.paused_s if settler is not None else 0.0
@@ -230,11 +232,13 @@ def adapter_config(proprioception: str | None = None, **options):
     from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
     from equitac_sdk.adapters.lerobot.configuration_lerobot import LeRobotAdapterConfig
 
+    fields: dict[str, Any] = dict(options)
+    if proprioception is not None:
+        fields["proprioception"] = proprioception
     return LeRobotAdapterConfig(
         layout=ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7, action_dim=8),
         state_layout=ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7,
-                                        action_dim=9),
-        **({} if proprioception is None else {"proprioception": proprioception}), **options)
+                                        action_dim=9), **fields)
 
 
 def make_runner(env, base_policy, replan_every_steps: int, bundle=None,

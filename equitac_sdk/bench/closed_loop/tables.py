@@ -16,14 +16,30 @@ def _cell(c) -> str:
 def _grid(cells, tasks, methods, conditions, title: str, note: str) -> list[str]:
     by = {(c.task, c.method, c.condition): c for c in cells}
     w = 26
-    lines = [title, note, f"{'task':7s} {'method':30s} " + " ".join(f"{CONDITION_LABELS[c]:{w}s}" for c in conditions)]
+    lines = [title, note, f"{'task':7s} {'method':34s} " + " ".join(f"{CONDITION_LABELS[c]:{w}s}" for c in conditions)]
     for t in tasks:
         for m in methods:
             row = [by.get((t, m, c)) for c in conditions]
             if all(r is None for r in row):
                 continue
-            lines.append(f"{TASK_LABELS[t]:7s} {METHOD_LABELS.get(m, m):30s} " + " ".join(f"{_cell(r):{w}s}" for r in row))
+            lines.append(f"{TASK_LABELS[t]:7s} {METHOD_LABELS.get(m, m):34s} " + " ".join(f"{_cell(r):{w}s}" for r in row))
     return lines
+
+
+def true_metric_lines(report: ClosedLoopReport, cells) -> list[str]:
+    """Per cell of a wrapped method: where the held object sat (the true metric) and how much the base drifted."""
+    out = [f"  {'task':7s} {'condition':10s} {'method':32s} {'late |held err|':>16s} {'max |drift|':>12s} "
+           f"{'settled':>8s}  (deg, deg, s: means over the cell's episodes)"]
+    for c in cells:
+        recs = [r for r in report.episodes if (r.task, r.condition, r.method) == (c.task, c.condition, c.method)]
+        if not recs or c.method.startswith("fm"):
+            continue
+        late = sum(r.late_abs_held_yaw_error_deg for r in recs) / len(recs)
+        drift = sum(r.max_abs_base_drift_deg for r in recs) / len(recs)
+        settled = sum(r.settled_s for r in recs) / len(recs)
+        out.append(f"  {TASK_LABELS[c.task]:7s} {CONDITION_LABELS[c.condition]:10s} "
+                   f"{METHOD_LABELS.get(c.method, c.method):32s} {late:16.2f} {drift:12.2f} {settled:8.2f}")
+    return out
 
 
 def failure_lines(cells) -> list[str]:
@@ -52,24 +68,33 @@ def format_tables(report: ClosedLoopReport) -> str:
                               "Table IV: EquiTac with an RGB-input vs a normal-map estimator (paper, real robot)",
                               "  No Var. = the paper's w/o perturbation, Pert. = w/")
         lines += ["Table IV failure reasons:"] + (failure_lines(report.table_iv) or ["  none"])
-    if report.proprioception:
-        conds = list(p.proprioception_conditions)
-        lines += [""] + _grid(report.proprioception, p.tasks, ("equitac", "equitac_as_measured"), conds,
-                              "Proprioception: the base policy sees T_tcp @ Rot_z(-alpha) (default) or the measured "
-                              "TCP pose", "  (no paper counterpart)")
-        lines += ["Proprioception failure reasons:"] + (failure_lines(report.proprioception) or ["  none"])
+    if report.ablations:
+        conds = list(p.ablation_conditions)
+        lines += [""] + _grid(report.ablations, p.tasks, ("equitac", *p.ablations), conds,
+                              "Ablations: EquiTac with one base-policy-view setting changed (no paper counterpart)",
+                              "  no settling; the commanded (not the reached) correction removed from the pose; the "
+                              "pose as measured; the raw tactile image (FM w/T bases only)")
+        lines += ["Ablation failure reasons:"] + (failure_lines(report.ablations) or ["  none"])
+    if any(r.max_abs_held_yaw_error_deg > 0 for r in report.episodes):
+        lines += ["", "The true metric: the held object's world yaw against the demonstrations' (late: second half "
+                      "of the episode), the base policy's own commanded drift, time held for settling"]
+        lines += true_metric_lines(report, report.table_iii + [c for c in report.ablations if c.method != "equitac"])
     if report.sample_efficiency and p.sample_efficiency is not None:
         se = p.sample_efficiency
         lines += ["", f"Sample efficiency ({TASK_LABELS[se.task]}, evaluated under {CONDITION_LABELS[se.eval_condition]}, "
                       f"{n} episodes): paper: EquiTac {PAPER_SAMPLE_EFFICIENCY['equitac_10_demos']:.2f} with 10 demos, "
                       f"FM w/T at most {PAPER_SAMPLE_EFFICIENCY['fm_tactile_best_up_to_60_demos']:.2f} with up to 60",
-                  f"{'method':10s} {'demos':>6s} {'demo condition':15s} success [Wilson 95 %]   failures"]
+                  f"{'method':10s} {'demos':>6s} {'demo condition':15s} {'operator lag':>12s} success [Wilson 95 %]   "
+                  "failures"]
         for pt in report.sample_efficiency:
             c = pt.cell
             reasons = ", ".join(f"{k} x{v}" for k, v in c.failure_reasons.items()) or "-"
+            lag = "-" if pt.operator_lag_s is None else f"{pt.operator_lag_s:.2f} s"
             lines.append(f"{METHOD_LABELS.get(pt.method, pt.method):10s} {pt.n_demos:6d} "
-                         f"{CONDITION_LABELS[pt.demo_condition]:15s} {c.success_rate:.2f} "
+                         f"{CONDITION_LABELS[pt.demo_condition]:15s} {lag:>12s} {c.success_rate:.2f} "
                          f"[{c.wilson_low:.2f},{c.wilson_high:.2f}]   {reasons}")
+        lines.append(f"  the reorienting operator: reaction {se.operator_lag_s:.2f} s (human simple visual reaction "
+                     f"time, Woods et al. 2015), misjudges the yaw by {se.operator_error_deg:.1f} deg RMS (assumed)")
     if report.training:
         lines += ["", "Training:"]
         for t in report.training:

@@ -6,6 +6,10 @@ thread and OpenCV to one thread, and breaks the time down by stage. With
 --with-reference it also times the pipeline with a reference-preset
 estimator (the paper's 240 px, 16/32/64/128 network; built untrained, since
 latency does not depend on the weights) to show how far it is from real time.
+It also times what the policy wrappers add around correct() for the base
+policy's view (issue 19): settling and the sent-target history per correct()
+call, the pose shown (the reached correction removed) and the tactile view
+(contact and shading turned back) per base-policy call.
 """
 from __future__ import annotations
 
@@ -24,6 +28,8 @@ TARGET_P99_MS = 7.0
 TARGET_LARGE_P50_MS = 6.0
 TARGET_REFERENCE_RATIO = 300.0
 STAGES = ("reconstruct", "guard", "estimate", "correct")
+#: issue 19's aim: what the wrappers add per correct() call (settling + the sent-target history), ms p50
+TARGET_VIEW_PER_CALL_MS = 0.3
 
 
 def register(subparsers):
@@ -112,12 +118,67 @@ def run(args) -> int:
                 f"p99 <= {TARGET_P99_MS:g}, {large[0]}x{large[1]} p50 <= {TARGET_LARGE_P50_MS:g}, reference / fast "
                 f">= {TARGET_REFERENCE_RATIO:g}x",
                 ["pipeline", "n", "p50", "p99", *[f"{k} p50" for k in STAGES], f"p50 / {preset}"], rows)
+    view = time_base_policy_view(corrector, frames, chunk, args.repeats)
+    print_table(f"added by the policy wrappers for the base policy's view (ms); target per correct() call p50 <= "
+                f"{TARGET_VIEW_PER_CALL_MS:g}", ["stage", "runs", "n", "p50", "p99"],
+                [[name, r["runs"], r["n"], r["p50_ms"], r["p99_ms"]] for name, r in view.items()])
     write_json(args.json, {"bundle": str(folder), "steps": args.steps, "reconstruct_hw_px": list(rec_hw),
+                           "base_policy_view": view, "target_view_per_call_ms": TARGET_VIEW_PER_CALL_MS,
                            "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
                                        "large_p50_ms": TARGET_LARGE_P50_MS,
                                        "reference_ratio": TARGET_REFERENCE_RATIO},
                            "busy_cores": args.busy_cores, "load_average_end": load_average(), "results": results})
     return 0
+
+
+def time_base_policy_view(corrector, frames, chunk, repeats) -> dict:
+    """p50 / p99 of the wrapper stages around correct(): per call, and per base-policy call (ms)."""
+    from equitac_sdk.adapters.action_layout import ActionLayoutConfig
+    from equitac_sdk.adapters.proprioception import CorrectionHistory, StatePresenter
+    from equitac_sdk.adapters.tactile_view import canonical_tactile_batch
+    from equitac_sdk.correction.settling import Settler
+    from equitac_sdk.tactile import TactileFrame
+
+    corrector.reset()
+    results = [corrector.correct(chunk, TactileFrame(frames[i % len(frames)], time.monotonic())) for i in range(8)]
+    corrector.reset()
+    settler, history = Settler(), CorrectionHistory()
+    layout = ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7, action_dim=9)
+    presenter = StatePresenter(layout, "correction_reached")
+    T = chunk.T_world_tcp[0]
+    from equitac_sdk.geometry.se3 import matrix_to_quat_xyzw
+
+    state = np.concatenate([T[:3, 3], matrix_to_quat_xyzw(T[:3, :3]), [1.0, 0.5]])[None]
+    background = getattr(corrector.reconstructor, "background", None)
+    normal_maps = [corrector.reconstructor.reconstruct(f) for f in frames]
+    t_clock = [time.monotonic()]
+
+    def per_call(i):
+        r = results[i % len(results)]
+        t_clock[0] += 0.01
+        settler.update(t_clock[0], r.alpha_t_rad, r.alpha_rad)
+        history.record(r)
+
+    def pose(i):
+        presenter.present({"observation.state": state}, [results[i % len(results)].alpha_rad or 0.1], [history])
+
+    def tactile(i):
+        k = i % len(frames)
+        canonical_tactile_batch(frames[k][None], [0.3], backgrounds=[background], normal_maps=[normal_maps[k]])
+
+    out = {}
+    for name, runs, fn, n in (("settling + sent-target history", "per correct() call", per_call, repeats),
+                              ("pose shown (reached correction removed)", "per base-policy call", pose, repeats),
+                              ("tactile view (contact + shading turned)", "per base-policy call", tactile,
+                               max(repeats // 3, 20))):
+        times = []
+        for i in range(n + 5):
+            t0 = time.perf_counter()
+            fn(i)
+            if i >= 5:
+                times.append(time.perf_counter() - t0)
+        out[name] = {"runs": runs, **latency_stats_ms(times)}
+    return out
 
 
 def _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector) -> dict:
