@@ -12,7 +12,10 @@ manifest must be plain names of files inside the folder (no separators, no
 file's size and sha256 recorded at write time are checked before a model is
 opened, so a truncated, bit-flipped or swapped model fails with a
 ModelFileError naming the file instead of being run. Any malformed manifest
-raises ModelMetadataError.
+raises ModelMetadataError, and so does a bundle whose parts disagree about
+the object (check_bundle_consistency): the estimator's training object and
+canonical frames (its ONNX metadata) against the object signature's
+`trained_on` and the manifest's `canonical_frames`.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.correction.protocols import YawEstimator
@@ -38,6 +41,12 @@ BUNDLE_FORMAT_VERSION = 2
 MANIFEST_NAME = "bundle.json"
 MAX_MANIFEST_BYTES = 1 << 20
 DEFAULT_BUNDLE = Path(__file__).resolve().parent / "assets" / "default_bundle"
+#: Bounds of the manifest's sizes: frame_hw_px sides in [MIN_SIDE_PX, MAX_FRAME_SIDE_PX] (the GelSight
+#: Mini's native stream is 2464x3280), reconstruct_hw_px sides in [MIN_SIDE_PX, MAX_RECONSTRUCT_UPSCALE x the
+#: frame's side]: every frame is resized to the reconstruction size, so an unbounded one is a memory bomb.
+MIN_SIDE_PX = 16
+MAX_FRAME_SIDE_PX = 4096
+MAX_RECONSTRUCT_UPSCALE = 4
 
 
 class FileRecord(BaseModel):
@@ -46,6 +55,19 @@ class FileRecord(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     size_bytes: int = Field(ge=0)
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+
+class CanonicalFrameRecord(BaseModel):
+    """One canonical frame a bundle's signature (and refinement) was made from: file name and sha256 of its bytes.
+
+    The estimator records the same for the frames it was given (ONNX metadata `canonical_frames`, written by
+    `equitac train-estimator`); check_bundle_consistency compares the two.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1, max_length=255)
     sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
 
 
@@ -83,8 +105,28 @@ class BundleManifest(BaseModel):
     refinement: RefinementConfig | None = Field(
         default=None, description="Settings of the optional refinement of each yaw estimate "
                                   "(estimation.refinement); used only together with refinement_file.")
+    canonical_frames: tuple[CanonicalFrameRecord, ...] | None = Field(
+        default=None, description="The canonical frames object_signature was fitted on (name, sha256 of the file); "
+                                  "checked at load against the frames the estimator was trained on (its ONNX "
+                                  "metadata). None = not recorded (not checked).")
     files: dict[str, FileRecord] = Field(
         default_factory=dict, description="Size and sha256 of every file named above, checked at load.")
+
+    @model_validator(mode="after")
+    def _check_sizes(self):
+        for field, hw in (("frame_hw_px", self.frame_hw_px), ("reconstruct_hw_px", self.reconstruct_hw_px)):
+            if hw is not None and any(v < MIN_SIDE_PX for v in hw):
+                raise ValueError(f"{field} is {tuple(hw)}; expected sides of at least {MIN_SIDE_PX} px")
+        if any(v > MAX_FRAME_SIDE_PX for v in self.frame_hw_px):
+            raise ValueError(f"frame_hw_px is {tuple(self.frame_hw_px)}; expected sides of at most "
+                             f"{MAX_FRAME_SIDE_PX} px")
+        if self.reconstruct_hw_px is not None:
+            limit = tuple(MAX_RECONSTRUCT_UPSCALE * int(v) for v in self.frame_hw_px)
+            if self.reconstruct_hw_px[0] > limit[0] or self.reconstruct_hw_px[1] > limit[1]:
+                raise ValueError(f"reconstruct_hw_px is {tuple(self.reconstruct_hw_px)}; expected at most "
+                                 f"{MAX_RECONSTRUCT_UPSCALE} x frame_hw_px {tuple(self.frame_hw_px)} = {limit} px "
+                                 "(every frame is resized to it before reconstruction)")
+        return self
 
     def file_fields(self) -> dict[str, str]:
         """Field name -> file name of the bundle's own files (reconstructor, estimator, background if any)."""
@@ -239,6 +281,7 @@ def bundle_parts(path=None, clock=None, **corrector_overrides) -> dict:
                                  f"{tuple(reconstructor.input_hw_px)} px")
     network = OnnxYawEstimator(paths["estimator_file"])
     check_trained_resolution(network, manifest, paths["estimator_file"])
+    check_bundle_consistency(network.metadata, manifest, paths["estimator_file"])
     estimator: YawEstimator = network
     if manifest.refinement is not None and manifest.refinement_file is not None:
         from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
@@ -268,6 +311,57 @@ def check_trained_resolution(estimator, manifest: BundleManifest, path) -> None:
         raise ModelMetadataError(
             f"{path}: the estimator was trained on normal maps of {tuple(trained)} px but the bundle reconstructs at "
             f"{runtime} px; expected the same size (set reconstruct_hw_px to {tuple(trained)}, or retrain)")
+
+
+def _estimator_frame_records(metadata: dict, path) -> list[CanonicalFrameRecord] | None:
+    raw = metadata.get("canonical_frames")
+    if raw is None:
+        return None
+    try:
+        return [CanonicalFrameRecord.model_validate(r) for r in raw]
+    except (ValidationError, TypeError, ValueError) as exc:
+        raise ModelMetadataError(f"{path}: metadata canonical_frames is not a list of {{name, sha256}} records "
+                                 f"({exc.__class__.__name__}); expected what equitac train-estimator writes") from None
+
+
+def check_bundle_consistency(estimator_metadata: dict, manifest: BundleManifest, path) -> None:
+    """ModelMetadataError unless the bundle's parts describe one object.
+
+    Compared where recorded: the estimator's training object (ONNX metadata `training_object`) with the
+    object signature's `trained_on`; the frames the estimator was given (metadata `canonical_frames`,
+    sha256 of each file) with the manifest's `canonical_frames`; and the number of those with the
+    signature's `canonical_maps`. A signature of one object in front of an estimator of another would
+    pass that object's frames and apply the other's yaw. path: the estimator file, for the message.
+    """
+    sig = manifest.object_signature
+    trained = estimator_metadata.get("training_object")
+    if sig is not None and trained is not None and str(trained) != sig.trained_on:
+        raise ModelMetadataError(
+            f"bundle parts disagree about the object: the estimator {Path(str(path)).name} was trained on "
+            f"{str(trained)!r} (its ONNX metadata training_object) but the bundle's object signature is of "
+            f"{sig.trained_on!r} (object_signature.trained_on); the signature would pass {sig.trained_on!r} frames "
+            f"to an estimator of {str(trained)!r}. Expected one object: bundle the estimator with the canonical "
+            "frames it was trained on")
+    records = manifest.canonical_frames
+    if records is None:
+        return
+    if sig is not None and sig.canonical_maps and sig.canonical_maps != len(records):
+        raise ModelMetadataError(
+            f"bundle parts disagree about the canonical frames: the object signature was fitted on "
+            f"{sig.canonical_maps} maps (object_signature.canonical_maps) but the manifest lists {len(records)} "
+            "canonical_frames; expected the same frames")
+    trained_frames = _estimator_frame_records(estimator_metadata, path)
+    if trained_frames is None:
+        return
+    ours, theirs = {r.sha256: r.name for r in records}, {r.sha256: r.name for r in trained_frames}
+    extra = sorted(ours[h] for h in set(ours) - set(theirs))
+    missing = sorted(theirs[h] for h in set(theirs) - set(ours))
+    if extra or missing:
+        raise ModelMetadataError(
+            f"bundle parts disagree about the canonical frames: the signature's frames (manifest canonical_frames) "
+            f"are not the frames the estimator {Path(str(path)).name} was trained on (its ONNX metadata "
+            f"canonical_frames, by sha256): not trained on: {extra or 'none'}; trained on but not in the "
+            f"signature: {missing or 'none'}. Expected the folder given to train-estimator --frames")
 
 
 def bundle_guard(manifest: BundleManifest, reconstructor):
@@ -303,9 +397,14 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
     refinement_references: optional (n, H, W, 3) canonical normal maps for the registration
     refinement (estimation.refinement), stored as manifest.refinement_file (default
     refinement.npz); manifest.refinement defaults to RefinementConfig() then. Off otherwise.
+    The estimator's metadata is checked against the manifest first (check_bundle_consistency:
+    ModelMetadataError, nothing written).
     """
     import cv2
 
+    from equitac_sdk.estimation import OnnxYawEstimator
+
+    check_bundle_consistency(OnnxYawEstimator(estimator_path).metadata, manifest, estimator_path)
     folder = Path(folder)
     if refinement_references is not None:
         from equitac_sdk.estimation.refinement import save_references

@@ -19,13 +19,17 @@ Joint-space chunks go through a kinematics object (`from_joint_positions`,
 """
 from __future__ import annotations
 
+import math
+import operator
 from dataclasses import dataclass
+from numbers import Real
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import numpy.typing as npt
 
-from equitac_sdk.errors import ChunkError, UnknownFormatError
+from equitac_sdk.errors import (ArgumentTypeError, ChunkError, ChunkIndexError, ChunkIndexTypeError, FormatTypeError,
+                                NonFiniteError, UnknownFormatError)
 from equitac_sdk.geometry import se3
 
 if TYPE_CHECKING:  # annotations only: the kinematics (Pinocchio) load lazily
@@ -41,22 +45,32 @@ POSE_FORMATS = {
 
 
 def as_float64_array(values: object, name: str) -> np.ndarray:
-    """values as a float64 array, or ChunkError (strings, ragged lists, objects, overflowing ints)."""
+    """values as a float64 array (values itself when it already is one: callers copy), or ChunkError.
+
+    Only real numbers are read: bool, int and float arrays (and nested lists of them). Strings (even
+    "0.5"), complex numbers, objects (None, ints beyond int64 / uint64) and ragged lists are refused,
+    never converted (numpy would drop an imaginary part with only a ComplexWarning).
+    """
     try:
         a = np.asarray(values)
     except (TypeError, ValueError, OverflowError) as exc:  # ragged nesting
         raise ChunkError(f"{name} cannot be read as an array ({exc}); expected a rectangular numeric array") from None
     if a.dtype.kind not in "biuf":
-        try:
-            a = np.asarray(values, dtype=np.float64)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ChunkError(f"{name} cannot be read as numbers ({exc}); expected a numeric array") from None
-        if a.dtype.kind not in "biuf":
-            raise ChunkError(f"{name} has dtype {a.dtype}; expected numbers")
+        kind = {"c": "complex numbers", "U": "strings", "S": "bytes", "O": "Python objects",
+                "M": "dates", "m": "time deltas", "V": "raw records"}.get(a.dtype.kind, "non-numbers")
+        raise ChunkError(f"{name} holds {kind} (dtype {a.dtype}); expected real numbers (a bool, int or float "
+                         "array, or nested lists of them, with ints within int64)")
+    return np.asarray(a, dtype=np.float64)
+
+
+def _real_number(value: object, name: str) -> float:
+    """A real number (not a bool, str or complex) as a float (inf if it overflows), or ArgumentTypeError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.floating, np.integer)):
+        raise ArgumentTypeError(f"{name} is a {type(value).__name__} ({value!r:.40}); expected a real number")
     try:
-        return np.asarray(a, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise ChunkError(f"{name} cannot be read as numbers ({exc}); expected a numeric array") from None
+        return float(value)
+    except OverflowError:  # an int beyond float range: not finite, whatever its sign
+        return math.inf
 
 
 def _readonly(a: npt.ArrayLike) -> np.ndarray:
@@ -66,9 +80,31 @@ def _readonly(a: npt.ArrayLike) -> np.ndarray:
 
 
 def _check_format(fmt: str) -> tuple:
+    if not isinstance(fmt, str):
+        raise FormatTypeError(f"pose format is a {type(fmt).__name__} ({fmt!r:.60}); expected a format name, one of "
+                              f"{sorted(POSE_FORMATS)}")
     if fmt not in POSE_FORMATS:
         raise UnknownFormatError(f"unknown pose format {fmt!r}; expected one of {sorted(POSE_FORMATS)}")
     return POSE_FORMATS[fmt]
+
+
+def _check_order(order: str) -> str:
+    if not isinstance(order, str):
+        raise FormatTypeError(f"quaternion order is a {type(order).__name__} ({order!r:.60}); "
+                              "expected 'xyzw' or 'wxyz'")
+    if order not in ("xyzw", "wxyz"):
+        raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
+    return order
+
+
+def _joined(position_m: npt.ArrayLike, rest: npt.ArrayLike, rest_name: str, width: int) -> np.ndarray:
+    """[position_m | rest] as one (m, 3 + width) float64 array, or ChunkError."""
+    p = as_float64_array(position_m, "position_m")
+    r = as_float64_array(rest, rest_name)
+    if p.ndim != 2 or p.shape[1] != 3 or r.ndim != 2 or r.shape[1] != width or len(p) != len(r):
+        raise ChunkError(f"position_m has shape {p.shape} and {rest_name} {r.shape}; expected (m, 3) and "
+                         f"(m, {width}) with the same m >= 1")
+    return np.concatenate([p, r], -1)
 
 
 def poses_from_array(array: npt.ArrayLike, fmt: str) -> np.ndarray:
@@ -98,7 +134,9 @@ def poses_from_array(array: npt.ArrayLike, fmt: str) -> np.ndarray:
 def poses_to_array(T: npt.ArrayLike, fmt: str) -> np.ndarray:
     """(m, 4, 4) T_world_tcp -> new (m, *width) float64 array in `fmt`."""
     _check_format(fmt)
-    T = np.asarray(T, dtype=np.float64)
+    T = as_float64_array(T, "T_world_tcp")
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        raise ChunkError(f"T_world_tcp has shape {T.shape}; expected (m, 4, 4)")
     if fmt == "matrix":
         return T.copy()
     p, R = T[:, :3, 3], T[:, :3, :3]
@@ -152,10 +190,8 @@ class ActionChunk:
     def from_pos_quat(cls, position_m: npt.ArrayLike, quat: npt.ArrayLike, order: str = "xyzw",
                       gripper: npt.ArrayLike | None = None) -> "ActionChunk":
         """position_m (m, 3); quat (m, 4) in `order` "xyzw" (ROS, scipy) or "wxyz" (Eigen, MuJoCo)."""
-        if order not in ("xyzw", "wxyz"):
-            raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
-        return cls.from_array(np.concatenate([np.asarray(position_m, float), np.asarray(quat, float)], -1),
-                              f"pos_quat_{order}", gripper)
+        order = _check_order(order)
+        return cls.from_array(_joined(position_m, quat, "quat", 4), f"pos_quat_{order}", gripper)
 
     @classmethod
     def from_pos_axis_angle(cls, poses: npt.ArrayLike, gripper: npt.ArrayLike | None = None) -> "ActionChunk":
@@ -165,8 +201,7 @@ class ActionChunk:
     @classmethod
     def from_pos_rot6d(cls, position_m: npt.ArrayLike, rot6d: npt.ArrayLike,
                        gripper: npt.ArrayLike | None = None) -> "ActionChunk":
-        return cls.from_array(np.concatenate([np.asarray(position_m, float), np.asarray(rot6d, float)], -1),
-                              "pos_rot6d", gripper)
+        return cls.from_array(_joined(position_m, rot6d, "rot6d", 6), "pos_rot6d", gripper)
 
     @classmethod
     def from_joint_positions(cls, q: npt.ArrayLike, kinematics: RobotKinematics,
@@ -186,8 +221,7 @@ class ActionChunk:
 
     def to_pos_quat(self, order: str = "xyzw") -> tuple[np.ndarray, np.ndarray]:
         """(position_m (m, 3), quat (m, 4) in `order`, w >= 0)."""
-        if order not in ("xyzw", "wxyz"):
-            raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
+        order = _check_order(order)
         a = self.to_array(f"pos_quat_{order}")
         return a[:, :3], a[:, 3:]
 
@@ -205,7 +239,7 @@ class ActionChunk:
         IK reports; callers must check `all(r.success and r.within_limits ...)`
         before sending (see correction.joint_space for the checked path).
         """
-        results = kinematics.inverse_kinematics_chunk(self.T_world_tcp, np.asarray(q_seed, dtype=np.float64))
+        results = kinematics.inverse_kinematics_chunk(self.T_world_tcp, as_float64_array(q_seed, "q_seed"))
         return np.stack([r.q for r in results]), results
 
     # -- utilities ---------------------------------------------------------------------
@@ -213,11 +247,37 @@ class ActionChunk:
         return self.T_world_tcp.shape[0]
 
     def __getitem__(self, index: int | slice) -> "ActionChunk":
-        """Steps as a new chunk: chunk[k:] is the part not yet executed."""
-        if not isinstance(index, slice):
-            i = range(len(self))[index]
-            index = slice(i, i + 1)
-        return ActionChunk(self.T_world_tcp[index], self.gripper[index])
+        """Steps as a new chunk: chunk[k:] is the part not yet executed, chunk[k] the one step k.
+
+        index: an int (numpy ints too; not a bool) with -m <= k < m, or a slice of ints that selects at
+        least one step. Anything else is a ChunkIndexError (ChunkIndexTypeError for a wrong type).
+        """
+        n = len(self)
+        if isinstance(index, slice):
+            try:
+                selected = range(*index.indices(n))
+            except TypeError:
+                raise ChunkIndexTypeError(f"chunk slice {index!r:.80} has non-integer bounds; expected ints or "
+                                          "None, e.g. chunk[k:]") from None
+            except ValueError:
+                raise ChunkIndexError(f"chunk slice {index!r:.80} has step 0; expected a non-zero step") from None
+            if len(selected) == 0:
+                raise ChunkIndexError(f"chunk slice {index!r:.80} selects no steps of a {n}-step chunk; expected at "
+                                      "least one (an action chunk has m >= 1 steps)")
+            steps = slice(selected.start, selected.stop if selected.stop >= 0 else None, selected.step)
+            return ActionChunk(self.T_world_tcp[steps], self.gripper[steps])
+        try:
+            if isinstance(index, (bool, np.bool_)):
+                raise TypeError
+            i = operator.index(index)
+        except TypeError:
+            raise ChunkIndexTypeError(f"chunk index is a {type(index).__name__} ({index!r:.40}); expected an int "
+                                      f"step k with -{n} <= k < {n}, or a slice such as chunk[k:]") from None
+        if not -n <= i < n:
+            raise ChunkIndexError(f"chunk index {i} is out of range for a chunk of {n} steps; expected "
+                                  f"-{n} <= k < {n}")
+        i %= n
+        return ActionChunk(self.T_world_tcp[i:i + 1], self.gripper[i:i + 1])
 
     def with_poses(self, T_world_tcp: npt.ArrayLike) -> "ActionChunk":
         """Same gripper commands, new poses (validated)."""
@@ -228,9 +288,13 @@ class ActionChunk:
 
         The corrector's output. A rigid turn of poses this chunk already
         validated is a rigid transform again (to rounding), so the result is
-        not validated a second time: that check was most of the correct stage.
+        not validated a second time: that check was most of the correct stage. yaw_rad: a finite real
+        number (ArgumentTypeError / NonFiniteError otherwise).
         """
-        poses = se3.turn_about_local_z(self.T_world_tcp, float(yaw_rad))  # a new float64 array: no second copy
+        yaw = yaw_rad if type(yaw_rad) is float else _real_number(yaw_rad, "yaw_rad")
+        if not math.isfinite(yaw):
+            raise NonFiniteError(f"yaw_rad is {yaw_rad!r}; expected a finite angle in rad")
+        poses = se3.turn_about_local_z(self.T_world_tcp, yaw)  # a new float64 array: no second copy
         poses.setflags(write=False)
         turned = object.__new__(ActionChunk)
         object.__setattr__(turned, "T_world_tcp", poses)

@@ -41,6 +41,29 @@ class UnknownFormatError(InputError):
     """A pose/action format name is not one of the supported ones."""
 
 
+class FormatTypeError(UnknownFormatError, TypeError):
+    """A pose format or quaternion order is not a string (a list, None, ...): expected one of the format names."""
+
+
+class ChunkIndexError(ChunkError, IndexError):
+    """An action chunk step index is out of range, or a slice that selects no valid steps (step 0)."""
+
+
+class ChunkIndexTypeError(ChunkIndexError, TypeError):
+    """An action chunk index is neither an int nor a slice (a str, a float, a bool, a list, ...)."""
+
+
+class ArgumentTypeError(InputError, TypeError):
+    """An argument has the wrong type (e.g. `commit="no"` where True or False is expected)."""
+
+
+class ClockError(InputError):
+    """The corrector's clock returned a value it cannot use: not a number, NaN / Inf, or earlier than before.
+
+    The clock must return finite monotonic seconds that never go back (time.monotonic does).
+    """
+
+
 # -- configuration and models -----------------------------------------------------
 class ConfigError(EquitacError, ValueError):
     """A configuration value is invalid or inconsistent."""
@@ -94,3 +117,18 @@ class ColourOrderError(InputError):
 
 class MissingDependencyError(EquitacError, ImportError):
     """An optional dependency (extra) is needed for this call."""
+
+
+# -- training a new object ------------------------------------------------------------
+class CanonicalFrameError(InputError):
+    """A canonical training frame cannot teach the estimator what the runtime will see: contact the runtime
+    refuses as implausible, a duplicate of another frame, or (bundle) a frame its own corrector does not apply."""
+
+
+class NoContactFrameError(CanonicalFrameError):
+    """A canonical training frame has no contact by the runtime's rule (the reconstructor's contact mask below
+    CorrectorConfig's min_contact_fraction): at run time the corrector would call it `no_contact`."""
+
+
+class EstimatorAccuracyError(EquitacError, ValueError):
+    """A trained estimator failed its accuracy check (its measured error exceeds the limit): it was not written."""

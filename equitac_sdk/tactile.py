@@ -68,10 +68,10 @@ class TactileFrame:
 
     @classmethod
     def from_bgr(cls, image_bgr: np.ndarray, timestamp_s: float | None = None) -> "TactileFrame":
-        """Build from an OpenCV (BGR) image; the stored image is RGB."""
+        """Build from an OpenCV (BGR) image; the stored image is RGB. timestamp_s: as for the constructor, None: now."""
         check_rgb_image(image_bgr, name="BGR frame")
         rgb = np.ascontiguousarray(image_bgr[..., ::-1])
-        return cls(rgb, time.monotonic() if timestamp_s is None else float(timestamp_s))
+        return cls(rgb, time.monotonic() if timestamp_s is None else timestamp_s)  # __post_init__ checks the stamp
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,8 @@ class NormalMap:
     normals: (H, W, 3) float32, (nx, ny, nz) with x along +W (image columns),
     y up (along -H) and z out of the gel towards the camera; a flat gel is
     (0, 0, 1). This y-up handedness is the one escnn's vector fields use, so
-    the channels feed the equivariant network without a sign flip.
+    the channels feed the equivariant network without a sign flip. A numpy
+    array of real numbers (FrameDtypeError for a list, complex, object or strings).
     contact_mask: (H, W) bool, pixels in contact. mm_per_px: pixel pitch.
     flat_outside_contact: True promises that every normal outside contact_mask
     is exactly (0, 0, 1) (what the ONNX reconstructor returns with the contact
@@ -98,6 +99,12 @@ class NormalMap:
 
     def __post_init__(self) -> None:
         n, m = self.normals, self.contact_mask
+        for name, a in (("normals", n), ("contact_mask", m)):
+            if not isinstance(a, np.ndarray):
+                raise FrameDtypeError(f"{name} is a {type(a).__name__}; expected a numpy.ndarray")
+        if n.dtype.kind not in "fiu":
+            raise FrameDtypeError(f"normals have dtype {n.dtype}; expected real numbers (float32 unit normals), "
+                                  "not complex numbers, strings or objects")
         if n.ndim != 3 or n.shape[2] != 3:
             raise FrameShapeError(f"normals have shape {n.shape}; expected (H, W, 3)")
         if m.shape != n.shape[:2] or m.dtype != np.bool_:

@@ -33,6 +33,31 @@ class Clock:
         return self.t
 
 
+class FaultyClock(Clock):
+    """A Clock whose next readings can be replaced one at a time (NaN, None, a string, an earlier time, ...).
+
+    pending: one-shot readings, consumed in order by the next calls: ("value", v) reads v, ("offset", d)
+    reads t + d. Once they are used up it reads t again.
+    """
+
+    def __init__(self, t: float = 100.0):
+        super().__init__(t)
+        self.pending: list = []
+
+    def peek(self):
+        """The reading the next call will get, without consuming it."""
+        if not self.pending:
+            return self.t
+        kind, v = self.pending[0]
+        return v if kind == "value" else self.t + v
+
+    def __call__(self):
+        reading = self.peek()
+        if self.pending:
+            self.pending.pop(0)
+        return reading
+
+
 def base_chunk(m: int = 16, yaw_rad: float = 0.4) -> ActionChunk:
     T = se3.homogeneous(np.repeat(se3.rot_z(yaw_rad)[None], m, 0),
                         np.stack([np.linspace(0.3, 0.4, m), np.full(m, 0.1), np.full(m, 0.25)], -1))

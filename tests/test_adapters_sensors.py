@@ -32,12 +32,15 @@ class RecordedCamera:
     disconnect_after: read() returns (False, None) after this many frames (unplugged cable).
     stall_after: read() blocks after this many frames until `unblock` is set (hung driver).
     freeze_after: read() repeats the same frame after this many frames (frozen driver).
+    first_delay_s: the first read() takes this long (a driver starting up, a first render).
     """
 
-    def __init__(self, frames_bgr, disconnect_after=None, stall_after=None, freeze_after=None, period_s=0.005):
+    def __init__(self, frames_bgr, disconnect_after=None, stall_after=None, freeze_after=None, period_s=0.005,
+                 first_delay_s=0.0):
         self.frames = frames_bgr
         self.disconnect_after, self.stall_after, self.freeze_after = disconnect_after, stall_after, freeze_after
         self.period_s = period_s
+        self.first_delay_s = first_delay_s
         self.n = 0
         self.unblock = threading.Event()
         self.released = False
@@ -54,7 +57,7 @@ class RecordedCamera:
         return self.props.get(prop, 0.0)
 
     def read(self):
-        time.sleep(self.period_s)
+        time.sleep(self.first_delay_s if self.n == 0 else self.period_s)
         if self.disconnect_after is not None and self.n >= self.disconnect_after:
             return False, None
         if self.stall_after is not None and self.n >= self.stall_after:
@@ -230,6 +233,70 @@ def test_stall_raises_on_read_and_latest_keeps_the_old_timestamp():
         sensor.read(0.1)
 
 
+def test_a_slow_first_frame_is_start_up_not_a_stall():
+    # the first frame takes 3 x stall_timeout_s (a driver starting, a first render on a loaded machine)
+    cam = RecordedCamera(FRAMES_BGR, first_delay_s=0.6)
+    with camera_sensor(cam, stall_timeout_s=0.2, start_timeout_s=10.0) as sensor:
+        t0 = time.monotonic()
+        first = sensor.read()  # waits up to start_timeout_s for the first frame
+        assert time.monotonic() - t0 >= 0.3
+        rest = [sensor.read() for _ in range(3)]  # then frames at the camera's rate, within stall_timeout_s
+    np.testing.assert_array_equal(first.image, FRAMES_RGB[0])
+    assert all(b.timestamp_s > a.timestamp_s for a, b in zip([first, *rest], rest))
+
+
+def test_an_explicit_timeout_bounds_the_wait_for_the_first_frame_too():
+    cam = RecordedCamera(FRAMES_BGR, first_delay_s=0.6)
+    with camera_sensor(cam, stall_timeout_s=1.0, start_timeout_s=10.0) as sensor:
+        t0 = time.monotonic()
+        with pytest.raises(SensorError, match=r"no frame yet: none within read\(timeout_s=0.100\).*start_timeout_s"):
+            sensor.read(0.1)
+        assert time.monotonic() - t0 < 0.5  # the call's own bound, not start_timeout_s
+        np.testing.assert_array_equal(sensor.read().image, FRAMES_RGB[0])  # the sensor itself is fine
+
+
+def test_a_sensor_that_never_delivers_fails_after_start_timeout_s():
+    cam = RecordedCamera(FRAMES_BGR, stall_after=0)
+    sensor = camera_sensor(cam, stall_timeout_s=0.05, start_timeout_s=0.3, close_timeout_s=0.2)
+    sensor.start()
+    try:
+        time.sleep(0.1)  # start_timeout_s counts from start(), not from the read() call
+        t0 = time.monotonic()
+        with pytest.raises(SensorError, match=r"did not start: no first frame .* after start\(\) "
+                                              r"\(start_timeout_s = 0.300 s\)"):
+            sensor.read()
+        assert 0.1 <= time.monotonic() - t0 < 0.3 + 0.2
+    finally:
+        cam.unblock.set()
+        sensor.close()
+
+
+def test_a_sensor_that_stops_after_frames_stalls_after_stall_timeout_s_not_start_timeout_s():
+    cam = RecordedCamera(FRAMES_BGR, stall_after=2)
+    sensor = camera_sensor(cam, stall_timeout_s=0.2, start_timeout_s=30.0, close_timeout_s=0.2)
+    sensor.start()
+    try:
+        last = [sensor.read() for _ in range(2)][-1]
+        t0 = time.monotonic()
+        with pytest.raises(SensorError, match=r"stalled: no new frame for 0.200 s \(after 2 frames\)"):
+            sensor.read()
+        assert 0.2 <= time.monotonic() - t0 < 5.0  # stall_timeout_s, far from the 30 s start-up wait
+        assert sensor.latest() is last  # the old frame, with its old timestamp
+    finally:
+        cam.unblock.set()
+        sensor.close()
+
+
+def test_a_restart_gives_the_sensor_its_start_up_wait_again():
+    cam = RecordedCamera(FRAMES_BGR, first_delay_s=0.3)
+    sensor = camera_sensor(cam, stall_timeout_s=0.1, start_timeout_s=10.0)
+    with sensor:
+        sensor.read()
+    cam.n, cam.released = 0, False  # the camera starts up slowly again
+    with sensor:
+        np.testing.assert_array_equal(sensor.read().image, FRAMES_RGB[0])
+
+
 def test_frozen_driver_repeating_one_image_is_detected():
     cam = RecordedCamera(FRAMES_BGR, freeze_after=1)
     with camera_sensor(cam, max_identical_frames=5) as sensor:
@@ -278,6 +345,10 @@ def test_factory_presets_and_config_errors():
         make_sensor("opencv", output_hw_px=(0, 320))
     with pytest.raises(ConfigError):
         make_sensor("opencv", stall_timeout_s=-1)
+    assert make_sensor("opencv").config.start_timeout_s == 30.0  # generous: a first render on a loaded machine
+    for bad in (0, -1.0, float("nan"), float("inf"), "soon"):
+        with pytest.raises(ConfigError, match="start_timeout_s"):
+            make_sensor("opencv", start_timeout_s=bad)
 
 
 def test_frames_dropped_counts_frames_the_consumer_never_saw():

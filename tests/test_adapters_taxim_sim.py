@@ -9,7 +9,7 @@ import pytest
 
 from equitac_sdk.adapters import make_sensor
 from equitac_sdk.adapters.taxim_sim import TaximSimSensorConfig, TaximSimTactileSensor
-from equitac_sdk.errors import ConfigError, NonFiniteError
+from equitac_sdk.errors import ConfigError, NonFiniteError, SensorError
 
 pytest.importorskip("taxim", reason="the simulated sensor needs the sim extra (taxim + jax)")
 
@@ -25,7 +25,7 @@ def sensor():
 
 
 def test_frames_are_rgb_uint8_at_the_configured_size_and_rate(sensor):
-    sensor.read(2.0)
+    sensor.read()  # the first frame may be slow on a loaded machine: start_timeout_s covers it
     frames = [sensor.read(1.0) for _ in range(12)]
     for f in frames:
         assert f.image.shape == (240, 320, 3) and f.image.dtype == np.uint8
@@ -65,6 +65,20 @@ def test_yaws_are_rounded_to_the_cache_grid(sensor):
     a = sensor.render_clean(yaw_rad=math.radians(10.0))
     b = sensor.render_clean(yaw_rad=math.radians(11.0))  # the same 5 deg grid point
     assert a is b
+
+
+def test_a_first_frame_slower_than_stall_timeout_s_is_not_a_stall(sensor):
+    # the reported failure: "stalled: no new frame for 1.000 s (after 0 frames)" on a loaded machine. Here the
+    # stall timeout (1 ms) is far below any first frame's time, and read() waits for it under start_timeout_s
+    cfg = CFG.model_copy(update={"stall_timeout_s": 0.001, "start_timeout_s": 60.0})
+    with TaximSimTactileSensor(cfg, renderer=sensor.renderer) as fresh:
+        frame = fresh.read()
+        assert frame.image.shape == (240, 320, 3) and fresh.frames_captured >= 1
+    # and after the first frame a sensor that stops delivering is still a stall (SensorError)
+    with TaximSimTactileSensor(cfg.model_copy(update={"rate_hz": 1.0}), renderer=sensor.renderer) as slow:
+        slow.read()
+        with pytest.raises(SensorError, match=r"stalled: no new frame for 0.001 s \(after 1 frames\)"):
+            slow.read()
 
 
 def test_bad_settings_are_refused():

@@ -1,5 +1,7 @@
-"""`equitac capture`, `bundle` and `live` with the replay sensor standing in for a GelSight Mini (real frames)."""
+"""`equitac capture`, `bundle`, `live` and `doctor` with the replay sensor (or a recording) as a GelSight Mini."""
+import re
 import shutil
+from collections import Counter
 from pathlib import Path
 
 import cv2
@@ -30,6 +32,10 @@ def same_image(a, b):
     return np.array_equal(cv2.imread(str(a)), cv2.imread(str(b)))
 
 
+#: "  [live] frame K: STATUS, alpha_t +A.A deg, alpha +B.B deg, ..." (alpha_t "-" when not estimated)
+FRAME_LINE = re.compile(r"\[live\] frame (\d+): (\w+), alpha_t ([+-]\d+\.\d|-)(?: deg)?, alpha ([+-]\d+\.\d) deg, ")
+
+
 def test_sensor_specs():
     assert parse_sensor_spec("gelsight_mini:0") == ("gelsight_mini", {"device": 0})
     assert parse_sensor_spec("digit:/dev/video2") == ("digit", {"device": "/dev/video2"})
@@ -46,6 +52,9 @@ def test_capture_a_background_and_timed_frames_from_the_replay_sensor(recordings
     assert main(["capture", "--sensor", f"replay:{bg}", "--background", "--out", str(canon / "background.png"),
                  "--average", "5", "--rate-hz", "20"]) == 0
     assert same_image(canon / "background.png", DATA / "background.png")  # median of identical frames
+    text = capsys.readouterr().out  # the messages say what --average does: a per-pixel median, not a mean
+    assert "5 frames (--average), combined as their per-pixel median (not the mean)" in text, text
+    assert "(240x320 px, per-pixel median of 5 frames)" in text, text
     assert main(["capture", "--sensor", f"replay:{press}", "--frames", str(canon), "--count", "3", "--interval-s", "0",
                  "--warmup", "0", "--rate-hz", "4"]) == 0
     text = capsys.readouterr().out
@@ -92,6 +101,11 @@ def test_bundle_and_live_without_python(recordings, tmp_path, capsys):
     assert "background matches" in text and "live: 3 frames:" in text
     panels = sorted(frames_out.glob("live_*.png"))
     assert len(panels) == 3 and cv2.imread(str(panels[0])).shape == (240, 3 * 320, 3)
+    # one line per frame: its status (the summary's), alpha_t ("-": refused, no estimate) and alpha in deg
+    lines = FRAME_LINE.findall(text)
+    assert [int(k) for k, *_ in lines] == [0, 1, 2], text
+    summary = re.search(r"live: 3 frames: (.*);", text).group(1)
+    assert summary == ", ".join(f"{k} {v}" for k, v in sorted(Counter(st for _, st, _, _ in lines).items())), text
 
 
 def test_bundle_without_canonical_frames_warns_that_it_has_no_unknown_object_guard(tmp_path, capsys):
@@ -124,16 +138,68 @@ def test_bundle_with_refine_stores_the_canonical_maps_and_loads_a_refining_corre
     assert "expected --canonical DIR too" in capsys.readouterr().err
 
 
-def test_live_with_the_default_bundle_on_a_mini_reports_the_background_mismatch(recordings, tmp_path, capsys):
-    _, press = recordings
-    rc = main(["live", "--sensor", f"replay:{press}", "--headless", "--out", str(tmp_path / "v.avi"),
+def test_live_prints_status_alpha_t_and_alpha_of_every_frame(tmp_path, capsys):
+    # the default bundle's own stored frames (simulated key presses at known yaws), replayed: applied frames
+    from equitac_sdk.adapters.replay import write_frame_folder
+    from equitac_sdk.bundle import load_bundle
+    from equitac_sdk.chunk import ActionChunk
+    from equitac_sdk.tactile import TactileFrame
+
+    frames = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][:3]  # (3, 240, 320, 3) uint8 RGB
+    write_frame_folder(frames, tmp_path / "demo")
+    rc = main(["live", "--sensor", f"replay:{tmp_path / 'demo'}", "--headless", "--out", str(tmp_path / "panels"),
                "--max-frames", "3", "--rate-hz", "4"])
     text = capsys.readouterr().out
     assert rc == 0, text
+    lines = FRAME_LINE.findall(text)
+    assert len(lines) == 3 and all(status == "applied" for _, status, _, _ in lines), text
+    # each printed alpha_t (deg, 0.1) is the one correct() gives that frame through the same bundle, so a doc's
+    # "frame at -2.6 deg" can be checked against this output
+    corrector, identity = load_bundle(None), ActionChunk.from_matrices(np.eye(4)[None])
+    served = set()
+    for image in frames:
+        result = corrector.correct(identity, TactileFrame(image, corrector._clock()))
+        assert result.alpha_t_rad is not None, result.message
+        served.add(f"{np.degrees(result.alpha_t_rad):+.1f}")
+    assert {alpha_t for _, _, alpha_t, _ in lines} <= served, (text, served)
+    # alpha, the correction held, moves from 0 towards alpha_t by bounded steps (the same sign as the estimate)
+    alpha_t0, alpha0 = float(lines[0][2]), float(lines[0][3])
+    assert alpha0 * alpha_t0 >= 0.0 and abs(alpha0) <= abs(alpha_t0) + 0.05, text
+
+
+def test_live_with_the_default_bundle_on_a_mini_reports_the_background_mismatch(recordings, tmp_path, capsys):
+    _, press = recordings
+    rc = main(["live", "--sensor", f"replay:{press}", "--headless", "--out", str(tmp_path / "v.avi"),
+               "--max-frames", "3", "--rate-hz", "4", "--print-every", "2"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
     assert "3 frames: background_mismatch 3" in text
+    # --print-every 2: frames 0 and 2; a refused frame has no estimate and holds no correction
+    assert FRAME_LINE.findall(text) == [("0", "background_mismatch", "-", "+0.0"),
+                                        ("2", "background_mismatch", "-", "+0.0")], text
 
 
-def test_live_refuses_headless_without_an_output(recordings, capsys):
+def test_live_refuses_headless_without_an_output(recordings, tmp_path, capsys):
     _, press = recordings
     assert main(["live", "--sensor", f"replay:{press}", "--headless"]) == 1
     assert "--headless needs --out" in capsys.readouterr().err
+    out = str(tmp_path / "x.avi")
+    assert main(["live", "--sensor", f"replay:{press}", "--headless", "--out", out, "--print-every", "-1"]) == 1
+    assert "--print-every -1: expected >= 0" in capsys.readouterr().err
+
+
+def test_doctor_prints_frame_sizes_h_x_w_like_every_other_command(recordings, tmp_path, capsys):
+    # the camera check on a recording (a video file OpenCV reads like a camera), read as a GelSight Mini
+    _, press = recordings
+    video = tmp_path / "mini.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter.fourcc(*"FFV1"), 30, (320, 240))  # (W, H) for OpenCV
+    for name in FRAMES:
+        writer.write(cv2.imread(str(press / name)))
+    writer.release()
+    rc = main(["doctor", "--camera", str(video)])
+    text = capsys.readouterr().out
+    hw = tuple(read_manifest(DEFAULT_BUNDLE)[1].frame_hw_px)
+    assert hw == (240, 320)  # H x W, as frame_hw_px and every other command print it
+    assert f"one stored frame {hw[0]}x{hw[1]} px (H x W) through correct()" in text, text
+    assert f"camera {str(video)!r}: one frame 240x320 px (H x W) read" in text, text
+    assert rc == 0, text

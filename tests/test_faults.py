@@ -429,6 +429,9 @@ def test_a_base_chunk_outside_the_limits_is_not_turned_onto_another_branch():
 
 
 def test_all_errors_above_are_equitac_errors():
+    from equitac_sdk.errors import ArgumentTypeError, ChunkIndexError, ChunkIndexTypeError, ClockError, FormatTypeError
+
     for cls in (ChunkError, ColourOrderError, ConfigError, FrameShapeError, InputError, KinematicsError,
-                ModelFileError, ModelMetadataError, NonFiniteError):
+                ModelFileError, ModelMetadataError, NonFiniteError, ClockError, ArgumentTypeError, FormatTypeError,
+                ChunkIndexError, ChunkIndexTypeError):
         assert issubclass(cls, EquitacError)

@@ -67,3 +67,11 @@ def test_check_rotations_rejects_non_orthonormal_and_reflections():
     bad[3, 0] = 1.0
     with pytest.raises(RotationError, match="bottom row"):
         se3.check_transforms("T", bad)
+
+
+@given(st.floats(-3.1, 3.1), st.floats(0.0, 1.2), st.floats(-3.14, 3.14))
+def test_twist_about_z_recovers_the_turn_about_the_normal_whatever_the_tilt(twist, tilt, tilt_axis_angle):
+    """R = swing @ Rot_z(twist), swing a tilt about an axis in the xy plane: twist_about_z(R) = twist."""
+    axis = np.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0])
+    R = se3.axis_angle_to_matrix(tilt * axis) @ se3.rot_z(twist)
+    assert abs(se3.twist_about_z(R) - twist) < 1e-9

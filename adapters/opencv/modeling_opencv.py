@@ -3,7 +3,8 @@
 cv2.VideoCapture.read() blocks until the camera delivers a frame, so it runs
 in the TactileSensor capture thread; a disconnect (read() returns False, or
 the device raises) becomes SensorError, and a camera that stops delivering
-makes read() raise SensorError after stall_timeout_s instead of hanging.
+makes read() raise SensorError after stall_timeout_s instead of hanging (a
+camera that never delivers a first frame: after start_timeout_s).
 """
 from __future__ import annotations
 

@@ -5,7 +5,10 @@ in the hand at `in_hand_yaw_rad`; a simulated robot turns it by calling
 `set_in_hand_yaw` (or `rotate_in_hand`), and `set_contact(False)` lifts it off
 the gel (frames become the no-contact background). Frames are Taxim renders
 from the real GelSight calibration (equitac_sdk.sim.TaximRenderer), served at
-`rate_hz` with fresh sensor noise on every frame. taxim / jax load on start().
+`rate_hz` with fresh sensor noise on every frame. taxim / jax load on start(),
+which also renders the first frame and draws the noise bank; a first frame
+still slower than stall_timeout_s (a loaded machine) is covered by
+start_timeout_s, not reported as a stall.
 """
 from __future__ import annotations
 
@@ -146,7 +149,9 @@ class TaximSimTactileSensor(TactileSensor):
 
     # -- TactileSensor ----------------------------------------------------------------------------
     def _open(self) -> None:
-        self.render_clean()  # builds and compiles Taxim (first call ~1-2 s) before frames are promised
+        clean = self.render_clean()  # builds and compiles Taxim (first call ~1-2 s) before frames are promised
+        if self.config.noise_std > 0:
+            self._noise_bank_for(clean.shape)  # and the noise bank (tenths of a s), not in the first frame
         self._next_due_s = None
 
     def _grab(self) -> np.ndarray:
@@ -170,10 +175,15 @@ class TaximSimTactileSensor(TactileSensor):
         steal from the corrector it is feeding); never the same field twice
         in a row, so consecutive frames always differ like a real camera's.
         """
+        bank = self._noise_bank_for(shape)
+        step = int(self._rng.integers(1, NOISE_BANK))
+        self._noise_index = (self._noise_index + step) % NOISE_BANK
+        return bank[self._noise_index]
+
+    def _noise_bank_for(self, shape) -> np.ndarray:
+        """(NOISE_BANK, H, W, 3) int16 noise fields for frames of `shape`, drawn once (again if the shape changes)."""
         if self._noise_bank is None or self._noise_bank.shape[1:] != tuple(shape):
             draws = self._rng.normal(0.0, self.config.noise_std, size=(NOISE_BANK, *shape))
             self._noise_bank = np.rint(draws).astype(np.int16)
             self._noise_index = 0
-        step = int(self._rng.integers(1, NOISE_BANK))
-        self._noise_index = (self._noise_index + step) % NOISE_BANK
-        return self._noise_bank[self._noise_index]
+        return self._noise_bank

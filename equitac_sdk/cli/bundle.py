@@ -7,66 +7,99 @@
 registration refinement (estimation.refinement) of every estimate.
 
 --canonical is the folder of canonical frames the estimator was trained on
-(PNG tactile frames, as `equitac capture --frames` writes them): their normal
-maps, turned over a full circle, become the bundle's object signature, and
-correct() refuses frames unlike them as `unknown_object`. Without it the
-bundle has no unknown-object guard (a warning says so). The bundle is then
-loaded once, as `TactileCorrector.from_bundle(out)` will, and its canonical
-frames are run through it (status and estimate printed).
+(PNG tactile frames, as `equitac capture --frames` writes them; `.npy` normal
+maps cannot be used here: the bundle's guards and its corrector run on what
+the camera delivers, so the check below needs the frames themselves). Their
+normal maps, turned over a full circle, become the bundle's object
+signature, and correct() refuses frames unlike them as `unknown_object`.
+Without it the bundle has no unknown-object guard (one line says so).
+
+The object is the estimator's training object (its ONNX metadata); the
+signature is made for it, and the frames must be those the estimator was
+given (train-estimator records their sha256), else nothing is written
+(ModelMetadataError, exit 1). The bundle is written to a temporary folder
+first, loaded as `TactileCorrector.from_bundle(out)` will load it, and every
+canonical frame is run through its corrector: a frame it does not apply
+(no_contact, background_mismatch, unknown_object, ...) stops the command,
+naming the frames and their status, and nothing is written to --out.
 """
 from __future__ import annotations
 
 import shlex
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from equitac_sdk.cli.help_format import RealDefaultsHelpFormatter
+
 
 def register(subparsers):
+    from equitac_sdk.guards.unknown_object import DEFAULT_THRESHOLD
+
     p = subparsers.add_parser("bundle", help="write a corrector bundle from your reconstructor, estimator, background",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0], formatter_class=RealDefaultsHelpFormatter)
     p.add_argument("--reconstructor", required=True, help="normal reconstructor .onnx (calibrate / import-gs-sdk)")
     p.add_argument("--estimator", required=True, help="yaw estimator .onnx (train-estimator)")
     p.add_argument("--background", required=True, help="no-contact frame of this sensor (PNG, capture --background)")
     p.add_argument("--canonical", default=None, metavar="DIR",
-                   help="the canonical frames the estimator was trained on (PNG): the unknown-object signature")
+                   help="the canonical frames the estimator was trained on (PNG): the unknown-object signature "
+                        "(default: none, and the bundle has no unknown-object guard)")
     p.add_argument("--out", required=True, help="bundle folder to write")
-    p.add_argument("--name", default=None, help="bundle / object name (default: the estimator's training object)")
+    p.add_argument("--name", default=None, help="bundle name (default: the estimator's training object)")
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
-                   help="reconstruct at this size at run time (as the estimator was trained)")
-    p.add_argument("--sensor-preset", default=None, help="sensor preset checked against the calibration at load "
-                                                         "(gelsight_mini, gelsight_mini_processed, digit)")
-    p.add_argument("--signature-threshold", type=float, default=None, help="unknown-object score limit "
-                                                                           "(default: the guard's)")
+                   help="reconstruct at this size at run time, as the estimator was trained "
+                        "(default: the background's size)")
+    p.add_argument("--sensor-preset", default=None,
+                   help="sensor preset checked against the calibration at load (gelsight_mini, "
+                        "gelsight_mini_processed, digit; default: none, no sensor check)")
+    p.add_argument("--signature-threshold", type=float, default=DEFAULT_THRESHOLD,
+                   help="unknown-object score limit")
     p.add_argument("--refine", action="store_true",
                    help="store the canonical frames' normal maps and turn on the registration refinement of "
-                        "each estimate (estimation.refinement; needs --canonical; off by default)")
+                        "each estimate (estimation.refinement; needs --canonical; off when not given)")
     p.set_defaults(func=run)
 
 
 def canonical_pngs(folder) -> list[Path]:
-    """Canonical frame PNGs in a folder, name order, without its background.png."""
+    """Canonical frame PNGs in a folder, name order, without its background.png.
+
+    InputError when there are none; a folder of `.npy` normal maps gets its own message (the bundle
+    needs the frames as the camera delivers them, see the module docstring).
+    """
     from equitac_sdk.errors import InputError
     from equitac_sdk.training.canonical_frames import BACKGROUND_FILE
 
     d = Path(folder)
-    files = sorted(p for p in d.glob("*.png") if p.name != BACKGROUND_FILE) if d.is_dir() else []
+    if not d.is_dir():
+        raise InputError(f"--canonical {d} is not a folder; expected the folder of canonical .png frames the "
+                         "estimator was trained on")
+    files = sorted(p for p in d.glob("*.png") if p.name != BACKGROUND_FILE)
     if not files:
+        npy = sorted(p.name for p in d.glob("*.npy"))
+        if npy:
+            raise InputError(f"{d} holds .npy normal maps ({', '.join(npy[:3])}{', ...' if len(npy) > 3 else ''}) "
+                             "and no .png frames; equitac bundle needs the tactile frames themselves (PNG, as "
+                             "`equitac capture --frames` writes them), because the bundle's contact mask, guards and "
+                             "corrector run on camera frames: train and bundle on the .png frames "
+                             "(docs/train_new_object.md, step 2)")
         raise InputError(f"{d} holds no canonical .png frames; expected the frames the estimator was trained on")
     return files
 
 
 def run(args) -> int:
-    import warnings
-
     from equitac_sdk.bundle import BundleManifest, load_bundle, read_png_rgb, write_bundle
+    from equitac_sdk.bundle_format import CanonicalFrameRecord, file_record
+    from equitac_sdk.chunk import ActionChunk
     from equitac_sdk.correction.config import CorrectorConfig
-    from equitac_sdk.errors import ConfigError, EquitacError
+    from equitac_sdk.errors import CanonicalFrameError, ConfigError, EquitacError
     from equitac_sdk.estimation import OnnxYawEstimator
     from equitac_sdk.guards import fit_signature
     from equitac_sdk.reconstruction import OnnxNormalReconstructor
     from equitac_sdk.reconstruction.sensor import SENSOR_PRESETS
+    from equitac_sdk.training.canonical_frames import check_canonical_frames
 
     try:
         sensor = None
@@ -75,29 +108,34 @@ def run(args) -> int:
                 raise ConfigError(f"unknown sensor preset {args.sensor_preset!r}; expected one of "
                                   f"{sorted(SENSOR_PRESETS)}")
             sensor = SENSOR_PRESETS[args.sensor_preset]()
+        if args.refine and not args.canonical:
+            raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
         background = read_png_rgb(args.background)
         rec_hw = tuple(args.reconstruct_hw) if args.reconstruct_hw else None
         rec = OnnxNormalReconstructor(args.reconstructor, background=background, output_hw_px=rec_hw, sensor=sensor)
         estimator = OnnxYawEstimator(args.estimator)
-        obj = args.name or str(estimator.metadata.get("training_object", "unnamed"))
-        signature, frames, maps = None, [], []
-        if args.refine and not args.canonical:
-            raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
+        obj = str(estimator.metadata.get("training_object", "unnamed"))
+        name = args.name or obj
+        signature, frames, maps, records = None, [], [], None
         if args.canonical:
             frames = canonical_pngs(args.canonical)
             maps = [rec.reconstruct(read_png_rgb(p)) for p in frames]
-            extra = {} if args.signature_threshold is None else {"threshold": args.signature_threshold}
-            signature = fit_signature(maps, trained_on=obj, **extra)
+            check_canonical_frames([p.name for p in frames], np.stack([m.normals for m in maps]),
+                                   [m.contact_fraction for m in maps],
+                                   ["the reconstructor's contact mask"] * len(maps), where=str(args.canonical))
+            signature = fit_signature(maps, trained_on=obj, threshold=args.signature_threshold)
+            records = tuple(CanonicalFrameRecord(name=p.name, sha256=file_record(p).sha256) for p in frames)
             print(f"object signature of {obj!r} from {len(maps)} canonical frames x {signature.rotations} turns "
                   f"(threshold {signature.threshold})")
         else:
-            warnings.warn("no --canonical frames: the bundle has no unknown-object guard and will correct for any "
-                          "object", UserWarning, stacklevel=1)
+            print("warning: no --canonical frames: the bundle has no unknown-object guard and will correct for any "
+                  "object (give --canonical DIR, the frames the estimator was trained on)", file=sys.stderr)
         manifest = BundleManifest(
-            name=obj, frame_hw_px=(background.shape[0], background.shape[1]), reconstruct_hw_px=rec_hw,
-            corrector=CorrectorConfig(), object_signature=signature, sensor=sensor,
+            name=name, frame_hw_px=(background.shape[0], background.shape[1]), reconstruct_hw_px=rec_hw,
+            corrector=CorrectorConfig(), object_signature=signature, sensor=sensor, canonical_frames=records,
             training={"object": obj, "estimator": Path(args.estimator).name,
-                      "estimator_training": {k: estimator.metadata.get(k) for k in ("preset", "variant", "seed")
+                      "estimator_training": {k: estimator.metadata.get(k)
+                                             for k in ("preset", "variant", "seed", "check")
                                              if k in estimator.metadata},
                       "reconstructor": Path(args.reconstructor).name,
                       "reconstructor_calibration": rec.calibration_id,
@@ -105,20 +143,30 @@ def run(args) -> int:
                       "command": "equitac bundle " + " ".join(shlex.quote(a) for a in sys.argv[2:]),
                       "background": Path(args.background).name})
         references = np.stack([m.normals for m in maps]) if args.refine else None
-        folder = write_bundle(args.out, manifest, args.reconstructor, args.estimator, background=background,
-                              refinement_references=references)
-        corrector = load_bundle(folder)
-        print(f"wrote {folder} ({manifest.name}); loaded back: reconstructor {rec.calibration_id}, "
-              f"estimator {estimator.input_px} px" + (", registration refinement on" if args.refine else ""))
-        if frames:
-            from equitac_sdk.chunk import ActionChunk
-
+        out = Path(args.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
+            staged = write_bundle(Path(tmp) / "bundle", manifest, args.reconstructor, args.estimator,
+                                  background=background, refinement_references=references)
+            corrector = load_bundle(staged)
             chunk = ActionChunk.from_matrices(np.eye(4)[None])
+            refused = []
             for p in frames:
                 r = corrector.correct(chunk, read_png_rgb(p), commit=False)
                 yaw = "-" if r.alpha_t_rad is None else f"{np.degrees(r.alpha_t_rad):+.1f} deg"
                 print(f"  {p.name}: {r.status.value}, alpha_t {yaw}")
+                if not r.status.applied:
+                    refused.append(f"{p.name}: {r.status.value} ({r.message})")
+            if refused:
+                raise CanonicalFrameError(
+                    f"{len(refused)} of {len(frames)} canonical frames are not applied by this bundle's own "
+                    f"corrector, so it would not correct for them either: {'; '.join(refused)}. {out} not written; "
+                    "expected every canonical frame applied (capture them again, or leave them out and retrain)")
+            shutil.copytree(staged, out, dirs_exist_ok=True)
+        print(f"wrote {out} ({manifest.name}): reconstructor {rec.calibration_id}, estimator {estimator.input_px} px"
+              + (", registration refinement on" if args.refine else "")
+              + (f"; all {len(frames)} canonical frames applied by its corrector" if frames else ""))
     except EquitacError as exc:
-        print(f"equitac bundle: {exc}", file=sys.stderr)
+        print(f"equitac bundle: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
     return 0

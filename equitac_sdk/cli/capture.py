@@ -5,8 +5,9 @@
     equitac capture --sensor gelsight_mini:0 --frames frames/ --count 5 --interval-s 2
 
 The background is the per-pixel median of --average frames (nothing touching
-the gel); frames are single frames taken on a key press (Enter) or every
---interval-s seconds, with a progress line each. PNGs are written as OpenCV
+the gel; a median, not a mean, so a glitch in a few frames does not blur it),
+and the command says so; frames are single frames taken on a key press (Enter)
+or every --interval-s seconds, with a progress line each. PNGs are written as OpenCV
 writes them (BGR on disk), the layout `equitac train-estimator --frames` reads
 (its background.png beside the frames). `--sensor replay:DIR` replays recorded
 frames instead of a camera.
@@ -27,7 +28,8 @@ def register(subparsers):
     mode.add_argument("--frames", metavar="DIR", help="capture canonical frames into DIR")
     p.add_argument("--out", default=None, help="background PNG path (default: background.png)")
     p.add_argument("--count", type=int, default=5, help="frames to capture with --frames")
-    p.add_argument("--average", type=int, default=10, help="frames whose median is the background")
+    p.add_argument("--average", type=int, default=10, metavar="N",
+                   help="frames to combine into the background: their per-pixel median (not the mean)")
     p.add_argument("--interval-s", type=float, default=None,
                    help="take a frame every this many seconds (default: wait for Enter before each)")
     p.add_argument("--prefix", default="frame", help="file name prefix of captured frames")
@@ -61,10 +63,11 @@ def run(args) -> int:
                     if out.suffix:
                         raise ConfigError(f"--out {out} is not a .png file; expected e.g. frames/background.png")
                     out = out / "background.png"  # a folder: the background goes inside it
-                print(f"capturing the background: median of {args.average} frames from {sensor.name}; do not touch "
-                      "the gel", flush=True)
+                print(f"capturing the background from {sensor.name}: {args.average} frames (--average), combined "
+                      "as their per-pixel median (not the mean); do not touch the gel", flush=True)
                 bg = sensor.capture_background(args.average)
-                print(f"wrote {_write_png(out, bg)} ({bg.shape[0]}x{bg.shape[1]} px)")
+                print(f"wrote {_write_png(out, bg)} ({bg.shape[0]}x{bg.shape[1]} px, per-pixel median of "
+                      f"{args.average} frames)")
                 return 0
             folder = Path(args.frames)
             folder.mkdir(parents=True, exist_ok=True)

@@ -4,7 +4,9 @@ Prints the SDK and Python versions, the runtime packages, which extras are
 installed, then loads the bundle and runs one of its stored frames through
 correct() (reconstruct -> estimate -> correct), timing it. With --camera it
 also opens the tactile camera (OpenCV), reads one frame and checks that its
-size matches the bundle's. Exit status 0 when every check run passed, else 1.
+size matches the bundle's. Sizes are printed H x W px (e.g. 240x320, the
+order of frame_hw_px and of every other command). Exit status 0 when every
+check run passed, else 1.
 """
 from __future__ import annotations
 
@@ -60,7 +62,7 @@ def check_bundle(folder: str | None) -> tuple[bool, str, Any]:
     corrector.reset()
     ok = result.alpha_t_rad is not None
     est = f"alpha_t {np.degrees(result.alpha_t_rad):+.1f} deg" if result.alpha_t_rad is not None else "no estimate"
-    return ok, (f"bundle {path.name}: loads; one stored frame {frame.shape[1]}x{frame.shape[0]} px through "
+    return ok, (f"bundle {path.name}: loads; one stored frame {frame.shape[0]}x{frame.shape[1]} px (H x W) through "
                 f"correct(): status {result.status.value}, {est}, {ms:.0f} ms (first call)"), corrector
 
 
@@ -77,8 +79,9 @@ def check_camera(device: str, frame_hw_px: tuple[int, int] | None) -> tuple[bool
         return False, f"camera {device!r}: {exc}"
     hw = tuple(frame.image.shape[:2])
     if frame_hw_px is not None and hw != tuple(frame_hw_px):
-        return False, f"camera {device!r}: frame {hw} px but the bundle expects {tuple(frame_hw_px)} px"
-    return True, f"camera {device!r}: one frame {hw[1]}x{hw[0]} px read"
+        return False, (f"camera {device!r}: frame {hw[0]}x{hw[1]} px (H x W) but the bundle expects "
+                       f"{frame_hw_px[0]}x{frame_hw_px[1]} px")
+    return True, f"camera {device!r}: one frame {hw[0]}x{hw[1]} px (H x W) read"
 
 
 def run(args: argparse.Namespace) -> int:

@@ -3,7 +3,9 @@
     equitac live --sensor gelsight_mini:0 --bundle my_bundle                 # OpenCV window (q quits)
     equitac live --sensor replay:frames/ --bundle my_bundle --headless --out live.mp4 --max-frames 100
 
-Every frame goes through TactileCorrector.correct() as in the robot loop.
+Every frame goes through TactileCorrector.correct() as in the robot loop, and
+prints one line (every --print-every frames): status, alpha_t (the target yaw
+estimated from the frame) and alpha (the correction held), in deg.
 --capture-background takes the background from the sensor first (nothing
 touching the gel); otherwise the bundle's background is used (or --background).
 Headless mode writes a video (.mp4 / .avi) or, for a folder, a PNG sequence.
@@ -28,6 +30,9 @@ def register(subparsers):
     p.add_argument("--seconds", type=float, default=None, help="stop after this many seconds")
     p.add_argument("--fps", type=float, default=25.0, help="frame rate of the written video")
     p.add_argument("--rate-hz", type=float, default=None, help="replay sensor: frames per second served")
+    p.add_argument("--print-every", type=int, default=1, metavar="N",
+                   help="print one line (status, alpha_t and alpha in deg) for frame 0 and every N-th frame "
+                        "after it (default 1: every frame; 0: none)")
     bg = p.add_mutually_exclusive_group()
     bg.add_argument("--capture-background", type=int, default=None, metavar="N",
                     help="first capture the background as the median of N frames from the sensor")
@@ -44,6 +49,8 @@ def run(args) -> int:
     try:
         if args.headless and not args.out:
             raise ConfigError("--headless needs --out (a .mp4 / .avi video or a folder for PNGs)")
+        if args.print_every < 0:
+            raise ConfigError(f"--print-every {args.print_every}: expected >= 0 frames (0: no per-frame lines)")
         corrector = load_bundle(args.bundle)
         reconstructor = cast("OnnxNormalReconstructor", corrector.reconstructor)  # what a bundle always builds
         if args.background:
@@ -59,7 +66,8 @@ def run(args) -> int:
                 print(check.message)
             name = corrector.provenance.name if corrector.provenance is not None else "bundle"
             print(f"live: {name} on {sensor.name} -> {args.out or 'window'}", flush=True)
-            summary = run_live(sensor, corrector, sink, max_frames=args.max_frames, duration_s=args.seconds)
+            summary = run_live(sensor, corrector, sink, max_frames=args.max_frames, duration_s=args.seconds,
+                               progress=lambda line: print(line, flush=True), print_every=args.print_every)
         print(f"live: {summary.line()}")
         if args.out:
             print(f"wrote {args.out}")

@@ -10,10 +10,16 @@ checked on re-rendered random in-hand yaws through the runtime path. A few of
 those frames are stored with the bundle so the demo runs without Taxim. The
 canonical normal maps also give the bundle its object signature (guards:
 frames of other objects are refused as unknown_object).
+
+The canonical frames are checked against the runtime's contact rule before
+training (training.canonical_frames.check_canonical_frames), and a bundle
+whose mean error on the re-rendered yaws exceeds --max-check-error-deg is not
+written (exit 1) unless --write-even-if-inaccurate is given. The estimator and
+the manifest record the same canonical frames (sha256 of each rendered
+frame), which the bundle's loader checks.
 """
 from __future__ import annotations
 
-import argparse
 import shlex
 import shutil
 import sys
@@ -23,33 +29,45 @@ from pathlib import Path
 
 import numpy as np
 
+from equitac_sdk.cli.help_format import RealDefaultsHelpFormatter
+from equitac_sdk.cli.train_estimator import DEFAULT_MAX_CHECK_ERROR_DEG, _config_default
 
 # Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
 REQUIRES_EXTRAS = ("sim", "train")
 
 
 def register(subparsers):
+    from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS
+    from equitac_sdk.sim.objects import DEMO_OBJECT
+
     p = subparsers.add_parser("make-bundle", help="train on Taxim frames of a sim object and write a bundle",
-                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--object", default=None, help="sim object name (default: the demo object)")
+                              description=__doc__.split("\n\n")[0], formatter_class=RealDefaultsHelpFormatter)
+    p.add_argument("--object", default=DEMO_OBJECT, help="sim object name (equitac_sdk.sim.OBJECTS)")
     p.add_argument("--out", required=True, help="bundle folder to write")
-    p.add_argument("--preset", default="fast", help="estimator preset (fast, reference)")
+    p.add_argument("--preset", default=_config_default("preset"), help="estimator preset (fast, reference)")
     p.add_argument("--frames", type=int, default=5, help="canonical training frames")
     p.add_argument("--eval-frames", type=int, default=100, help="random-yaw frames for the accuracy check")
     p.add_argument("--demo-frames", type=int, default=12, help="frames stored with the bundle for the demo")
     p.add_argument("--frame-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"),
                    help="normal reconstruction size at run time (smaller = faster)")
-    p.add_argument("--contact-threshold", type=float, default=None,
+    p.add_argument("--contact-threshold", type=float, default=SIM_CONTACT_THRESHOLD_RGB_LEVELS,
                    help="contact-mask threshold in RGB levels for the simulated sensor "
-                        "(default: equitac_sdk.sim.dataset.SIM_CONTACT_THRESHOLD_RGB_LEVELS)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--epochs", type=int, default=None)
-    p.add_argument("--steps-per-epoch", type=int, default=None)
-    p.add_argument("--threads", type=int, default=1)
+                        "(equitac_sdk.sim.dataset.SIM_CONTACT_THRESHOLD_RGB_LEVELS)")
+    p.add_argument("--seed", type=int, default=_config_default("seed"))
+    p.add_argument("--epochs", type=int, default=_config_default("epochs"))
+    p.add_argument("--steps-per-epoch", type=int, default=_config_default("steps_per_epoch"))
+    p.add_argument("--batch-size", type=int, default=_config_default("batch_size"))
+    p.add_argument("--lr", type=float, default=_config_default("lr"), help="Adam learning rate, cosine-decayed")
+    p.add_argument("--threads", type=int, default=_config_default("threads"), help="torch threads while training")
+    p.add_argument("--max-check-error-deg", type=float, default=DEFAULT_MAX_CHECK_ERROR_DEG,
+                   help="largest mean |error| on the --eval-frames re-rendered random yaws for which the bundle "
+                        "is written")
+    p.add_argument("--write-even-if-inaccurate", action="store_true",
+                   help="write the bundle even when its mean error exceeds --max-check-error-deg")
     p.add_argument("--refine", action="store_true",
                    help="store the canonical normal maps and turn on the registration refinement of each "
-                        "estimate (estimation.refinement; off by default)")
+                        "estimate (estimation.refinement; off when not given)")
     p.set_defaults(func=run)
 
 
@@ -61,19 +79,33 @@ def angle_errors_deg(alpha_t_rad, true_in_hand_yaw_rad) -> np.ndarray:
 
 
 def run(args) -> int:
+    from equitac_sdk.errors import EquitacError
+
+    try:
+        return _run(args)
+    except EquitacError as exc:
+        print(f"equitac make-bundle: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+
+
+def _run(args) -> int:
     from equitac_sdk.bundle import BundleManifest, write_bundle
+    from equitac_sdk.bundle_format import CanonicalFrameRecord
     from equitac_sdk.correction.config import CorrectorConfig
+    from equitac_sdk.errors import ConfigError, EstimatorAccuracyError
     from equitac_sdk.estimation import OnnxYawEstimator
     from equitac_sdk.guards import fit_signature
     from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
     from equitac_sdk.sim.dataset import canonical_set, random_yaw_set
-    from equitac_sdk.sim.objects import DEMO_OBJECT
+    from equitac_sdk.training.canonical_frames import array_sha256, check_canonical_frames
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
     from equitac_sdk.training.export_estimator import export_estimator_onnx
     from equitac_sdk.training.train_estimator import train_estimator
 
+    if not args.max_check_error_deg > 0:
+        raise ConfigError(f"--max-check-error-deg {args.max_check_error_deg}; expected > 0 deg")
     t_start = time.perf_counter()
-    name = args.object or DEMO_OBJECT
+    name = args.object
     frame_hw, rec_hw = tuple(args.frame_hw), tuple(args.reconstruct_hw)
     rec_path = default_reconstructor_path()
     from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, default_renderer
@@ -93,14 +125,20 @@ def run(args) -> int:
         return 1
     train_maps = [reconstructor.reconstruct(f) for f in train.frames]
     fields = np.stack([m.normals for m in train_maps])
-    overrides = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch}.items()
-                 if v is not None}
+    frame_names = [f"{name}_canonical_{i:02d}" for i in range(len(fields))]
+    for note in check_canonical_frames(frame_names, fields, [m.contact_fraction for m in train_maps],
+                                       ["the reconstructor's contact mask"] * len(fields)):
+        print(f"[make-bundle] {note}")
+    records = [CanonicalFrameRecord(name=n, sha256=array_sha256(f)) for n, f in zip(frame_names, train.frames)]
     cfg = EstimatorTrainConfig(preset=args.preset, seed=args.seed, threads=args.threads, training_object=name,
-                               **overrides)
+                               epochs=args.epochs, steps_per_epoch=args.steps_per_epoch, batch_size=args.batch_size,
+                               lr=args.lr)
     model, log = train_estimator(fields, np.zeros(len(fields)), cfg, progress=print)
     with tempfile.TemporaryDirectory() as tmp:
         est_path = export_estimator_onnx(model, Path(tmp) / "estimator.onnx", cfg, training_object=name,
-                                         trained_on_hw_px=(int(fields.shape[1]), int(fields.shape[2])))
+                                         trained_on_hw_px=(int(fields.shape[1]), int(fields.shape[2])),
+                                         extra_metadata={"canonical_frames": [r.model_dump() for r in records],
+                                                         "holdout_frames": []})
         estimator = OnnxYawEstimator(est_path)
         test = random_yaw_set(name, n=args.eval_frames, seed=args.seed + 1)
         test_maps = [reconstructor.reconstruct(f) for f in test.frames]
@@ -108,6 +146,11 @@ def run(args) -> int:
         err = angle_errors_deg(pred, test.yaws_rad)
         print(f"[make-bundle] {len(err)} re-rendered random yaws: mean {err.mean():.2f} deg, "
               f"median {np.median(err):.2f}, p95 {np.percentile(err, 95):.2f}, max {err.max():.2f}")
+        if err.mean() > args.max_check_error_deg and not args.write_even_if_inaccurate:
+            raise EstimatorAccuracyError(
+                f"the mean error {err.mean():.2f} deg on {len(err)} re-rendered random yaws exceeds "
+                f"--max-check-error-deg {args.max_check_error_deg:g}: {args.out} not written (a longer schedule, "
+                "more --frames, or --write-even-if-inaccurate to write it anyway)")
         refined_eval: dict[str, float] = {}
         if args.refine:  # the same frames through the refinement the bundle will run
             from equitac_sdk.estimation.refinement import RefinedYawEstimator
@@ -125,9 +168,11 @@ def run(args) -> int:
             contact_mask=contact,
             corrector=CorrectorConfig(),
             object_signature=fit_signature(train_maps, trained_on=name),
+            canonical_frames=tuple(records),
             training={
                 "object": name, "preset": args.preset, "seed": args.seed, "canonical_frames": args.frames,
-                "epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch, "train_seconds": log.train_seconds,
+                "epochs": cfg.epochs, "steps_per_epoch": cfg.steps_per_epoch, "batch_size": cfg.batch_size,
+                "lr": cfg.lr, "train_seconds": log.train_seconds,
                 "reconstructor": rec_path.name, "reconstructor_calibration": reconstructor.calibration_id,
                 "eval_frames": int(len(err)), "eval_mean_error_deg": float(err.mean()),
                 "eval_p95_error_deg": float(np.percentile(err, 95)), **refined_eval,

@@ -1,6 +1,6 @@
 """`equitac train-estimator`: canonical frames -> trained C8 yaw estimator (.onnx).
 
-    equitac train-estimator --frames DIR --out EST.onnx [--preset fast] [--seed N] [--epochs N]
+    equitac train-estimator --frames DIR --out EST.onnx [--reconstructor R.onnx] [--object NAME] [--seed N]
 
 DIR holds canonical frames: tactile .png frames (turned into normal maps by
 the normal reconstructor, --reconstructor, default the shipped calibration;
@@ -8,11 +8,23 @@ an optional background.png in DIR is its no-contact frame) and/or .npy
 (H, W, 3) float unit normals (sensor frame, y up). --labels JSON gives
 alpha_t (rad) per file name, default 0. `--input rgb` trains the RGB-input
 ablation on the .png frames themselves (no reconstruction).
+
+Before training, every frame is checked against the runtime's own contact
+rule (training.canonical_frames.check_canonical_frames): a frame the
+corrector would refuse as `no_contact` or `contact_implausible`, or two
+identical frames, stop the command (exit 1, one line naming the files and
+their contact). After training, the self-check: with 3 frames or more the
+last one (name order; --holdout-frames) is kept out of training and the
+model is scored on it turned to --check-angles angles; with fewer, only the
+training frames are turned (a self-consistency check, and the output says
+so). A model whose check error exceeds --max-check-error-deg is not written
+(exit 1) unless --write-even-if-inaccurate is given. The estimator's ONNX
+metadata records the frames it was given (name and sha256), so `equitac
+bundle` can check that its canonical frames are these.
 Torch and escnn are imported only when the command runs.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -20,7 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from equitac_sdk.errors import ConfigError, EquitacError
+from equitac_sdk.cli.help_format import RealDefaultsHelpFormatter
+from equitac_sdk.errors import ConfigError, EquitacError, EstimatorAccuracyError
 
 T_START = time.perf_counter()  # the CLI imports this module when it starts: the command's own clock
 
@@ -28,31 +41,63 @@ T_START = time.perf_counter()  # the CLI imports this module when it starts: the
 # Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
 REQUIRES_EXTRAS = ("train",)
 
+#: Default limit of the self-check's mean |error|, deg (--max-check-error-deg).
+DEFAULT_MAX_CHECK_ERROR_DEG = 3.0
+#: Default angles each checked frame is turned to (--check-angles).
+DEFAULT_CHECK_ANGLES = 16
+#: With at least this many frames, one is held out by default (--holdout-frames).
+HOLDOUT_MIN_FRAMES = 3
+
+
+def _config_default(name: str):
+    """The EstimatorTrainConfig default of a field (pydantic only, no torch): what --help shows."""
+    from equitac_sdk.training.estimator_config import EstimatorTrainConfig
+
+    return EstimatorTrainConfig.model_fields[name].default
+
 
 def register(subparsers):
     p = subparsers.add_parser("train-estimator", help="train the C8 yaw estimator from canonical frames",
-                              formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                              description=__doc__.split("\n\n")[0], formatter_class=RealDefaultsHelpFormatter)
     p.add_argument("--frames", required=True,
                    help="folder of canonical frames (.png tactile frames and/or .npy (H, W, 3) unit normals)")
     p.add_argument("--reconstructor", default=None,
-                   help="normal reconstructor .onnx for .png frames (default: the shipped GelSight calibration)")
+                   help="normal reconstructor .onnx for .png frames (default: the shipped GelSight calibration, "
+                        "equitac_sdk/assets/default_bundle/reconstructor.onnx)")
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
-                   help="reconstruct .png frames at this size in px (as the bundle will at run time)")
+                   help="reconstruct .png frames at this size in px, as the bundle will at run time "
+                        "(default: the frames' own size)")
     p.add_argument("--out", required=True, help="output .onnx path")
-    p.add_argument("--labels", default=None, help="JSON {file name: alpha_t_rad}; unlisted frames get 0")
-    p.add_argument("--preset", default="fast", help="architecture preset (fast, reference)")
-    p.add_argument("--variant", default="equivariant", choices=["equivariant", "plain"], help="network (plain = ablation)")
-    p.add_argument("--input", default="normals", choices=["normals", "rgb"],
+    p.add_argument("--labels", default=None,
+                   help="JSON {file name: alpha_t_rad} (default: none; unlisted frames get 0)")
+    p.add_argument("--preset", default=_config_default("preset"), help="architecture preset (fast, reference)")
+    p.add_argument("--variant", default=_config_default("variant"), choices=["equivariant", "plain"],
+                   help="network (plain = ablation)")
+    p.add_argument("--input", default=_config_default("input_kind"), choices=["normals", "rgb"],
                    help="what the network sees: normal maps, or raw tactile RGB of the .png frames (ablation)")
     p.add_argument("--no-augment", action="store_true", help="ablation: no rotation augmentation")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--epochs", type=int, default=None, help="default: the config's")
-    p.add_argument("--steps-per-epoch", type=int, default=None)
-    p.add_argument("--batch-size", type=int, default=None)
-    p.add_argument("--lr", type=float, default=None)
-    p.add_argument("--threads", type=int, default=1, help="torch threads while training")
-    p.add_argument("--object", default="unnamed", help="name of the training object (stored in the metadata)")
-    p.add_argument("--log", default=None, help="write the training log as JSON here")
+    p.add_argument("--seed", type=int, default=_config_default("seed"))
+    p.add_argument("--epochs", type=int, default=_config_default("epochs"))
+    p.add_argument("--steps-per-epoch", type=int, default=_config_default("steps_per_epoch"))
+    p.add_argument("--batch-size", type=int, default=_config_default("batch_size"))
+    p.add_argument("--lr", type=float, default=_config_default("lr"),
+                   help="Adam learning rate, cosine-decayed")
+    p.add_argument("--threads", type=int, default=_config_default("threads"), help="torch threads while training")
+    p.add_argument("--object", default=_config_default("training_object"),
+                   help="name of the training object (stored in the metadata; a bundle's signature must match it)")
+    p.add_argument("--log", default=None, help="write the training log as JSON here (default: not written)")
+    p.add_argument("--holdout-frames", type=int, default=None, metavar="K",
+                   help=f"keep the last K frames (name order) out of training and score the model on them "
+                        f"(default: 1 when there are {HOLDOUT_MIN_FRAMES} frames or more, else 0; 0 trains on "
+                        "every frame and checks only the training frames)")
+    p.add_argument("--check-angles", type=int, default=DEFAULT_CHECK_ANGLES,
+                   help="angles each checked frame is turned to, 360/N deg apart")
+    p.add_argument("--max-check-error-deg", type=float, default=DEFAULT_MAX_CHECK_ERROR_DEG,
+                   help="largest mean |error| of the self-check (held-out frames if any, else the training "
+                        "frames) for which the model is written")
+    p.add_argument("--write-even-if-inaccurate", action="store_true",
+                   help="write the model even when its self-check error exceeds --max-check-error-deg "
+                        "(deliberately small models, e.g. a benchmark's quick run)")
     p.set_defaults(func=run)
 
 
@@ -61,12 +106,11 @@ def _config(args):
 
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
 
-    overrides = {k: v for k, v in {"epochs": args.epochs, "steps_per_epoch": args.steps_per_epoch,
-                                   "batch_size": args.batch_size, "lr": args.lr}.items() if v is not None}
     try:
         return EstimatorTrainConfig(preset=args.preset, variant=args.variant, input_kind=args.input,
-                                    augment=not args.no_augment,
-                                    seed=args.seed, threads=args.threads, training_object=args.object, **overrides)
+                                    augment=not args.no_augment, epochs=args.epochs,
+                                    steps_per_epoch=args.steps_per_epoch, batch_size=args.batch_size, lr=args.lr,
+                                    seed=args.seed, threads=args.threads, training_object=args.object)
     except ValidationError as exc:
         raise ConfigError(f"invalid training options: {exc}") from exc
 
@@ -83,46 +127,117 @@ def frame_sources(args):
         return (RgbPngSource(),)
     if not any(p.suffix.lower() == ".png" and p.name != BACKGROUND_FILE for p in folder.glob("*")):
         return (NpyNormalSource(),)
-    import cv2
-
+    from equitac_sdk.bundle_format import read_png_rgb
     from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
 
     background = None
     if (folder / BACKGROUND_FILE).is_file():
-        background = np.ascontiguousarray(cv2.imread(str(folder / BACKGROUND_FILE), cv2.IMREAD_COLOR)[..., ::-1])
+        background = read_png_rgb(folder / BACKGROUND_FILE)
     reconstructor = OnnxNormalReconstructor(args.reconstructor or default_reconstructor_path(),
                                             background=background,
                                             output_hw_px=tuple(args.reconstruct_hw) if args.reconstruct_hw else None)
     print(f"reconstructing .png frames with {reconstructor.calibration_id}"
-          f"{' and ' + BACKGROUND_FILE if background is not None else ' and its calibration background'}")
+          f"{' and ' + str(folder / BACKGROUND_FILE) if background is not None else ' and its calibration background'}")
     return (NpyNormalSource(), ReconstructedPngSource(reconstructor))
+
+
+def holdout_count(args, n_frames: int) -> int:
+    """Frames to hold out: --holdout-frames, else 1 from HOLDOUT_MIN_FRAMES frames on, else 0."""
+    k = args.holdout_frames
+    if k is None:
+        return 1 if n_frames >= HOLDOUT_MIN_FRAMES else 0
+    if k < 0 or k >= n_frames:
+        raise ConfigError(f"--holdout-frames {k} with {n_frames} frames; expected 0 to {n_frames - 1} "
+                          "(at least one frame must train)")
+    return int(k)
+
+
+def _angles_text(n: int) -> str:
+    from equitac_sdk.training.train_estimator import held_out_angles_rad
+
+    a = np.degrees(held_out_angles_rad(n))
+    return f"{n} angles {360 / n:g} deg apart from {a[0]:g} deg (none a multiple of 45 deg, where C8 is exact)"
+
+
+def check_lines(log, names, held: list[int], check_angles: int) -> tuple[list[str], float | None]:
+    """The lines saying what the self-check measured, and the figure the gate uses."""
+    trained = [n for i, n in enumerate(names) if i not in held]
+    lines = []
+    if held:
+        lines.append(f"self-check on held-out frames {[names[i] for i in held]} (not trained on), each turned to "
+                     f"{_angles_text(check_angles)}: mean |error| {log.holdout_error_deg:.2f} deg, max "
+                     f"{log.holdout_max_error_deg:.2f} deg")
+        lines.append(f"  (self-consistency, not a test: the {len(trained)} training frames turned to {check_angles} "
+                     f"angles: mean |error| {log.rotation_sweep_error_deg:.2f} deg)")
+        return lines, log.holdout_error_deg
+    why = (f"fewer than {HOLDOUT_MIN_FRAMES} frames" if len(names) < HOLDOUT_MIN_FRAMES else "--holdout-frames 0")
+    lines.append(f"self-check on the {len(trained)} training frames only ({why}: no frame held out), each turned to "
+                 f"{check_angles} angles: mean |error| {log.rotation_sweep_error_deg:.2f} deg; a self-consistency "
+                 "check, not a test on frames the model has not seen")
+    return lines, log.rotation_sweep_error_deg
 
 
 def run(args) -> int:
     try:
         cfg = _config(args)
-        from equitac_sdk.training.canonical_frames import load_canonical_frames
+        if args.check_angles < 1:
+            raise ConfigError(f"--check-angles {args.check_angles}; expected >= 1")
+        if not args.max_check_error_deg > 0:
+            raise ConfigError(f"--max-check-error-deg {args.max_check_error_deg}; expected > 0 deg")
+        from equitac_sdk.training.canonical_frames import check_canonical_frames, load_canonical_frames
         from equitac_sdk.training.export_estimator import export_estimator_onnx
-        from equitac_sdk.training.train_estimator import train_estimator
+        from equitac_sdk.training.train_estimator import CHECK_LINE_PREFIXES, train_estimator
 
         frames = load_canonical_frames(args.frames, args.labels, sources=frame_sources(args))
-        print(f"{len(frames.names)} frames {frames.fields.shape[1]}x{frames.fields.shape[2]} px from {args.frames}; "
-              f"preset {cfg.preset} ({cfg.arch.input_px} px, widths {list(cfg.arch.widths)}), variant {cfg.variant}, "
-              f"augment {cfg.augment}, {cfg.epochs} epochs x {cfg.steps_per_epoch} steps x {cfg.batch_size}")
-        model, log = train_estimator(frames.fields, frames.alpha_t_rad, cfg, progress=print)
+        for note in check_canonical_frames(frames.names, frames.fields, frames.contact_fractions,
+                                           frames.contact_rules, where=str(args.frames)):
+            print(note)
+        n = len(frames.names)
+        k = holdout_count(args, n)
+        held = list(range(n - k, n))
+        fr = frames.contact_fractions
+        contact = ("" if fr is None or not np.isfinite(fr).any() else
+                   f"; contact {np.nanmin(fr):.1%} to {np.nanmax(fr):.1%} of the pad")
+        print(f"{n} frames {frames.fields.shape[1]}x{frames.fields.shape[2]} px from {args.frames}{contact}; "
+              f"training on {n - k}, held out {k}; preset {cfg.preset} ({cfg.arch.input_px} px, widths "
+              f"{list(cfg.arch.widths)}), variant {cfg.variant}, augment {cfg.augment}, {cfg.epochs} epochs x "
+              f"{cfg.steps_per_epoch} steps x {cfg.batch_size}")
+        def epochs_only(line: str) -> None:  # the checks are printed below, with what they measured
+            if not line.startswith(CHECK_LINE_PREFIXES):
+                print(line)
+
+        model, log = train_estimator(frames.fields, frames.alpha_t_rad, cfg, progress=epochs_only,
+                                     sweep_angles=args.check_angles, holdout=held)
+        lines, check = check_lines(log, frames.names, held, args.check_angles)
+        for line in lines:
+            print(line)
+        if args.log:
+            Path(args.log).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.log).write_text(json.dumps({**log.model_dump(mode="json"), "frames": list(frames.names)},
+                                                 indent=2))
+            print(f"wrote {args.log}")
+        assert check is not None  # check_angles >= 1
+        if check > args.max_check_error_deg and not args.write_even_if_inaccurate:
+            raise EstimatorAccuracyError(
+                f"the self-check error {check:.2f} deg exceeds --max-check-error-deg {args.max_check_error_deg:g}: "
+                f"{args.out} not written (more or more varied frames, a longer schedule, or "
+                "--write-even-if-inaccurate to write it anyway)")
         hw = (int(frames.fields.shape[1]), int(frames.fields.shape[2]))
+        extra = {"canonical_frames": frames.records(), "holdout_frames": [frames.names[i] for i in held],
+                 "check": {"measured": "held_out" if held else "training_frames", "angles": args.check_angles,
+                           "mean_error_deg": round(float(check), 4), "limit_deg": args.max_check_error_deg,
+                           "written_even_if_inaccurate": bool(check > args.max_check_error_deg)}}
         t_export = time.perf_counter()
-        out = export_estimator_onnx(model, args.out, cfg, trained_on_hw_px=hw)
+        out = export_estimator_onnx(model, args.out, cfg, trained_on_hw_px=hw, extra_metadata=extra)
         export_s = time.perf_counter() - t_export
     except EquitacError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"equitac train-estimator: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
+    if check > args.max_check_error_deg:
+        print(f"warning: the self-check error {check:.2f} deg exceeds --max-check-error-deg "
+              f"{args.max_check_error_deg:g}; written anyway (--write-even-if-inaccurate)")
     print(f"trained in {log.train_seconds:.1f} s ({log.parameter_count} parameters); wrote {out}")
     print(f"command {time.perf_counter() - T_START:.1f} s since the CLI loaded: network build {log.build_seconds:.1f} s, "
-          f"training {log.train_seconds:.1f} s, rotation self-check {log.sweep_seconds:.1f} s, export {export_s:.1f} s, "
+          f"training {log.train_seconds:.1f} s, self-check {log.sweep_seconds:.1f} s, export {export_s:.1f} s, "
           "the rest is Python, torch and escnn imports and reading the frames")
-    if args.log:
-        Path(args.log).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.log).write_text(json.dumps(log.model_dump(mode="json"), indent=2))
-        print(f"wrote {args.log}")
     return 0

@@ -20,6 +20,16 @@ decides: keep holding, decay to 0 within the clamps (default), or reset to 0.
 
 One caller at a time: correct() takes the corrector's lock, so concurrent
 callers are serialised (each sees the state the previous one left).
+
+The clock: every reading must be a finite number of seconds that never goes
+back (time.monotonic guarantees both). A reading that is not a number, NaN /
+Inf, or earlier than the latest time the state records (the last call, the
+last change of alpha, the last trusted frame) is a ClockError and changes
+nothing; the same reading twice is fine (the rate bound then allows no
+motion). So alpha never moves by more than max_step_rad per call, nor by more
+than max_rate_rad_s times the clock time since it last moved, over any
+sequence of calls. reset() starts a new time line (no rate history), so it is
+also how a corrector continues after its clock was replaced or stepped back.
 """
 from __future__ import annotations
 
@@ -37,7 +47,8 @@ from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.correction.protocols import NormalReconstructor, ResidualPolicy, YawEstimate, YawEstimator
 from equitac_sdk.correction.residual import ProportionalResidual, clamp_increment
-from equitac_sdk.errors import ChunkError, ConcurrencyError, ConfigError, InputError, NonFiniteError
+from equitac_sdk.errors import (ArgumentTypeError, ChunkError, ClockError, ConcurrencyError, ConfigError, InputError,
+                                NonFiniteError)
 from equitac_sdk.geometry.so2 import wrap_to_half_pi
 from equitac_sdk.tactile import MIN_FRAME_PX, NormalMap, TactileFrame, check_rgb_image
 
@@ -84,6 +95,12 @@ class CorrectorState:
     last_trusted_s: float | None = None
     version: int = 0
     last_call_s: float | None = None
+
+    @property
+    def latest_s(self) -> float | None:
+        """The latest clock time the state records (s), None after reset(0): the clock may not read earlier."""
+        times = [t for t in (self.last_call_s, self.last_update_s, self.last_trusted_s) if t is not None]
+        return max(times) if times else None
 
 
 @dataclass(frozen=True)
@@ -148,7 +165,12 @@ class TactileCorrector:
     YawEstimator methods (the ONNX stages, or your own). residual_policy:
     defaults to the paper's proportional update; whatever it returns is bounded
     again by config's max_step_rad / max_rate_rad_s. clock: monotonic seconds,
-    the clock TactileFrame timestamps use. Thread-safe: correct() serialises
+    the clock TactileFrame timestamps use; a reading that is not a finite
+    number, or earlier than the latest time the state records, is a ClockError
+    and the call changes nothing (see the module docstring). Contract: alpha
+    never moves by more than max_step_rad per call, nor by more than
+    max_rate_rad_s times the clock time since it last moved (exceptions: reset()
+    and on_hold_expired="reset", which the caller chose). Thread-safe: correct() serialises
     its callers with `lock` (an RLock; hold it to make a sequence of calls atomic).
     guard: optional equitac_sdk.guards object (unknown object, background mismatch),
     run after the contact checks; its refusal is a status of its own (the correction held).
@@ -209,14 +231,16 @@ class TactileCorrector:
     def reset(self, alpha_rad: float = 0.0) -> None:
         """Start over (new grasp): correction alpha_rad (default 0, in [-pi/2, pi/2] rad), no rate history.
 
-        A non-zero alpha counts as trusted now (hold_s starts); a disabled corrector only takes 0.
+        A non-zero alpha counts as trusted now (hold_s starts: the clock is read, ClockError if its reading
+        is not a finite number); a disabled corrector only takes 0. The clock's time line starts over too:
+        the next correct() may read any finite time.
         """
         alpha = check_alpha_rad(alpha_rad)
         if alpha != 0.0 and not self._config.enabled:
             raise ConfigError("this corrector is disabled (enabled=False): it applies no correction, so reset() "
                               f"takes only 0; got {alpha!r} rad")
         with self.lock:
-            trusted = self._clock() if alpha != 0.0 else None
+            trusted = self._read_clock() if alpha != 0.0 else None  # a new time line: not checked against the old
             self._state = CorrectorState(alpha, None, trusted, self._state.version + 1)
 
     def commit(self, result: CorrectionResult) -> None:
@@ -248,8 +272,13 @@ class TactileCorrector:
         uses it to keep the state when IK refuses the corrected chunk.
         Returns a CorrectionResult; its chunk is always the one to send (see
         the module docstring for the refusal contract). Raises InputError
-        subclasses for malformed input; nothing passed in is modified.
+        subclasses for malformed input (ArgumentTypeError: commit is not True
+        or False; ClockError: the clock's reading is not a finite number or is
+        earlier than the state's latest time); nothing passed in is modified,
+        and the state is unchanged when a call raises.
         """
+        if commit is not True and commit is not False:
+            raise ArgumentTypeError(f"commit is a {type(commit).__name__} ({commit!r:.40}); expected True or False")
         with self.lock:
             return self._correct(chunk, tactile_frame, commit)
 
@@ -258,14 +287,22 @@ class TactileCorrector:
         if not isinstance(chunk, ActionChunk):
             raise ChunkError(f"chunk is a {type(chunk).__name__}; expected an ActionChunk "
                              "(see ActionChunk.from_array for the supported formats)")
-        now = float(self._clock())
+        now = self._read_clock()
+        state = self._state
+        latest = state.last_call_s  # the latest time whenever set (each call records its own); else after reset()
+        if latest is None:
+            latest = state.latest_s
+        if latest is not None and now < latest:
+            raise ClockError(f"the corrector clock went back: it reads {now!r} s, earlier than {latest!r} s, the "
+                             "latest time this corrector recorded; expected monotonic seconds that never decrease "
+                             "(time.monotonic); reset() starts a new time line")
         if tactile_frame is None:
             image, stamp = None, now  # stamp unused: a missing frame is refused before its age is read
         elif isinstance(tactile_frame, TactileFrame):
             image, stamp = tactile_frame.image, tactile_frame.timestamp_s
         else:
             image, stamp = check_rgb_image(tactile_frame, min_px=MIN_FRAME_PX), now
-        cfg, state = self._config, self._state
+        cfg = self._config
         timings: dict = {}
 
         def finish(status, chunk_out, alpha_new, message, *, residual=0.0, limited=False, fallback=None,
@@ -352,6 +389,24 @@ class TactileCorrector:
                       "applied" + (" (bounded by max_step_rad / max_rate_rad_s)" if limited else ""),
                       residual=residual, limited=limited, alpha_t_rad=alpha_t, confidence=float(estimate.confidence),
                       last_update=now, last_trusted=now, **seen)
+
+    def _read_clock(self) -> float:
+        """The clock's reading as a finite float (s), or ClockError."""
+        raw = self._clock()
+        if type(raw) is float:  # the usual case (time.monotonic): no conversion
+            now = raw
+        elif isinstance(raw, (bool, np.bool_)) or not isinstance(raw, (Real, np.floating, np.integer)):
+            raise ClockError(f"the corrector clock returned a {type(raw).__name__} ({raw!r:.40}); expected "
+                             "monotonic seconds as a finite number (time.monotonic)")
+        else:
+            try:
+                now = float(raw)
+            except OverflowError:
+                now = math.inf
+        if not math.isfinite(now):
+            raise ClockError(f"the corrector clock returned {raw!r:.40}; expected monotonic seconds as a finite "
+                             "number (time.monotonic)")
+        return now
 
     def _fallback(self, now: float) -> tuple[float, Fallback, str]:
         """(alpha after a refused frame, what was done, a note for the message)."""

@@ -261,15 +261,22 @@ def save_references(path, normals: np.ndarray) -> None:
 
 
 def load_references(path) -> np.ndarray:
-    """(n, S, S, 3) float32 canonical normals from save_references' file (no pickles are read)."""
+    """(n, S, S, 3) float32 canonical normals from save_references' file (no pickles are read).
+
+    Any unreadable file (missing, not an .npz, truncated or corrupted zip, bad CRC or deflate
+    stream, wrong array) raises ModelFileError naming the file, never a zipfile / zlib error.
+    """
     from equitac_sdk.errors import ModelFileError
 
     try:
         with np.load(path, allow_pickle=False) as z:
             refs = np.asarray(z[REFERENCES_KEY], dtype=np.float32)
-    except (OSError, KeyError, ValueError) as exc:
-        raise ModelFileError(f"{path}: cannot read refinement references ({exc}); expected an .npz with "
-                             f"{REFERENCES_KEY!r} (n, S, S, 3)") from exc
-    if refs.ndim != 4 or refs.shape[-1] != 3 or refs.shape[0] < 1 or not np.all(np.isfinite(refs)):
+    except Exception as exc:  # noqa: BLE001 - corrupted data makes np.load raise what its parsers raise:
+        # OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error, tokenize.TokenError, ...
+        raise ModelFileError(f"{path}: cannot read refinement references ({exc.__class__.__name__}: {exc}); "
+                             f"expected an .npz with {REFERENCES_KEY!r} (n, S, S, 3) as save_references writes "
+                             "it") from exc
+    if (refs.ndim != 4 or refs.shape[-1] != 3 or refs.shape[0] < 1 or refs.shape[1] != refs.shape[2]
+            or not np.all(np.isfinite(refs))):
         raise ModelFileError(f"{path}: refinement references have shape {refs.shape}; expected finite (n, S, S, 3)")
     return refs

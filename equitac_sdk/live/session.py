@@ -121,6 +121,21 @@ def result_panel(frame_rgb, normal_map, result) -> np.ndarray:
                          status_colour=GREEN if result.applied else RED)
 
 
+def frame_line(index: int, result) -> str:
+    """One printed line per correct() result: frame index, status, alpha_t and alpha in deg, confidence, time.
+
+    alpha_t: the target yaw estimated from this frame (rad -> deg, "-" when none,
+    e.g. no_contact); alpha: the correction held after this call (deg). The panel's
+    "estimated yaw" is -alpha_t.
+    """
+    alpha_t = result.alpha_t_rad
+    alpha_t_text = f"{math.degrees(alpha_t):+.1f} deg" if alpha_t is not None and math.isfinite(alpha_t) else "-"
+    confidence = f"{result.confidence:.2f}" if result.confidence is not None else "-"
+    alpha_text = f"{math.degrees(result.alpha_rad):+.1f} deg"
+    return (f"frame {index}: {result.status.value}, alpha_t {alpha_t_text}, alpha {alpha_text}, "
+            f"confidence {confidence}, {result.timings_ms.get('total', float('nan')):.1f} ms")
+
+
 @dataclass
 class LiveSummary:
     """Frames shown, statuses seen (name -> count), correct() time per frame (ms)."""
@@ -136,11 +151,15 @@ class LiveSummary:
 
 
 def run_live(sensor, corrector, sink, *, max_frames: int | None = None, duration_s: float | None = None,
-             progress=print, progress_every: int = 25) -> LiveSummary:
+             progress=print, progress_every: int = 25, print_every: int = 1) -> LiveSummary:
     """Read frames from a started sensor until max_frames / duration_s / the window is closed; returns counts.
 
+    progress (None: silent) gets frame_line() of frame 0 and of every print_every-th
+    frame after it (0: none), and the running summary every progress_every frames.
     The corrector's reconstructor is wrapped (LastMapRecorder) for the duration to draw its normal map.
     """
+    if print_every < 0 or progress_every < 1:
+        raise ConfigError(f"print_every {print_every} / progress_every {progress_every}: expected >= 0 / >= 1 frames")
     from equitac_sdk.chunk import ActionChunk
 
     if max_frames is None and duration_s is None and not isinstance(sink, WindowSink):
@@ -160,6 +179,8 @@ def run_live(sensor, corrector, sink, *, max_frames: int | None = None, duration
             summary.correct_ms.append(result.timings_ms.get("total", float("nan")))
             nm = recorder.last if recorder.last is not None else inner.reconstruct(frame.image)
             sink.write(result_panel(frame.image, nm, result))
+            if progress is not None and print_every and (summary.frames - 1) % print_every == 0:
+                progress(f"  [live] {frame_line(summary.frames - 1, result)}")
             if progress is not None and summary.frames % progress_every == 0:
                 progress(f"  [live] {summary.line()}")
             if getattr(sink, "quit", False):

@@ -9,7 +9,11 @@ graph does not need). Batch axis dynamic, input (B, 3, S, S) float32, output
 
 Metadata (onnx_model.encode_metadata, kind "yaw_estimator"): preset, group_order,
 input_px, input_kind, channels, variant, augment, widths, kernel_px,
-head_kernel_px, training_object, sdk_version, created (UTC ISO 8601), output.
+head_kernel_px, training_object, sdk_version, created (UTC ISO 8601), output;
+and, when given, trained_on_hw_px and what `equitac train-estimator` / `make-bundle`
+add: canonical_frames ([{"name", "sha256"}] of the frames given, which a bundle's
+canonical frames must match), holdout_frames (names kept out of training) and
+check (what the self-check measured, its error and limit).
 """
 from __future__ import annotations
 
@@ -33,15 +37,26 @@ OUTPUT_NAME = "double_angle"
 OPSET = 17
 
 
+#: Keys the exporter itself writes; `extra` metadata may not replace them.
+RESERVED_KEYS = ("preset", "group_order", "input_px", "input_kind", "channels", "variant", "augment", "widths",
+                 "kernel_px", "head_kernel_px", "training_object", "sdk_version", "created", "output",
+                 "trained_on_hw_px")
+
+
 def estimator_metadata(config: EstimatorTrainConfig, training_object: str | None = None,
-                       trained_on_hw_px: tuple[int, int] | None = None) -> dict:
+                       trained_on_hw_px: tuple[int, int] | None = None, extra: dict | None = None) -> dict:
     """The JSON-able metadata values of a model trained with `config`.
 
     trained_on_hw_px: (H, W) px of the normal maps (or frames) it was trained
     on; a bundle must reconstruct at exactly that size (bundle.load_bundle checks).
+    extra: more JSON-able keys (canonical_frames, holdout_frames, check); not the reserved ones.
     """
     arch = config.arch
-    extra = {} if trained_on_hw_px is None else {"trained_on_hw_px": [int(v) for v in trained_on_hw_px]}
+    clash = sorted(set(extra or {}) & set(RESERVED_KEYS))
+    if clash:
+        raise ConfigError(f"extra metadata keys {clash} are the exporter's own; expected other names")
+    extra = {**(extra or {}), **({} if trained_on_hw_px is None else
+                                 {"trained_on_hw_px": [int(v) for v in trained_on_hw_px]})}
     return {**extra,
         "preset": config.preset if config.architecture is None else "custom",
         "group_order": arch.group_order,
@@ -61,10 +76,12 @@ def estimator_metadata(config: EstimatorTrainConfig, training_object: str | None
 
 
 def export_estimator_onnx(model: torch.nn.Module, path, config: EstimatorTrainConfig,
-                          training_object: str | None = None, trained_on_hw_px: tuple[int, int] | None = None) -> Path:
+                          training_object: str | None = None, trained_on_hw_px: tuple[int, int] | None = None,
+                          extra_metadata: dict | None = None) -> Path:
     """Write `model` (EquivariantYawNet or PlainYawNet) as ONNX to `path`; returns the path.
 
     trained_on_hw_px: (H, W) of the training normal maps, stored in the metadata (see estimator_metadata).
+    extra_metadata: more keys for the metadata (estimator_metadata's `extra`).
     The model is switched to eval mode (batch norm frozen). Parent folders are created.
     """
     import onnx
@@ -82,7 +99,8 @@ def export_estimator_onnx(model: torch.nn.Module, path, config: EstimatorTrainCo
         torch.onnx.export(plain, (dummy,), cast(Any, buf), dynamo=False, input_names=[INPUT_NAME], output_names=[OUTPUT_NAME],
                           dynamic_axes={INPUT_NAME: {0: "batch"}, OUTPUT_NAME: {0: "batch"}}, opset_version=OPSET)
     proto = onnx.load_from_string(buf.getvalue())
-    for key, value in encode_metadata(YAW_ESTIMATOR_KIND, estimator_metadata(config, training_object, trained_on_hw_px)).items():
+    for key, value in encode_metadata(YAW_ESTIMATOR_KIND, estimator_metadata(config, training_object, trained_on_hw_px,
+                                                                        extra_metadata)).items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = key, value
     onnx.checker.check_model(proto)

@@ -13,6 +13,14 @@ threshold, as `equitac make-bundle` does) and given to the CLI as .npy files,
 so training and run time see the same normals. RGB input ("rgb", Table IV):
 the PNG frames go to `train-estimator --input rgb`, and the corrector uses
 the RGB-carrying stages (equitac_sdk.estimation.rgb_input).
+
+The protocol fixes what is trained (its frames, its schedule; the quick run
+trains deliberately small models, ~15 deg off) and measures each bundle
+itself (evaluate_bundle, on the env's own frames), so the command is given
+`--holdout-frames 0` (every canonical frame trains, as the protocol says) and
+`--write-even-if-inaccurate` (the CLI's accuracy gate is for users; here the
+measured error is a result, reported, not a reason to stop). The CLI's checks
+of the frames themselves (contact by the runtime's rule, duplicates) still run.
 """
 from __future__ import annotations
 
@@ -103,7 +111,7 @@ def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed:
     argv = ["train-estimator", "--frames", str(frames_dir), "--out", str(est_path), "--object", object_name,
             "--preset", cfg.preset, "--seed", str(seed), "--epochs", str(cfg.epochs),
             "--steps-per-epoch", str(cfg.steps_per_epoch), "--batch-size", str(cfg.batch_size),
-            "--lr", repr(cfg.lr), "--threads", "1"]
+            "--lr", repr(cfg.lr), "--threads", "1", "--holdout-frames", "0", "--write-even-if-inaccurate"]
     if input_kind == "rgb":
         argv += ["--input", "rgb"]
     command = "equitac " + " ".join(shlex.quote(a) for a in argv)
