@@ -281,7 +281,8 @@ def bundle_parts(path=None, clock=None, **corrector_overrides) -> dict:
                                  f"{tuple(reconstructor.input_hw_px)} px")
     network = OnnxYawEstimator(paths["estimator_file"])
     check_trained_resolution(network, manifest, paths["estimator_file"])
-    check_bundle_consistency(network.metadata, manifest, paths["estimator_file"])
+    check_bundle_consistency(network.metadata, manifest, paths["estimator_file"],
+                             contact_threshold_rgb_levels=reconstructor.contact_config.threshold_rgb_levels)
     estimator: YawEstimator = network
     if manifest.refinement is not None and manifest.refinement_file is not None:
         from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
@@ -324,7 +325,8 @@ def _estimator_frame_records(metadata: dict, path) -> list[CanonicalFrameRecord]
                                  f"({exc.__class__.__name__}); expected what equitac train-estimator writes") from None
 
 
-def check_bundle_consistency(estimator_metadata: dict, manifest: BundleManifest, path) -> None:
+def check_bundle_consistency(estimator_metadata: dict, manifest: BundleManifest, path,
+                             contact_threshold_rgb_levels: float | None = None) -> None:
     """ModelMetadataError unless the bundle's parts describe one object.
 
     Compared where recorded: the estimator's training object (ONNX metadata `training_object`) with the
@@ -332,7 +334,17 @@ def check_bundle_consistency(estimator_metadata: dict, manifest: BundleManifest,
     sha256 of each file) with the manifest's `canonical_frames`; and the number of those with the
     signature's `canonical_maps`. A signature of one object in front of an estimator of another would
     pass that object's frames and apply the other's yaw. path: the estimator file, for the message.
+    contact_threshold_rgb_levels: the bundle's contact threshold in effect (when known), compared with
+    the one the estimator's frames were masked with (metadata `contact_threshold_rgb_levels`).
     """
+    trained_threshold = estimator_metadata.get("contact_threshold_rgb_levels")
+    if (contact_threshold_rgb_levels is not None and trained_threshold is not None
+            and abs(float(trained_threshold) - float(contact_threshold_rgb_levels)) > 1e-6):
+        raise ModelMetadataError(
+            f"bundle parts disagree about the contact mask: the estimator {Path(str(path)).name} was trained on "
+            f"frames masked at {float(trained_threshold):g} RGB levels (its ONNX metadata "
+            f"contact_threshold_rgb_levels) but the bundle masks at {float(contact_threshold_rgb_levels):g} "
+            "(contact_mask, else the reconstructor's own); expected the same threshold")
     sig = manifest.object_signature
     trained = estimator_metadata.get("training_object")
     if sig is not None and trained is not None and str(trained) != sig.trained_on:

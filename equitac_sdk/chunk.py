@@ -29,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from equitac_sdk.errors import (ArgumentTypeError, ChunkError, ChunkIndexError, ChunkIndexTypeError, FormatTypeError,
-                                NonFiniteError, UnknownFormatError)
+                                NonFiniteError, UnknownFormatError, value_repr)
 from equitac_sdk.geometry import se3
 
 if TYPE_CHECKING:  # annotations only: the kinematics (Pinocchio) load lazily
@@ -66,7 +66,7 @@ def as_float64_array(values: object, name: str) -> np.ndarray:
 def _real_number(value: object, name: str) -> float:
     """A real number (not a bool, str or complex) as a float (inf if it overflows), or ArgumentTypeError."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Real, np.floating, np.integer)):
-        raise ArgumentTypeError(f"{name} is a {type(value).__name__} ({value!r:.40}); expected a real number")
+        raise ArgumentTypeError(f"{name} is a {type(value).__name__} ({value_repr(value)}); expected a real number")
     try:
         return float(value)
     except OverflowError:  # an int beyond float range: not finite, whatever its sign
@@ -81,19 +81,19 @@ def _readonly(a: npt.ArrayLike) -> np.ndarray:
 
 def _check_format(fmt: str) -> tuple:
     if not isinstance(fmt, str):
-        raise FormatTypeError(f"pose format is a {type(fmt).__name__} ({fmt!r:.60}); expected a format name, one of "
-                              f"{sorted(POSE_FORMATS)}")
+        raise FormatTypeError(f"pose format is a {type(fmt).__name__} ({value_repr(fmt, 60)}); expected a format "
+                              f"name, one of {sorted(POSE_FORMATS)}")
     if fmt not in POSE_FORMATS:
-        raise UnknownFormatError(f"unknown pose format {fmt!r}; expected one of {sorted(POSE_FORMATS)}")
+        raise UnknownFormatError(f"unknown pose format {value_repr(fmt, 60)}; expected one of {sorted(POSE_FORMATS)}")
     return POSE_FORMATS[fmt]
 
 
 def _check_order(order: str) -> str:
     if not isinstance(order, str):
-        raise FormatTypeError(f"quaternion order is a {type(order).__name__} ({order!r:.60}); "
+        raise FormatTypeError(f"quaternion order is a {type(order).__name__} ({value_repr(order, 60)}); "
                               "expected 'xyzw' or 'wxyz'")
     if order not in ("xyzw", "wxyz"):
-        raise UnknownFormatError(f"quaternion order {order!r}; expected 'xyzw' or 'wxyz'")
+        raise UnknownFormatError(f"quaternion order {value_repr(order, 60)}; expected 'xyzw' or 'wxyz'")
     return order
 
 
@@ -257,13 +257,14 @@ class ActionChunk:
             try:
                 selected = range(*index.indices(n))
             except TypeError:
-                raise ChunkIndexTypeError(f"chunk slice {index!r:.80} has non-integer bounds; expected ints or "
-                                          "None, e.g. chunk[k:]") from None
+                raise ChunkIndexTypeError(f"chunk slice {value_repr(index, 80)} has non-integer bounds; expected "
+                                          "ints or None, e.g. chunk[k:]") from None
             except ValueError:
-                raise ChunkIndexError(f"chunk slice {index!r:.80} has step 0; expected a non-zero step") from None
+                raise ChunkIndexError(f"chunk slice {value_repr(index, 80)} has step 0; "
+                                      "expected a non-zero step") from None
             if len(selected) == 0:
-                raise ChunkIndexError(f"chunk slice {index!r:.80} selects no steps of a {n}-step chunk; expected at "
-                                      "least one (an action chunk has m >= 1 steps)")
+                raise ChunkIndexError(f"chunk slice {value_repr(index, 80)} selects no steps of a {n}-step chunk; "
+                                      "expected at least one (an action chunk has m >= 1 steps)")
             steps = slice(selected.start, selected.stop if selected.stop >= 0 else None, selected.step)
             return ActionChunk(self.T_world_tcp[steps], self.gripper[steps])
         try:
@@ -271,10 +272,10 @@ class ActionChunk:
                 raise TypeError
             i = operator.index(index)
         except TypeError:
-            raise ChunkIndexTypeError(f"chunk index is a {type(index).__name__} ({index!r:.40}); expected an int "
+            raise ChunkIndexTypeError(f"chunk index is a {type(index).__name__} ({value_repr(index)}); expected an int "
                                       f"step k with -{n} <= k < {n}, or a slice such as chunk[k:]") from None
         if not -n <= i < n:
-            raise ChunkIndexError(f"chunk index {i} is out of range for a chunk of {n} steps; expected "
+            raise ChunkIndexError(f"chunk index {value_repr(i)} is out of range for a chunk of {n} steps; expected "
                                   f"-{n} <= k < {n}")
         i %= n
         return ActionChunk(self.T_world_tcp[i:i + 1], self.gripper[i:i + 1])
@@ -293,7 +294,7 @@ class ActionChunk:
         """
         yaw = yaw_rad if type(yaw_rad) is float else _real_number(yaw_rad, "yaw_rad")
         if not math.isfinite(yaw):
-            raise NonFiniteError(f"yaw_rad is {yaw_rad!r}; expected a finite angle in rad")
+            raise NonFiniteError(f"yaw_rad is {value_repr(yaw_rad)}; expected a finite angle in rad")
         poses = se3.turn_about_local_z(self.T_world_tcp, yaw)  # a new float64 array: no second copy
         poses.setflags(write=False)
         turned = object.__new__(ActionChunk)

@@ -8,6 +8,21 @@ so generic handlers keep working.
 from __future__ import annotations
 
 
+def value_repr(value: object, limit: int = 40) -> str:
+    """repr(value) cut to `limit` characters, for error messages; never raises.
+
+    A message must not fail to build: repr() of an int over 4300 digits raises ValueError, and a caller's
+    object may have a broken __repr__.
+    """
+    try:
+        text = repr(value)
+    except Exception:  # the int digit limit, or a __repr__ that raises
+        if isinstance(value, int):
+            return f"<an int of about {value.bit_length() * 0.30103:.0f} digits>"
+        return f"<a {type(value).__name__} whose repr() fails>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 class EquitacError(Exception):
     """Base class of every error raised by equitac_sdk."""
 

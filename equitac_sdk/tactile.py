@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError
+from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NonFiniteError, value_repr
 
 
 MIN_FRAME_PX = 16  # smaller frames cannot hold a contact the estimator could read
@@ -63,7 +63,8 @@ class TactileFrame:
         except OverflowError:
             stamp = float("inf")
         if not np.isfinite(stamp):
-            raise NonFiniteError(f"timestamp_s is {str(self.timestamp_s)[:20]}; expected a finite time.monotonic() value")
+            raise NonFiniteError(f"timestamp_s is {value_repr(self.timestamp_s, 20)}; expected a finite time.monotonic() "
+                                 "value")
         object.__setattr__(self, "timestamp_s", stamp)
 
     @classmethod

@@ -166,7 +166,8 @@ def images(draw):
 
 timestamps = st.one_of(st.just("now"), st.just("now"), st.floats(-1e3, 1e3), st.just(float("nan")),
                        st.just(float("inf")), st.just(10**400), st.just(None), st.just(True), st.text(max_size=3),
-                       st.just(1 + 2j), st.just(np.complex128(100.0)), st.just(np.float64(100.0)))
+                       st.just(1 + 2j), st.just(np.complex128(100.0)), st.just(np.float64(100.0)),
+                       st.just(10**5000))
 
 
 def make_frame(image, stamp, now, via_bgr=False):
@@ -309,19 +310,21 @@ def test_chunks(case, gripper_kind):
 # -- chunk calls: indices, format names, quaternion orders, yaw angles of every type ---------------------------
 INDICES = st.one_of(
     st.integers(-12, 12), st.integers(-2**70, 2**70), st.booleans(), st.floats(), st.text(max_size=3), st.none(),
-    st.sampled_from([np.int64(1), np.int32(-1), np.uint8(200), np.float64(1.0), np.bool_(True), Ellipsis, 1j]),
+    st.sampled_from([np.int64(1), np.int32(-1), np.uint8(200), np.float64(1.0), np.bool_(True), Ellipsis, 1j,
+                     10**5000]),
     st.lists(st.integers(0, 3), max_size=3), st.tuples(st.integers(0, 3), st.integers(0, 3)),
     st.builds(slice, st.one_of(st.none(), st.integers(-20, 20), st.floats(), st.text(max_size=1), st.just(np.int64(1))),
               st.one_of(st.none(), st.integers(-20, 20), st.floats(), st.just(2**80)),
               st.one_of(st.none(), st.integers(-4, 4), st.floats(), st.text(max_size=1))))
 FORMATS = st.one_of(st.sampled_from(sorted(POSE_FORMATS)), st.text(max_size=14), st.none(), st.integers(),
                     st.lists(st.sampled_from(sorted(POSE_FORMATS)), max_size=2),
-                    st.sampled_from([b"matrix", ("matrix",), np.str_("pos_rot6d"), np.array("matrix"), 4.0]))
+                    st.sampled_from([b"matrix", ("matrix",), np.str_("pos_rot6d"), np.array("matrix"), 4.0,
+                                     10**5000]))
 ORDERS = st.one_of(st.sampled_from(["xyzw", "wxyz"]), st.text(max_size=5), st.none(), st.integers(),
                    st.sampled_from([["xyzw"], b"xyzw", np.array(["xyzw", "wxyz"]), np.str_("wxyz")]))
 YAWS = st.one_of(st.floats(-10.0, 10.0), st.floats(), st.integers(-10**400, 10**400), st.booleans(), st.none(),
                  st.text(max_size=3), st.sampled_from([1j, np.float32(0.5), np.int64(1), np.complex128(0.1),
-                                                       np.bool_(False), [0.1], np.array(0.2)]))
+                                                       np.bool_(False), [0.1], np.array(0.2), 10**5000]))
 
 
 def expected_index(index, m: int):
@@ -515,7 +518,8 @@ NORMAL_OPS = st.one_of(
                                           st.sampled_from([10.0, 0.0, "0.1", None, 0.1 + 0j, np.float64(0.2)]))),
     st.tuples(st.just("uncommitted"), st.integers(0, 5), st.booleans()),
 )
-BAD_READINGS = [math.nan, math.inf, -math.inf, None, "100.0", "x", True, 10**400, np.float64("nan"), [100.0], 1 + 0j]
+BAD_READINGS = [math.nan, math.inf, -math.inf, None, "100.0", "x", True, 10**400, 10**5000, np.float64("nan"), [100.0],
+                1 + 0j]  # 10**5000: too long for repr(), the message must still build
 FAULT_OPS = st.one_of(
     st.tuples(st.just("clock_bad"), st.sampled_from(BAD_READINGS)),  # the next reading only
     st.tuples(st.just("clock_back_once"), st.one_of(st.floats(1e-6, 0.5), st.floats(0.5, 100.0))),  # once
@@ -524,7 +528,7 @@ FAULT_OPS = st.one_of(
     st.tuples(st.just("bad_commit"), st.sampled_from(["no", "", 0, 1, None, np.True_, 1.0, "False"]),
               st.integers(0, 5)),
 )
-OPS = st.one_of(NORMAL_OPS, NORMAL_OPS, NORMAL_OPS, FAULT_OPS)  # three quarters normal calls, a quarter faults
+OPS = st.integers(0, 4).flatmap(lambda k: FAULT_OPS if k == 0 else NORMAL_OPS)  # a fifth of the ops are faults
 
 
 def usable_reading(reading) -> bool:
@@ -538,7 +542,7 @@ def usable_reading(reading) -> bool:
 
 
 @fuzz_settings("sequences")
-@given(ops=st.lists(OPS, min_size=2, max_size=16),
+@given(ops=st.lists(OPS, min_size=2, max_size=20),
        hold_s=st.floats(0.0, 1.0), policy=st.sampled_from(["hold", "decay", "reset"]),
        k_p=st.floats(0.05, 0.95), max_step_deg=st.floats(0.5, 30.0), rate_deg=st.floats(5.0, 400.0))
 def test_sequences(ops, hold_s, policy, k_p, max_step_deg, rate_deg):

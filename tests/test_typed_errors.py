@@ -287,6 +287,21 @@ def test_commit_must_be_a_bool(commit):
     assert r.applied and c.state == state
 
 
+def test_an_int_too_long_to_print_still_gives_a_typed_error_with_a_message():
+    huge = 10**5000  # repr() raises ValueError beyond 4300 digits: the message itself used to fail
+    chunk = base_chunk(3)
+    clock = FaultyClock()
+    c = corrector(clock)
+    clock.pending.append(("value", huge))
+    for error, call in ((ChunkIndexError, lambda: chunk[huge]),
+                        (NonFiniteError, lambda: chunk.turned_about_tcp_z(huge)),
+                        (FormatTypeError, lambda: chunk.to_array(huge)), (NonFiniteError, lambda: c.reset(huge)),
+                        (NonFiniteError, lambda: TactileFrame(FRAME, huge)),
+                        (ClockError, lambda: c.correct(chunk, None))):
+        with pytest.raises(error, match="an int of about 5000 digits"):
+            call()
+
+
 def test_the_new_errors_are_equitac_errors_with_their_builtins():
     for cls, bases in ((ClockError, (InputError, ValueError)), (ArgumentTypeError, (InputError, TypeError)),
                        (FormatTypeError, (UnknownFormatError, TypeError)),

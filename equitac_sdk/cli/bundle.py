@@ -52,6 +52,9 @@ def register(subparsers):
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
                    help="reconstruct at this size at run time, as the estimator was trained "
                         "(default: the background's size)")
+    p.add_argument("--contact-threshold", type=float, default=None, metavar="LEVELS",
+                   help="contact-mask threshold in RGB levels, stored in the manifest (default: the one the "
+                        "estimator was trained with, train-estimator --contact-threshold, else the reconstructor's own)")
     p.add_argument("--sensor-preset", default=None,
                    help="sensor preset checked against the calibration at load (gelsight_mini, "
                         "gelsight_mini_processed, digit; default: none, no sensor check)")
@@ -89,6 +92,26 @@ def canonical_pngs(folder) -> list[Path]:
     return files
 
 
+def contact_config(args, estimator_metadata: dict):
+    """The bundle's ContactMaskConfig: --contact-threshold, else the estimator's training threshold, else None.
+
+    None keeps the reconstructor's own. ConfigError when --contact-threshold differs from the threshold the
+    estimator's frames were masked with (its normal maps would not be the ones it learned from).
+    """
+    from equitac_sdk.errors import ConfigError
+    from equitac_sdk.reconstruction import OnnxNormalReconstructor
+
+    trained = estimator_metadata.get("contact_threshold_rgb_levels")
+    value = args.contact_threshold if args.contact_threshold is not None else trained
+    if value is None:
+        return None
+    if trained is not None and abs(float(value) - float(trained)) > 1e-9:
+        raise ConfigError(f"--contact-threshold {value:g} differs from the {float(trained):g} levels the estimator's "
+                          "frames were masked with (train-estimator --contact-threshold); expected the same")
+    base = OnnxNormalReconstructor(args.reconstructor).contact_config
+    return type(base).model_validate({**base.model_dump(), "threshold_rgb_levels": float(value)})
+
+
 def run(args) -> int:
     from equitac_sdk.bundle import BundleManifest, load_bundle, read_png_rgb, write_bundle
     from equitac_sdk.bundle_format import CanonicalFrameRecord, file_record
@@ -112,8 +135,10 @@ def run(args) -> int:
             raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
         background = read_png_rgb(args.background)
         rec_hw = tuple(args.reconstruct_hw) if args.reconstruct_hw else None
-        rec = OnnxNormalReconstructor(args.reconstructor, background=background, output_hw_px=rec_hw, sensor=sensor)
         estimator = OnnxYawEstimator(args.estimator)
+        contact = contact_config(args, estimator.metadata)
+        rec = OnnxNormalReconstructor(args.reconstructor, background=background, output_hw_px=rec_hw, sensor=sensor,
+                                      contact_config=contact)
         obj = str(estimator.metadata.get("training_object", "unnamed"))
         name = args.name or obj
         signature, frames, maps, records = None, [], [], None
@@ -132,6 +157,7 @@ def run(args) -> int:
                   "object (give --canonical DIR, the frames the estimator was trained on)", file=sys.stderr)
         manifest = BundleManifest(
             name=name, frame_hw_px=(background.shape[0], background.shape[1]), reconstruct_hw_px=rec_hw,
+            contact_mask=contact,
             corrector=CorrectorConfig(), object_signature=signature, sensor=sensor, canonical_frames=records,
             training={"object": obj, "estimator": Path(args.estimator).name,
                       "estimator_training": {k: estimator.metadata.get(k)

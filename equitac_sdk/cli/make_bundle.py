@@ -13,8 +13,9 @@ frames of other objects are refused as unknown_object).
 
 The canonical frames are checked against the runtime's contact rule before
 training (training.canonical_frames.check_canonical_frames), and a bundle
-whose mean error on the re-rendered yaws exceeds --max-check-error-deg is not
-written (exit 1) unless --write-even-if-inaccurate is given. The estimator and
+whose mean error on the re-rendered yaws exceeds --max-check-error-deg (or
+whose median confidence there is below CorrectorConfig's min_confidence) is
+not written (exit 1) unless --write-even-if-inaccurate is given. The estimator and
 the manifest record the same canonical frames (sha256 of each rendered
 frame), which the bundle's loader checks.
 """
@@ -30,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from equitac_sdk.cli.help_format import RealDefaultsHelpFormatter
-from equitac_sdk.cli.train_estimator import DEFAULT_MAX_CHECK_ERROR_DEG, _config_default
+from equitac_sdk.cli.train_estimator import DEFAULT_MAX_CHECK_ERROR_DEG, _config_default, check_failure
 
 # Checked by the CLI before the command runs: one line naming the missing extra, not a traceback.
 REQUIRES_EXTRAS = ("sim", "train")
@@ -62,7 +63,7 @@ def register(subparsers):
     p.add_argument("--threads", type=int, default=_config_default("threads"), help="torch threads while training")
     p.add_argument("--max-check-error-deg", type=float, default=DEFAULT_MAX_CHECK_ERROR_DEG,
                    help="largest mean |error| on the --eval-frames re-rendered random yaws for which the bundle "
-                        "is written")
+                        "is written (a median confidence below CorrectorConfig's min_confidence is refused too)")
     p.add_argument("--write-even-if-inaccurate", action="store_true",
                    help="write the bundle even when its mean error exceeds --max-check-error-deg")
     p.add_argument("--refine", action="store_true",
@@ -142,15 +143,19 @@ def _run(args) -> int:
         estimator = OnnxYawEstimator(est_path)
         test = random_yaw_set(name, n=args.eval_frames, seed=args.seed + 1)
         test_maps = [reconstructor.reconstruct(f) for f in test.frames]
-        pred = np.array([estimator.estimate(m).alpha_t_rad for m in test_maps])
+        estimates = [estimator.estimate(m) for m in test_maps]
+        pred = np.array([e.alpha_t_rad for e in estimates])
+        confidence = float(np.median([e.confidence for e in estimates]))
         err = angle_errors_deg(pred, test.yaws_rad)
         print(f"[make-bundle] {len(err)} re-rendered random yaws: mean {err.mean():.2f} deg, "
-              f"median {np.median(err):.2f}, p95 {np.percentile(err, 95):.2f}, max {err.max():.2f}")
-        if err.mean() > args.max_check_error_deg and not args.write_even_if_inaccurate:
+              f"median {np.median(err):.2f}, p95 {np.percentile(err, 95):.2f}, max {err.max():.2f}; "
+              f"median confidence {confidence:.2f}")
+        failure = check_failure(float(err.mean()), confidence, args.max_check_error_deg,
+                                what=f"the {len(err)} re-rendered random yaws")
+        if failure and not args.write_even_if_inaccurate:
             raise EstimatorAccuracyError(
-                f"the mean error {err.mean():.2f} deg on {len(err)} re-rendered random yaws exceeds "
-                f"--max-check-error-deg {args.max_check_error_deg:g}: {args.out} not written (a longer schedule, "
-                "more --frames, or --write-even-if-inaccurate to write it anyway)")
+                f"{failure}: {args.out} not written (a longer schedule, more --frames, or --write-even-if-inaccurate "
+                "to write it anyway)")
         refined_eval: dict[str, float] = {}
         if args.refine:  # the same frames through the refinement the bundle will run
             from equitac_sdk.estimation.refinement import RefinedYawEstimator

@@ -17,8 +17,10 @@ their contact). After training, the self-check: with 3 frames or more the
 last one (name order; --holdout-frames) is kept out of training and the
 model is scored on it turned to --check-angles angles; with fewer, only the
 training frames are turned (a self-consistency check, and the output says
-so). A model whose check error exceeds --max-check-error-deg is not written
-(exit 1) unless --write-even-if-inaccurate is given. The estimator's ONNX
+so). A model whose check error exceeds --max-check-error-deg, or whose median
+confidence on the checked frames is below CorrectorConfig's min_confidence
+(the corrector would refuse its estimates), is not written (exit 1) unless
+--write-even-if-inaccurate is given. The estimator's ONNX
 metadata records the frames it was given (name and sha256), so `equitac
 bundle` can check that its canonical frames are these.
 Torch and escnn are imported only when the command runs.
@@ -67,6 +69,9 @@ def register(subparsers):
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
                    help="reconstruct .png frames at this size in px, as the bundle will at run time "
                         "(default: the frames' own size)")
+    p.add_argument("--contact-threshold", type=float, default=None, metavar="LEVELS",
+                   help="contact-mask threshold in RGB levels for this sensor's .png frames, recorded in the "
+                        "model for `equitac bundle` (default: the reconstructor's own, stored in its file)")
     p.add_argument("--out", required=True, help="output .onnx path")
     p.add_argument("--labels", default=None,
                    help="JSON {file name: alpha_t_rad} (default: none; unlisted frames get 0)")
@@ -94,10 +99,11 @@ def register(subparsers):
                    help="angles each checked frame is turned to, 360/N deg apart")
     p.add_argument("--max-check-error-deg", type=float, default=DEFAULT_MAX_CHECK_ERROR_DEG,
                    help="largest mean |error| of the self-check (held-out frames if any, else the training "
-                        "frames) for which the model is written")
+                        "frames) for which the model is written; a median confidence below CorrectorConfig's "
+                        "min_confidence (0.5) is refused too")
     p.add_argument("--write-even-if-inaccurate", action="store_true",
-                   help="write the model even when its self-check error exceeds --max-check-error-deg "
-                        "(deliberately small models, e.g. a benchmark's quick run)")
+                   help="write the model even when its self-check fails (error over --max-check-error-deg, or "
+                        "a confidence the runtime refuses): deliberately small models, e.g. a benchmark's quick run")
     p.set_defaults(func=run)
 
 
@@ -133,12 +139,27 @@ def frame_sources(args):
     background = None
     if (folder / BACKGROUND_FILE).is_file():
         background = read_png_rgb(folder / BACKGROUND_FILE)
-    reconstructor = OnnxNormalReconstructor(args.reconstructor or default_reconstructor_path(),
-                                            background=background,
+    path = args.reconstructor or default_reconstructor_path()
+    contact = None
+    if args.contact_threshold is not None:
+        contact = OnnxNormalReconstructor(path).contact_config.model_copy(
+            update={"threshold_rgb_levels": float(args.contact_threshold)})
+        contact = type(contact).model_validate(contact.model_dump())  # validated (ConfigError for a bad value)
+    reconstructor = OnnxNormalReconstructor(path, background=background, contact_config=contact,
                                             output_hw_px=tuple(args.reconstruct_hw) if args.reconstruct_hw else None)
     print(f"reconstructing .png frames with {reconstructor.calibration_id}"
-          f"{' and ' + str(folder / BACKGROUND_FILE) if background is not None else ' and its calibration background'}")
+          f"{' and ' + str(folder / BACKGROUND_FILE) if background is not None else ' and its calibration background'}"
+          f", contact threshold {reconstructor.contact_config.threshold_rgb_levels:g} levels")
     return (NpyNormalSource(), ReconstructedPngSource(reconstructor))
+
+
+def contact_threshold_used(sources) -> float | None:
+    """The contact threshold (RGB levels) the .png frames were masked with, if any were reconstructed."""
+    for src in sources:
+        rec = getattr(src, "reconstructor", None)
+        if rec is not None:
+            return float(rec.contact_config.threshold_rgb_levels)
+    return None
 
 
 def holdout_count(args, n_frames: int) -> int:
@@ -159,22 +180,37 @@ def _angles_text(n: int) -> str:
     return f"{n} angles {360 / n:g} deg apart from {a[0]:g} deg (none a multiple of 45 deg, where C8 is exact)"
 
 
-def check_lines(log, names, held: list[int], check_angles: int) -> tuple[list[str], float | None]:
-    """The lines saying what the self-check measured, and the figure the gate uses."""
+def check_lines(log, names, held: list[int], check_angles: int) -> list[str]:
+    """The lines saying what the self-check measured (log.check_error_deg, log.check_confidence_median)."""
     trained = [n for i, n in enumerate(names) if i not in held]
     lines = []
     if held:
         lines.append(f"self-check on held-out frames {[names[i] for i in held]} (not trained on), each turned to "
                      f"{_angles_text(check_angles)}: mean |error| {log.holdout_error_deg:.2f} deg, max "
-                     f"{log.holdout_max_error_deg:.2f} deg")
+                     f"{log.holdout_max_error_deg:.2f} deg; median confidence {log.holdout_confidence_median:.2f}")
         lines.append(f"  (self-consistency, not a test: the {len(trained)} training frames turned to {check_angles} "
                      f"angles: mean |error| {log.rotation_sweep_error_deg:.2f} deg)")
-        return lines, log.holdout_error_deg
+        return lines
     why = (f"fewer than {HOLDOUT_MIN_FRAMES} frames" if len(names) < HOLDOUT_MIN_FRAMES else "--holdout-frames 0")
     lines.append(f"self-check on the {len(trained)} training frames only ({why}: no frame held out), each turned to "
-                 f"{check_angles} angles: mean |error| {log.rotation_sweep_error_deg:.2f} deg; a self-consistency "
-                 "check, not a test on frames the model has not seen")
-    return lines, log.rotation_sweep_error_deg
+                 f"{check_angles} angles: mean |error| {log.rotation_sweep_error_deg:.2f} deg, median confidence "
+                 f"{log.sweep_confidence_median:.2f}; a self-consistency check, not a test on frames the model has "
+                 "not seen")
+    return lines
+
+
+def check_failure(check_deg: float, confidence: float, limit_deg: float, what: str = "the self-check") -> str | None:
+    """Why a check fails (None: it passes): its mean error over the limit, or a median confidence the runtime
+    refuses (below CorrectorConfig().min_confidence). what: the check's name, for the message."""
+    from equitac_sdk.correction.config import CorrectorConfig
+
+    min_confidence = CorrectorConfig().min_confidence
+    if check_deg > limit_deg:
+        return f"the mean |error| of {what}, {check_deg:.2f} deg, exceeds --max-check-error-deg {limit_deg:g}"
+    if confidence < min_confidence:
+        return (f"the median confidence of {what}, {confidence:.2f}, is below CorrectorConfig.min_confidence "
+                f"{min_confidence:g}: the corrector would refuse most of its estimates as low_confidence")
+    return None
 
 
 def run(args) -> int:
@@ -188,7 +224,8 @@ def run(args) -> int:
         from equitac_sdk.training.export_estimator import export_estimator_onnx
         from equitac_sdk.training.train_estimator import CHECK_LINE_PREFIXES, train_estimator
 
-        frames = load_canonical_frames(args.frames, args.labels, sources=frame_sources(args))
+        sources = frame_sources(args)
+        frames = load_canonical_frames(args.frames, args.labels, sources=sources)
         for note in check_canonical_frames(frames.names, frames.fields, frames.contact_fractions,
                                            frames.contact_rules, where=str(args.frames)):
             print(note)
@@ -208,34 +245,34 @@ def run(args) -> int:
 
         model, log = train_estimator(frames.fields, frames.alpha_t_rad, cfg, progress=epochs_only,
                                      sweep_angles=args.check_angles, holdout=held)
-        lines, check = check_lines(log, frames.names, held, args.check_angles)
-        for line in lines:
+        for line in check_lines(log, frames.names, held, args.check_angles):
             print(line)
+        check, confidence = float(log.check_error_deg), float(log.check_confidence_median)
         if args.log:
             Path(args.log).parent.mkdir(parents=True, exist_ok=True)
             Path(args.log).write_text(json.dumps({**log.model_dump(mode="json"), "frames": list(frames.names)},
                                                  indent=2))
             print(f"wrote {args.log}")
-        assert check is not None  # check_angles >= 1
-        if check > args.max_check_error_deg and not args.write_even_if_inaccurate:
+        failure = check_failure(check, confidence, args.max_check_error_deg)
+        if failure and not args.write_even_if_inaccurate:
             raise EstimatorAccuracyError(
-                f"the self-check error {check:.2f} deg exceeds --max-check-error-deg {args.max_check_error_deg:g}: "
-                f"{args.out} not written (more or more varied frames, a longer schedule, or "
+                f"{failure}: {args.out} not written (more or more varied frames, a longer schedule, or "
                 "--write-even-if-inaccurate to write it anyway)")
         hw = (int(frames.fields.shape[1]), int(frames.fields.shape[2]))
+        threshold = contact_threshold_used(sources)
         extra = {"canonical_frames": frames.records(), "holdout_frames": [frames.names[i] for i in held],
+                 **({} if threshold is None else {"contact_threshold_rgb_levels": threshold}),
                  "check": {"measured": "held_out" if held else "training_frames", "angles": args.check_angles,
-                           "mean_error_deg": round(float(check), 4), "limit_deg": args.max_check_error_deg,
-                           "written_even_if_inaccurate": bool(check > args.max_check_error_deg)}}
+                           "mean_error_deg": round(check, 4), "median_confidence": round(confidence, 4),
+                           "limit_deg": args.max_check_error_deg, "written_even_if_inaccurate": failure is not None}}
         t_export = time.perf_counter()
         out = export_estimator_onnx(model, args.out, cfg, trained_on_hw_px=hw, extra_metadata=extra)
         export_s = time.perf_counter() - t_export
     except EquitacError as exc:
         print(f"equitac train-estimator: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
-    if check > args.max_check_error_deg:
-        print(f"warning: the self-check error {check:.2f} deg exceeds --max-check-error-deg "
-              f"{args.max_check_error_deg:g}; written anyway (--write-even-if-inaccurate)")
+    if failure:
+        print(f"warning: {failure}; written anyway (--write-even-if-inaccurate)")
     print(f"trained in {log.train_seconds:.1f} s ({log.parameter_count} parameters); wrote {out}")
     print(f"command {time.perf_counter() - T_START:.1f} s since the CLI loaded: network build {log.build_seconds:.1f} s, "
           f"training {log.train_seconds:.1f} s, self-check {log.sweep_seconds:.1f} s, export {export_s:.1f} s, "

@@ -48,7 +48,7 @@ from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.correction.protocols import NormalReconstructor, ResidualPolicy, YawEstimate, YawEstimator
 from equitac_sdk.correction.residual import ProportionalResidual, clamp_increment
 from equitac_sdk.errors import (ArgumentTypeError, ChunkError, ClockError, ConcurrencyError, ConfigError, InputError,
-                                NonFiniteError)
+                                NonFiniteError, value_repr)
 from equitac_sdk.geometry.so2 import wrap_to_half_pi
 from equitac_sdk.tactile import MIN_FRAME_PX, NormalMap, TactileFrame, check_rgb_image
 
@@ -151,7 +151,7 @@ def check_alpha_rad(alpha_rad: Any, name: str = "alpha_rad") -> float:
     except OverflowError:
         value = math.inf
     if not math.isfinite(value):
-        raise NonFiniteError(f"{name} is {alpha_rad!r}; expected a finite angle in [-pi/2, pi/2] rad")
+        raise NonFiniteError(f"{name} is {value_repr(alpha_rad)}; expected a finite angle in [-pi/2, pi/2] rad")
     if not -math.pi / 2 <= value <= math.pi / 2:
         raise InputError(f"{name} = {value:.6g} rad; expected an in-hand yaw correction in [-pi/2, pi/2] rad "
                          "(the range of the double-angle estimate)")
@@ -278,7 +278,8 @@ class TactileCorrector:
         and the state is unchanged when a call raises.
         """
         if commit is not True and commit is not False:
-            raise ArgumentTypeError(f"commit is a {type(commit).__name__} ({commit!r:.40}); expected True or False")
+            raise ArgumentTypeError(f"commit is a {type(commit).__name__} ({value_repr(commit)}); "
+                                    "expected True or False")
         with self.lock:
             return self._correct(chunk, tactile_frame, commit)
 
@@ -379,7 +380,7 @@ class TactileCorrector:
         dt = None if state.last_update_s is None else now - state.last_update_s
         raw, limited = self.residual_policy.increment(alpha_t, state.alpha_rad, dt)
         if not np.isfinite(raw):
-            raise ConfigError(f"residual_policy returned {raw!r}; expected a finite increment in rad")
+            raise ConfigError(f"residual_policy returned {value_repr(raw)}; expected a finite increment in rad")
         residual, clipped = clamp_increment(float(raw), cfg.max_step_rad, cfg.max_rate_rad_s, dt)
         limited = bool(limited or clipped)
         alpha_new = state.alpha_rad + residual
@@ -396,7 +397,7 @@ class TactileCorrector:
         if type(raw) is float:  # the usual case (time.monotonic): no conversion
             now = raw
         elif isinstance(raw, (bool, np.bool_)) or not isinstance(raw, (Real, np.floating, np.integer)):
-            raise ClockError(f"the corrector clock returned a {type(raw).__name__} ({raw!r:.40}); expected "
+            raise ClockError(f"the corrector clock returned a {type(raw).__name__} ({value_repr(raw)}); expected "
                              "monotonic seconds as a finite number (time.monotonic)")
         else:
             try:
@@ -404,7 +405,7 @@ class TactileCorrector:
             except OverflowError:
                 now = math.inf
         if not math.isfinite(now):
-            raise ClockError(f"the corrector clock returned {raw!r:.40}; expected monotonic seconds as a finite "
+            raise ClockError(f"the corrector clock returned {value_repr(raw)}; expected monotonic seconds as a finite "
                              "number (time.monotonic)")
         return now
 

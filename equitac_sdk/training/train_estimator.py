@@ -63,6 +63,8 @@ class TrainingLog(BaseModel):
     holdout_frames: indices (into the given fields) of the frames kept out of training;
     holdout_error_deg / holdout_max_error_deg: mean / max |alpha error| over them, each turned
     to `sweep_angles` angles (held_out_angles_rad), the accuracy measure when there is one.
+    sweep_confidence_median / holdout_confidence_median: the median output norm over the same turned
+    frames (the runtime's confidence; below CorrectorConfig.min_confidence an estimate is refused).
     build_seconds / sweep_seconds: building the network and running both checks (train_seconds is
     the optimisation alone), so a user sees where the time of a new object goes."""
 
@@ -78,11 +80,18 @@ class TrainingLog(BaseModel):
     holdout_frames: list[int] = []
     holdout_error_deg: float | None = None
     holdout_max_error_deg: float | None = None
+    sweep_confidence_median: float | None = None
+    holdout_confidence_median: float | None = None
 
     @property
     def check_error_deg(self) -> float | None:
         """The figure a gate should use: the held-out mean error if frames were held out, else the sweep's."""
         return self.holdout_error_deg if self.holdout_frames else self.rotation_sweep_error_deg
+
+    @property
+    def check_confidence_median(self) -> float | None:
+        """Median output norm (the runtime's confidence) over the frames check_error_deg is measured on."""
+        return self.holdout_confidence_median if self.holdout_frames else self.sweep_confidence_median
 
 
 def _validate(fields, alpha_t_rad, input_kind):
@@ -135,21 +144,33 @@ def held_out_angles_rad(n_angles: int) -> np.ndarray:
     return (np.arange(n_angles) + 1.0 / 3.0) * (2 * np.pi / n_angles)
 
 
-def turned_errors_deg(model, squares, alpha, input_kind, fills, angles_rad) -> np.ndarray:
-    """(n_frames, n_angles) |decoded yaw - turned label| in deg of every frame turned to every angle."""
+def turned_check(model, squares, alpha, input_kind, fills, angles_rad) -> tuple[np.ndarray, np.ndarray]:
+    """((n_frames, n_angles) |decoded yaw - turned label| in deg, (n_frames, n_angles) output norms).
+
+    Every frame turned to every angle; the output norm is what the runtime reads as the confidence
+    (CorrectorConfig.min_confidence refuses estimates below it).
+    """
     angles = np.asarray(angles_rad, dtype=np.float64)
     k = len(angles)
-    errs = []
+    errs, norms = [], []
     model.eval()
     with torch.no_grad():
         for i in range(squares.shape[0]):
             x, _ = augment_batch(np.repeat(squares[i:i + 1], k, 0), np.full(k, alpha[i]), angles,
                                  np.zeros((k, 2), int), input_kind,
                                  None if fills is None else np.repeat(fills[i:i + 1], k, 0))
-            pred = decode_double_angle(model(torch.from_numpy(x)).numpy())
+            y = model(torch.from_numpy(x)).numpy()
             truth = rotate_label(alpha[i], angles)
-            errs.append(np.degrees(np.abs(wrap_to_half_pi(pred - truth))))
-    return np.stack(errs) if errs else np.zeros((0, k))
+            errs.append(np.degrees(np.abs(wrap_to_half_pi(decode_double_angle(y) - truth))))
+            norms.append(np.linalg.norm(y, axis=-1))
+    if not errs:
+        return np.zeros((0, k)), np.zeros((0, k))
+    return np.stack(errs), np.stack(norms)
+
+
+def turned_errors_deg(model, squares, alpha, input_kind, fills, angles_rad) -> np.ndarray:
+    """(n_frames, n_angles) |decoded yaw - turned label| in deg of every frame turned to every angle."""
+    return turned_check(model, squares, alpha, input_kind, fills, angles_rad)[0]
 
 
 def rotation_sweep_error_deg(model, squares, alpha, input_kind, fills, n_angles: int) -> float:
@@ -230,18 +251,20 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
         bar.close()
         train_s = time.perf_counter() - t0
         model.eval()
-        sweep = held_mean = held_max = None
+        sweep = held_mean = held_max = sweep_conf = held_conf = None
         t_sweep = time.perf_counter()
         if sweep_angles > 0:
-            sweep = rotation_sweep_error_deg(model, squares, alpha, cfg.input_kind, fills, sweep_angles)
+            errs, norms = turned_check(model, squares, alpha, cfg.input_kind, fills,
+                                       np.arange(sweep_angles) * (2 * np.pi / sweep_angles))
+            sweep, sweep_conf = float(errs.mean()), float(np.median(norms))
             if progress is not None:
                 progress(f"rotation sweep of the training frames ({sweep_angles} angles/frame, self-consistency): "
                          f"mean |error| {sweep:.2f} deg")
             if held:
-                errs = turned_errors_deg(model, squares_all[held], alpha_all[held], cfg.input_kind,
-                                         None if fills_all is None else fills_all[held],
-                                         held_out_angles_rad(sweep_angles))
-                held_mean, held_max = float(errs.mean()), float(errs.max())
+                errs, norms = turned_check(model, squares_all[held], alpha_all[held], cfg.input_kind,
+                                           None if fills_all is None else fills_all[held],
+                                           held_out_angles_rad(sweep_angles))
+                held_mean, held_max, held_conf = float(errs.mean()), float(errs.max()), float(np.median(norms))
                 if progress is not None:
                     progress(f"held-out frames {held} ({sweep_angles} angles/frame): mean |error| {held_mean:.2f} deg, "
                              f"max {held_max:.2f} deg")
@@ -251,5 +274,6 @@ def train_estimator(fields: np.ndarray, alpha_t_rad, config: EstimatorTrainConfi
     log = TrainingLog(config=cfg, n_frames=int(squares.shape[0]), parameter_count=count_parameters(model),
                       epochs=records, train_seconds=train_s, sweep_angles=sweep_angles,
                       rotation_sweep_error_deg=sweep, build_seconds=build_s, sweep_seconds=sweep_s,
-                      holdout_frames=held, holdout_error_deg=held_mean, holdout_max_error_deg=held_max)
+                      holdout_frames=held, holdout_error_deg=held_mean, holdout_max_error_deg=held_max,
+                      sweep_confidence_median=sweep_conf, holdout_confidence_median=held_conf)
     return model, log

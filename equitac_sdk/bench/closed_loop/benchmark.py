@@ -308,7 +308,7 @@ class ClosedLoopBenchmark:
         t4 = [c for (t, cond, m), c in self.cells.items()
               if cond in p.table_iv_conditions and m in ("equitac", "equitac_rgb")]
         ab = [c for (t, cond, m), c in self.cells.items()
-              if cond in p.ablation_conditions and (m == "equitac" or m in p.ablations)]
+              if p.ablations and cond in p.ablation_conditions and (m == "equitac" or m in p.ablations)]
         return ClosedLoopReport(
             schema_version=SCHEMA_VERSION, mode=p.mode, protocol=p, table_iii=t3, table_iv=t4, ablations=ab,
             sample_efficiency=getattr(self, "sample_efficiency", []), training=self.training, episodes=self.records,

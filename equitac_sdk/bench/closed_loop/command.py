@@ -23,6 +23,12 @@ def register(subparsers):
     p.add_argument("--quick", action="store_true", help="smoke run: 1 task, 2 episodes, tiny training")
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="subset of draw flower straw pour")
     p.add_argument("--episodes", type=int, metavar="N", help="episodes per cell (default: the protocol's, 20)")
+    p.add_argument("--episode-seed", type=int, metavar="S",
+                   help="seed of episode 0 of every cell (default: the protocol's, 1000): a check on other seeds")
+    p.add_argument("--methods", nargs="+", metavar="METHOD",
+                   help="Table III rows (default fm fm_tactile equitac)")
+    p.add_argument("--no-extras", action="store_true",
+                   help="Table III only: no Table IV, ablations or sample-efficiency study")
     p.add_argument("--out-dir", default="closed_loop_out", metavar="DIR",
                    help="models, figures and GIFs go here (default closed_loop_out)")
     p.add_argument("--workers", type=int, default=1, metavar="N",
@@ -59,7 +65,8 @@ def run(args) -> int:
         return 0
     from equitac_sdk.bench.closed_loop.benchmark import Progress, report_from_partial, run_closed_loop_benchmark
 
-    protocol = (QUICK_PROTOCOL if args.quick else FULL_PROTOCOL).with_selection(args.tasks, args.episodes)
+    protocol = (QUICK_PROTOCOL if args.quick else FULL_PROTOCOL).with_selection(
+        args.tasks, args.episodes, args.episode_seed, args.methods, extras=not args.no_extras)
     if args.from_partial:
         report = report_from_partial(protocol, args.from_partial, list(sys.argv))
         if not args.no_plots:

@@ -178,8 +178,13 @@ class ClosedLoopProtocol(BaseModel):
             raise ConfigError(f"no demonstration count for tasks {missing}; expected demos[task] for every task")
         return self
 
-    def with_selection(self, tasks=None, episodes=None) -> "ClosedLoopProtocol":
-        """The same protocol on a subset of tasks and / or another episode count (CLI --tasks / --episodes)."""
+    def with_selection(self, tasks=None, episodes=None, episode_seed=None, methods=None,
+                       extras: bool = True) -> "ClosedLoopProtocol":
+        """The same protocol on a subset (CLI --tasks / --episodes / --episode-seed / --methods / --no-extras).
+
+        episode_seed: other seeds (a check on seeds the protocol was not tuned on); methods: Table III
+        rows; extras False: no Table IV, ablations or sample efficiency.
+        """
         update: dict[str, Any] = {}
         if tasks:
             bad = [t for t in tasks if t not in TASKS]
@@ -192,6 +197,16 @@ class ClosedLoopProtocol(BaseModel):
             if episodes < 1:
                 raise ConfigError(f"--episodes {episodes}; expected >= 1")
             update["episodes"] = int(episodes)
+        if episode_seed is not None:
+            update["episode_seed"] = int(episode_seed)
+        if methods:
+            known = ("fm", "fm_tactile", "equitac", "equitac_rgb", *ABLATIONS)
+            bad = [m for m in methods if m not in known]
+            if bad:
+                raise ConfigError(f"unknown methods {bad}; expected some of {list(known)}")
+            update["methods"] = tuple(methods)
+        if not extras:
+            update.update(table_iv_conditions=(), ablations=(), sample_efficiency=None)
         return self.model_copy(update=update) if update else self
 
 
