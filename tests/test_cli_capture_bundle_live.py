@@ -75,24 +75,33 @@ def test_capture_waits_for_enter_and_says_so(recordings, tmp_path, capsys, monke
     assert "stdin closed" in captured.err and (tmp_path / "c" / "frame_000.png").is_file()
 
 
+def key_canonical_frames(folder, n=2):
+    """The default bundle's stored key frames as canonical PNGs, with its background: what its estimator knows.
+
+    `equitac bundle` writes only a bundle whose estimator is the signature's object and whose own corrector
+    applies every canonical frame, so a fast test bundles the shipped key estimator with key frames (a real
+    stick estimator is trained in test_gelsight_mini_real.py).
+    """
+    folder.mkdir()
+    for k, rgb in enumerate(np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][:n]):
+        cv2.imwrite(str(folder / f"key_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
+    shutil.copy(DEFAULT_BUNDLE / "background.png", folder / "background.png")
+    return folder
+
+
 def test_bundle_and_live_without_python(recordings, tmp_path, capsys):
     _, press = recordings
-    canon = tmp_path / "canon"
-    canon.mkdir()
-    for name in FRAMES[:2]:
-        shutil.copy(DATA / name, canon / name)
-    shutil.copy(DATA / "background.png", canon / "background.png")
+    canon = key_canonical_frames(tmp_path / "canon")
     out = tmp_path / "bundle"
-    # any estimator .onnx goes in; the default bundle's (trained on a simulated key) keeps this test fast
-    rc = main(["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
+    rc = main(["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
                str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-               "--canonical", str(canon), "--out", str(out), "--name", "stick"])
+               "--canonical", str(canon), "--out", str(out), "--name", "my_key"])
     text = capsys.readouterr().out
     assert rc == 0, text
     m = read_manifest(out)[1]
-    assert m.object_signature.trained_on == "stick" and m.object_signature.canonical_maps == 2
-    assert m.training["canonical_frames"] == list(FRAMES[:2]) and m.frame_hw_px == (240, 320)
-    assert text.count("000.png: ") + text.count("003.png: ") == 2
+    assert m.name == "my_key" and m.object_signature.trained_on == "key" and m.object_signature.canonical_maps == 2
+    assert m.training["canonical_frames"] == ["key_000.png", "key_001.png"] and m.frame_hw_px == (240, 320)
+    assert text.count("key_000.png: applied") + text.count("key_001.png: applied") == 2, text
     frames_out = tmp_path / "live_png"
     rc = main(["live", "--sensor", f"replay:{press}", "--bundle", str(out), "--headless", "--out", str(frames_out),
                "--max-frames", "3", "--rate-hz", "4"])
@@ -109,11 +118,12 @@ def test_bundle_and_live_without_python(recordings, tmp_path, capsys):
 
 
 def test_bundle_without_canonical_frames_warns_that_it_has_no_unknown_object_guard(tmp_path, capsys):
-    with pytest.warns(UserWarning, match="no unknown-object guard"):
-        rc = main(["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
-                   str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(DATA / "background.png"),
-                   "--out", str(tmp_path / "b")])
+    rc = main(["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
+               str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(DATA / "background.png"),
+               "--out", str(tmp_path / "b")])
     assert rc == 0
+    err = capsys.readouterr().err.strip().splitlines()  # one line, not a raw UserWarning with a source path
+    assert len(err) == 1 and err[0].startswith("warning: no --canonical frames") and "no unknown-object guard" in err[0]
     assert read_manifest(tmp_path / "b")[1].object_signature is None
 
 
@@ -121,12 +131,9 @@ def test_bundle_with_refine_stores_the_canonical_maps_and_loads_a_refining_corre
     from equitac_sdk.bundle import load_bundle
     from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
 
-    canon = tmp_path / "canon"
-    canon.mkdir()
-    for name in FRAMES[:2]:
-        shutil.copy(DATA / name, canon / name)
-    args = ["bundle", "--reconstructor", str(DATA / "reconstructor_gelsight_mini.onnx"), "--estimator",
-            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(DATA / "background.png"),
+    canon = key_canonical_frames(tmp_path / "canon")
+    args = ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
+            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
             "--canonical", str(canon), "--out", str(tmp_path / "b"), "--refine"]
     assert main(args) == 0
     assert "registration refinement on" in capsys.readouterr().out

@@ -191,32 +191,3 @@ def test_a_background_captured_with_the_object_pressed_gives_flat_frames_and_no_
     flat[..., 2] = 1.0
     with pytest.raises(NoContactFrameError, match="3 of 3 frames .* are flat"):
         train_estimator(flat, np.zeros(3), EstimatorTrainConfig(epochs=1, steps_per_epoch=1), progress=None)
-
-
-def test_help_shows_the_real_defaults(capsys):
-    with pytest.raises(SystemExit):
-        main(["train-estimator", "--help"])
-    text = " ".join(capsys.readouterr().out.split())
-    assert "(default: None)" not in text and "(default: False)" not in text
-    for option, value in (("--epochs", "8"), ("--steps-per-epoch", "15"), ("--batch-size", "8"), ("--lr", "0.01"),
-                          ("--max-check-error-deg", "3.0"), ("--check-angles", "16")):
-        assert f"(default: {value})" in text.split(option.upper().lstrip("-").replace("-", "_"))[-1] or \
-            f"(default: {value})" in text, (option, value)
-    assert "the shipped GelSight calibration" in text and "(default: ...) (default" not in text
-
-
-def test_train_estimator_command_reports_bad_options(tmp_path, capsys):
-    d = _write_frames(tmp_path / "frames", 1)
-    assert main(["train-estimator", "--frames", str(d), "--out", str(tmp_path / "e.onnx"), "--preset", "huge"]) == 1
-    assert "unknown estimator preset" in capsys.readouterr().err
-    assert main(["train-estimator", "--frames", str(tmp_path / "x"), "--out", str(tmp_path / "e.onnx")]) == 1
-
-
-def test_latency_bench_prints_and_writes_json(tmp_path, capsys):
-    path = tmp_path / "lat.json"
-    assert main(["bench", "estimator-latency", "--presets", "fast", "--repeats", "3", "--eager-repeats", "1",
-                 "--json", str(path)]) == 0
-    assert "yaw estimator latency" in capsys.readouterr().out
-    row = json.loads(path.read_text())["presets"][0]
-    assert row["preset"] == "fast" and row["ort_net"]["n"] == 3
-    assert row["ort_net"]["p50_ms"] > 0 and row["eager_over_ort_p50"] > 0

@@ -87,3 +87,35 @@ def test_inputs_are_validated_and_not_modified():
         train_estimator(frames * 2.0, np.zeros(2), _cfg())
     with pytest.raises(InputError, match=r"\[0, 1\]"):
         train_estimator(frames, np.zeros(2), _cfg(input_kind="rgb"))
+
+
+def test_held_out_frames_are_not_trained_on_and_are_scored_turned():
+    """holdout: the model never sees those frames; the log scores them at angles off the C8 grid."""
+    from equitac_sdk.training.train_estimator import held_out_angles_rad
+
+    frames = canonical_frames(4, 40, 40, seed=3)
+    model, log = train_estimator(frames, np.zeros(4), _cfg(epochs=3, steps_per_epoch=6, batch_size=8),
+                                 progress=None, sweep_angles=8, holdout=[3])
+    assert log.n_frames == 3 and log.holdout_frames == [3]
+    assert log.holdout_error_deg is not None and 0.0 <= log.holdout_error_deg <= log.holdout_max_error_deg
+    assert log.check_error_deg == log.holdout_error_deg and log.check_confidence_median == log.holdout_confidence_median
+    angles = np.degrees(held_out_angles_rad(16))
+    assert angles[0] == pytest.approx(7.5) and np.all(np.abs(np.remainder(angles, 45.0)) > 1.0)
+    # the same seed without a hold-out trains on other batches: the held-out frame did change the run
+    _, all_frames = train_estimator(frames, np.zeros(4), _cfg(epochs=3, steps_per_epoch=6, batch_size=8),
+                                    progress=None, sweep_angles=8)
+    assert all_frames.holdout_frames == [] and all_frames.check_error_deg == all_frames.rotation_sweep_error_deg
+    with pytest.raises(InputError, match="out of range"):
+        train_estimator(frames, np.zeros(4), _cfg(), progress=None, holdout=[4])
+    with pytest.raises(InputError, match="at least one training frame"):
+        train_estimator(frames, np.zeros(4), _cfg(), progress=None, holdout=[0, 1, 2, 3])
+
+
+def test_flat_frames_are_refused_before_training():
+    from equitac_sdk.errors import NoContactFrameError
+
+    frames = canonical_frames(3, 32, 32)
+    frames[1] = 0.0
+    frames[1, ..., 2] = 1.0  # the whole map is the flat gel: nothing pressed
+    with pytest.raises(NoContactFrameError, match=r"1 of 3 frames \(indices \[1\]\) are flat"):
+        train_estimator(frames, np.zeros(3), _cfg(), progress=None)

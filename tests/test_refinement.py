@@ -142,3 +142,27 @@ def test_a_bundle_can_carry_the_refinement_and_is_checked_like_its_models(tmp_pa
     (folder / written.refinement_file).write_bytes(b"not an npz")
     with pytest.raises(ModelFileError):
         load_bundle(folder)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "flipped"])
+def test_a_damaged_references_file_with_a_matching_hash_is_a_model_file_error_naming_it(tmp_path, damage):
+    """A truncated .npz whose hash was edited to match raised zipfile.BadZipFile; now ModelFileError."""
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle, read_manifest, read_png_rgb, rehash_bundle, write_bundle
+    from equitac_sdk.errors import ModelFileError
+
+    plain = load_bundle()
+    frames = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"]
+    refs = np.stack([plain.reconstructor.reconstruct(f).normals for f in frames[:2]])
+    _, manifest = read_manifest(DEFAULT_BUNDLE)
+    folder = write_bundle(tmp_path / "b", manifest.model_copy(update={"files": {}}),
+                          DEFAULT_BUNDLE / manifest.reconstructor_file, DEFAULT_BUNDLE / manifest.estimator_file,
+                          background=read_png_rgb(DEFAULT_BUNDLE / "background.png"), refinement_references=refs)
+    path = folder / read_manifest(folder)[1].refinement_file
+    data = path.read_bytes()
+    if damage == "truncated":
+        path.write_bytes(data[: len(data) // 2])
+    else:
+        path.write_bytes(data[:40] + bytes([data[40] ^ 0xFF]) + data[41:])
+    rehash_bundle(folder, read_manifest(folder)[1])  # the hash matches the damaged file
+    with pytest.raises(ModelFileError, match=r"refinement.npz: cannot read refinement references"):
+        load_bundle(folder)

@@ -123,4 +123,10 @@ def test_gelsight_mini_runs_as_written(tmp_path):
     (tmp_path / "tests" / "data").symlink_to(ROOT / "tests" / "data")  # the page runs from the repository root
     (tmp_path / "docs" / "img").mkdir(parents=True)                     # where it writes its figure
     run_page(DOCS / "gelsight_mini.md", tmp_path)
+    import cv2
+
+    data = ROOT / "tests" / "data" / "gelsight_mini"
+    for written, recorded in (("background.png", "background.png"), ("frame_000.png", "000000.png"),
+                              ("frame_001.png", "000003.png")):  # what the page says the captures wrote
+        assert (cv2.imread(str(tmp_path / "canon" / written)) == cv2.imread(str(data / recorded))).all(), written
     assert (tmp_path / "stick_bundle" / "bundle.json").is_file() and (tmp_path / "live.mp4").stat().st_size > 0

@@ -49,16 +49,19 @@ def register(subparsers):
     p.add_argument("--frames", type=int, default=5, help="canonical training frames")
     p.add_argument("--eval-frames", type=int, default=100, help="random-yaw frames for the accuracy check")
     p.add_argument("--demo-frames", type=int, default=12, help="frames stored with the bundle for the demo")
-    p.add_argument("--frame-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"))
+    p.add_argument("--frame-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"),
+                   help="size of the simulated sensor's frames, px")
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"),
                    help="normal reconstruction size at run time (smaller = faster)")
     p.add_argument("--contact-threshold", type=float, default=SIM_CONTACT_THRESHOLD_RGB_LEVELS,
                    help="contact-mask threshold in RGB levels for the simulated sensor "
                         "(equitac_sdk.sim.dataset.SIM_CONTACT_THRESHOLD_RGB_LEVELS)")
-    p.add_argument("--seed", type=int, default=_config_default("seed"))
-    p.add_argument("--epochs", type=int, default=_config_default("epochs"))
-    p.add_argument("--steps-per-epoch", type=int, default=_config_default("steps_per_epoch"))
-    p.add_argument("--batch-size", type=int, default=_config_default("batch_size"))
+    p.add_argument("--seed", type=int, default=_config_default("seed"),
+                   help="seed of the rendered frames, the training and the evaluation yaws")
+    p.add_argument("--epochs", type=int, default=_config_default("epochs"), help="training epochs")
+    p.add_argument("--steps-per-epoch", type=int, default=_config_default("steps_per_epoch"),
+                   help="optimiser steps per epoch")
+    p.add_argument("--batch-size", type=int, default=_config_default("batch_size"), help="samples per step")
     p.add_argument("--lr", type=float, default=_config_default("lr"), help="Adam learning rate, cosine-decayed")
     p.add_argument("--threads", type=int, default=_config_default("threads"), help="torch threads while training")
     p.add_argument("--max-check-error-deg", type=float, default=DEFAULT_MAX_CHECK_ERROR_DEG,

@@ -81,10 +81,13 @@ def register(subparsers):
     p.add_argument("--input", default=_config_default("input_kind"), choices=["normals", "rgb"],
                    help="what the network sees: normal maps, or raw tactile RGB of the .png frames (ablation)")
     p.add_argument("--no-augment", action="store_true", help="ablation: no rotation augmentation")
-    p.add_argument("--seed", type=int, default=_config_default("seed"))
-    p.add_argument("--epochs", type=int, default=_config_default("epochs"))
-    p.add_argument("--steps-per-epoch", type=int, default=_config_default("steps_per_epoch"))
-    p.add_argument("--batch-size", type=int, default=_config_default("batch_size"))
+    p.add_argument("--seed", type=int, default=_config_default("seed"),
+                   help="seed of the network's initialisation and of the batches (same seed, same weights)")
+    p.add_argument("--epochs", type=int, default=_config_default("epochs"), help="training epochs")
+    p.add_argument("--steps-per-epoch", type=int, default=_config_default("steps_per_epoch"),
+                   help="optimiser steps per epoch")
+    p.add_argument("--batch-size", type=int, default=_config_default("batch_size"),
+                   help="samples per step (drawn with replacement from the training frames, each turned and shifted)")
     p.add_argument("--lr", type=float, default=_config_default("lr"),
                    help="Adam learning rate, cosine-decayed")
     p.add_argument("--threads", type=int, default=_config_default("threads"), help="torch threads while training")

@@ -211,10 +211,11 @@ def check_canonical_frames(names, fields: np.ndarray, contact_fractions=None, co
         low = [i for i in measured if fr[i] < lo]
         if low:
             listed = "; ".join(f"{prefix}{names[i]}: contact on {fr[i]:.2%} of the pad ({rules[i]})" for i in low)
-            hint = (" Every frame is flat: the background was probably captured with the object already pressed "
-                    "into the gel (capture it with nothing on the gel), or the frames were taken without a press."
-                    if len(low) == len(names) else " Press the object harder (or with a larger contact) and "
-                    "capture these frames again, or leave them out.")
+            flat = len(low) == len(names) and all(fr[i] < 0.1 * lo for i in low)
+            hint = (" Every frame is (nearly) flat: the background was probably captured with the object already "
+                    "pressed into the gel (capture it with nothing on the gel), or the frames were taken without a "
+                    "press." if flat else " Press the object harder (or with a larger contact) and capture these "
+                    "frames again, or leave them out.")
             raise NoContactFrameError(
                 f"{len(low)} of {len(names)} canonical frames have no contact by the runtime's rule (contact on less "
                 f"than CorrectorConfig.min_contact_fraction {lo:.2%} of the pad: the corrector would refuse them "
@@ -278,8 +279,9 @@ def load_canonical_frames(directory, labels_path=None, sources: Sequence[FrameSo
     fields, fractions, rules = [], [], []
     for p in files:
         src = by_suffix[p.suffix.lower()]
-        if callable(getattr(src, "load_with_contact", None)):
-            normals, mask = src.load_with_contact(p)
+        load_with_contact = getattr(src, "load_with_contact", None)  # optional (FrameSource docstring)
+        if callable(load_with_contact):
+            normals, mask = load_with_contact(p)
             fractions.append(float(np.count_nonzero(mask)) / max(mask.size, 1))
             rules.append(str(getattr(src, "contact_rule", "the contact mask")))
         else:
