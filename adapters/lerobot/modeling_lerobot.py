@@ -27,8 +27,19 @@ from the call: the robot loop hears of it instead of getting stale actions.
 With lerobot >= 0.4, actions leave the policy normalised and a
 postprocessor unnormalises them: pass `postprocessor=` so the correction
 sees physical poses, and do not apply it again to the wrapper's output.
+
+What the base policy is shown (docs/closed_loop.md, "What the base policy
+sees"): the pose with the correction the wrist has reached removed
+(state_layout, proprioception), its tactile image with the contact turned
+back by the estimate (tactile_view), and, while a large correction settles,
+nothing new: the base policy is not called and its last actions are
+re-corrected (settle), so its queue and clock stand still.
 """
 from __future__ import annotations
+
+import warnings
+
+import numpy as np
 
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
@@ -40,7 +51,8 @@ from equitac_sdk.adapters.tactile_view import canonical_tactile_batch
 from equitac_sdk.correction.corrector import TactileCorrector
 from equitac_sdk.correction.frame_memo import memoize_stages
 from equitac_sdk.correction.settling import Settler
-from equitac_sdk.errors import ConfigError
+from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.errors import ConfigError, InputError
 from equitac_sdk.configuration import coerce_config
 
 _POLICY_METHODS = ("select_action", "predict_action_chunk", "reset")
@@ -203,8 +215,6 @@ class EquitacLeRobotPolicy:
 
     # -- internals ------------------------------------------------------------------------------
     def _warn_turned_pose(self, why: str) -> None:
-        import warnings
-
         warnings.warn(
             f"EquitacLeRobotPolicy: no state_layout ({why}), so the base policy is shown the measured TCP pose, "
             "turned by EquiTac's correction: a policy trained on canonical demonstrations then adds the turn again "
@@ -226,8 +236,6 @@ class EquitacLeRobotPolicy:
             return shown
         key = cfg.tactile_view_key or cfg.tactile_key
         if not isinstance(shown, dict) or key not in shown:
-            from equitac_sdk.errors import InputError
-
             raise InputError(f"tactile_view 'canonical' but the batch has no {key!r} entry; expected the base "
                              "policy's tactile image there (or set tactile_view='raw')")
         self._estimate_now(batch)
@@ -246,10 +254,6 @@ class EquitacLeRobotPolicy:
         follows reuses this frame's reconstruction and estimate (no extra cost).
         A refused frame keeps the previous estimate.
         """
-        import numpy as np
-
-        from equitac_sdk.chunk import ActionChunk
-
         frames = self.feed.frames(len(self.correctors), batch)
         probe = ActionChunk.from_matrices(np.eye(4)[None])
         for i, (c, frame) in enumerate(zip(self.correctors, frames)):

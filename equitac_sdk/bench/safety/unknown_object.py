@@ -8,6 +8,13 @@ background and contact threshold); then every object's random-yaw test set
 (random_yaw_set: 100 yaws in [-90, 90) deg, seed 1) is scored. The diagonal is
 the false-refusal rate (aim <= 1 %), the rest the refusal rate (aim >= 99 %).
 
+Press-depth sweep (--depths, issue 21): every object's own frames re-rendered at
+those press depths (mm), each at --sweep-yaws random yaws and at the contact
+offsets --offsets-mm (mm, random directions), scored by its own signature
+(false refusals per depth) and by every other object's (refusals). A real grasp's
+force varies from grasp to grasp; the aim is <= 1 % false refusal over 0.5-1.2 mm
+with >= 99 % refusal of other objects.
+
 Real data: the GelSight Mini stick frames (tests/data/gelsight_mini) through
 the imported gs_sdk calibration: a signature fitted on two of them scores the
 third and all three turned by 24 angles (false refusals), and the default
@@ -32,6 +39,11 @@ def register(subparsers):
     p.add_argument("--canonical-frames", type=int, default=5)
     p.add_argument("--threshold", type=float, default=None, help="signature threshold (default: the guard's)")
     p.add_argument("--real-data", default=str(REAL_DATA), help="folder of the real Mini frames ('' to skip)")
+    p.add_argument("--depths", type=float, nargs="+", default=None, metavar="MM",
+                   help="also sweep press depths (mm), e.g. 0.5 0.6 0.7 0.8 0.9 1.0 1.1 1.2 (default: no sweep)")
+    p.add_argument("--offsets-mm", type=float, nargs="+", default=(0.0, 1.0), metavar="MM",
+                   help="contact offsets of the sweep (mm, random directions; default 0 1)")
+    p.add_argument("--sweep-yaws", type=int, default=4, help="random yaws per depth and offset (default 4)")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
@@ -43,6 +55,37 @@ def sim_maps(name, n_canonical, n_test, reconstructor):
     test = random_yaw_set(name, n=n_test, seed=1)
     return ([reconstructor.reconstruct(f) for f in can.frames], [reconstructor.reconstruct(f) for f in test.frames],
             test.yaws_rad)
+
+
+def sweep_maps(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
+    """{depth: [NormalMap]}: the object re-rendered at each press depth, n_yaws random yaws per offset.
+
+    Depths the object cannot be pressed to (its floor would touch the gel) are left out.
+    """
+    from equitac_sdk.errors import InputError
+    from equitac_sdk.sim.dataset import render_object_set
+
+    rng = np.random.default_rng(sum(map(ord, name)))
+    out = {}
+    for d in depths:
+        yaws = rng.uniform(-np.pi, np.pi, n_yaws * len(offsets_mm))
+        angle = rng.uniform(0.0, 2 * np.pi, yaws.size)
+        radius = np.repeat(np.asarray(offsets_mm, dtype=np.float64), n_yaws)
+        offsets = np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
+        try:
+            frames = render_object_set(name, yaws, offsets, press_depth_mm=float(d), seed=7, progress=False).frames
+        except InputError:
+            continue
+        out[float(d)] = [reconstructor.reconstruct(f) for f in frames]
+    return out
+
+
+def sweep_rows(sigs, sweeps) -> dict:
+    """Own false refusal per object and depth, and refusal of every other object's sweep frames."""
+    own = {a: {d: refusal_rate(sigs[a], maps)[0] for d, maps in sweeps[a].items()} for a in sigs}
+    others = {a: float(np.mean([refusal_rate(sigs[a], maps)[0] for b in sigs if b != a
+                                for maps in sweeps[b].values()])) for a in sigs if len(sigs) > 1}
+    return {"own_false_refusal": own, "others_refused": others}
 
 
 def refusal_rate(signature, maps) -> tuple[float, list]:
@@ -113,9 +156,33 @@ def run(args) -> int:
               f"({names[int(np.argmax(own))]}); refusal of other objects: mean {100 * np.mean(others):.1f} %, "
               f"min {100 * np.min(others):.1f} %; pairs refused >= 99 %: {sum(v >= 0.99 for v in others)}/"
               f"{len(others)}")
+        if args.depths:
+            sweeps = {}
+            for k, n in enumerate(names):
+                print(f"[bench unknown-object] sweep {k + 1}/{len(names)} {n}: depths {args.depths} mm",
+                      file=sys.stderr, flush=True)
+                sweeps[n] = sweep_maps(n, args.depths, args.offsets_mm, args.sweep_yaws, rec)
+            sweep = sweep_rows(sigs, sweeps)
+            depths = sorted({d for s_ in sweeps.values() for d in s_})
+            own_rows = [[a] + [("-" if d not in sweep["own_false_refusal"][a]
+                                else 100.0 * sweep["own_false_refusal"][a][d]) for d in depths]
+                        + [100.0 * sweep["others_refused"].get(a, float("nan"))] for a in names]
+            print_table(f"press-depth sweep: own frames falsely refused % per depth (mm; {args.sweep_yaws} yaws x "
+                        f"offsets {list(args.offsets_mm)} mm each), and other objects' sweep frames refused %",
+                        ["signature"] + [f"{d:g}" for d in depths] + ["others refused"], own_rows)
+            all_own = [v for a in names for v in sweep["own_false_refusal"][a].values()]
+            print(f"\npress-depth sweep: own false refusal mean {100 * np.mean(all_own):.1f} %, max "
+                  f"{100 * np.max(all_own):.1f} %; other objects refused mean "
+                  f"{100 * np.mean(list(sweep['others_refused'].values()) or [float('nan')]):.1f} %")
         payload = {"protocol": {"objects": names, "test_frames": args.test_frames,
                                 "canonical_frames": args.canonical_frames, "threshold": sigs[names[0]].threshold},
                    "refusal_matrix": matrix}
+        if args.depths:
+            payload["depth_sweep"] = {"depths_mm": list(args.depths), "offsets_mm": list(args.offsets_mm),
+                                      "yaws_per_offset": args.sweep_yaws,
+                                      "own_false_refusal": {a: {f"{d:g}": v for d, v in r.items()}
+                                                            for a, r in sweep["own_false_refusal"].items()},
+                                      "others_refused": sweep["others_refused"]}
         if args.real_data:
             from equitac_sdk.bundle import DEFAULT_BUNDLE
 
