@@ -24,6 +24,9 @@ Only the contact is turned, not the sensor, and its shading is turned with it:
    pixels by least squares and applied to the turned change; what J does not
    explain is kept as it is.
 
+A base policy fed normal maps instead of RGB (`tactile_view_input="normals"`) gets
+its map turned exactly: grid and vectors (geometry.vector_field).
+
 Measured on the Straw task's straws (the FM w/T encoder's 8 features of the
 30 x 40 thumbnail, distance to the canonical frame's at 20 / 35 deg; the other
 straw's canonical frame is 0.93 away): raw 0.67 / 0.56, whole frame turned
@@ -131,12 +134,14 @@ def turn_back_contact(image: np.ndarray, angle_rad: float, background: np.ndarra
 
 
 def canonical_tactile_batch(images, angles_rad, channels_first: bool | None = None, backgrounds=None,
-                            normal_maps=None):
+                            normal_maps=None, kind: str = "rgb"):
     """A batch of tactile images (B, H, W, C) or (B, C, H, W), numpy or torch, each contact turned back by its angle.
 
     angles_rad: (B,) sensor-frame turn per element (None or 0: unchanged).
     backgrounds: (B,) no-contact frames (H, W, 3) uint8 or None; normal_maps: (B,) each
-    frame's NormalMap or None (turn_back_contact).
+    frame's NormalMap or None (turn_back_contact). kind "normals": the images are
+    normal maps (sensor frame, x right, y up): grid and vectors are turned
+    (geometry.vector_field.rotate_vector_field, flat outside), no background or shading.
     channels_first: None guesses from the shape (C in 1..4 in front); returns
     the same type, dtype, device and layout; the input is never modified.
     """
@@ -145,6 +150,8 @@ def canonical_tactile_batch(images, angles_rad, channels_first: bool | None = No
     if arr.ndim != 4:
         raise FrameShapeError(f"tactile batch has shape {arr.shape}; expected (B, H, W, C) or (B, C, H, W)")
     angles = list(angles_rad)
+    if kind not in ("rgb", "normals"):
+        raise InputError(f"tactile view kind {kind!r}; expected 'rgb' or 'normals'")
     if len(angles) != arr.shape[0]:
         raise InputError(f"{len(angles)} angles for a batch of {arr.shape[0]} tactile images; expected one each")
     cf = (arr.shape[1] <= 4 < arr.shape[-1]) if channels_first is None else bool(channels_first)
@@ -155,7 +162,12 @@ def canonical_tactile_batch(images, angles_rad, channels_first: bool | None = No
         if angle is None or angle == 0.0:
             continue
         hwc = np.moveaxis(arr[b], 0, -1) if cf else arr[b]
-        turned = turn_back_contact(hwc, float(angle), bgs[b], nms[b])
+        if kind == "normals":
+            from equitac_sdk.geometry.vector_field import rotate_vector_field
+
+            turned = rotate_vector_field(hwc, float(angle)).astype(hwc.dtype)
+        else:
+            turned = turn_back_contact(hwc, float(angle), bgs[b], nms[b])
         out[b] = np.moveaxis(turned, -1, 0) if cf else turned
     if is_torch:
         import torch

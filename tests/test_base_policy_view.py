@@ -243,6 +243,42 @@ def test_the_base_policy_sees_the_contact_turned_back_by_the_estimate_and_the_co
     assert np.array_equal(seen["tactile"], contact_free["observation.images.tactile"])
 
 
+def test_a_policy_fed_normal_maps_sees_the_map_turned_back_grid_and_vectors(key_frames):
+    from equitac_sdk.adapters.lerobot import EquitacLeRobotPolicy
+
+    corrector = TactileCorrector.from_bundle()
+    corrector.reconstructor.set_background(key_frames["background"])
+    turned = corrector.reconstructor.reconstruct(key_frames["turned"])
+    canonical = corrector.reconstructor.reconstruct(key_frames["canonical"])
+    seen = {}
+
+    class Spy:
+        def reset(self):
+            pass
+
+        def select_action(self, batch):
+            return self.predict_action_chunk(batch)[:, 0]
+
+        def predict_action_chunk(self, batch):
+            seen["normals"] = np.array(batch["observation.normals"])
+            return np.tile(np.array([0.4, 0.0, 0.2, math.pi, 0.0, 0.0, 1.0]), (1, 4, 1))
+
+    batch = {"observation.images.tactile": key_frames["turned"][None],
+             "observation.normals": turned.normals[None].copy()}
+    cfg = {"tactile_view": "canonical", "tactile_key": "observation.images.tactile",
+           "tactile_view_key": "observation.normals", "tactile_view_input": "normals",
+           "proprioception": "as_measured", "settle": {"enabled": False}}
+    EquitacLeRobotPolicy(Spy(), corrector, cfg).predict_action_chunk(batch)
+    contact = canonical.contact_mask | turned.contact_mask
+
+    def angle_deg(a, b):
+        return np.degrees(np.arccos(np.clip(np.sum(a * b, -1), -1, 1)))[contact].mean()
+
+    shown = seen["normals"][0]
+    assert np.allclose(np.linalg.norm(shown, axis=-1), 1.0, atol=1e-4)
+    assert angle_deg(shown, canonical.normals) < 0.5 * angle_deg(turned.normals, canonical.normals)
+
+
 def test_turn_back_contact_keeps_dtype_and_range_for_float_images(key_frames):
     img = key_frames["turned"].astype(np.float32) / 255.0
     out = turn_back_contact(img, 0.3, key_frames["background"])

@@ -31,11 +31,12 @@ class LeRobotAdapterConfig(EquitacConfig):
         alpha; "as_measured" passes the state through. state_layout None: the
         wrapper infers it where it can (see EquitacLeRobotPolicy) and warns
         once otherwise.
-    tactile_view / tactile_view_key: what a tactile-conditioned base policy
-        sees of the contact (equitac_sdk.adapters.tactile_view): "canonical"
-        turns batch[tactile_view_key] (default: tactile_key) back by the
-        current estimate about the pad centre; "raw" passes it through. The
-        corrector always reads the raw frame.
+    tactile_view / tactile_view_key / tactile_view_input: what a
+        tactile-conditioned base policy sees of the contact
+        (equitac_sdk.adapters.tactile_view): "canonical" turns
+        batch[tactile_view_key] (default: tactile_key), an RGB frame or a
+        normal map, back by the current estimate about the pad centre; "raw"
+        passes it through. The corrector always reads the raw frame.
     settle: while |alpha_t - alpha| is large, hold the base policy's progress
         (select_action repeats the last base action, predict_action_chunk
         returns the last base chunk, both re-corrected with the newest frame:
@@ -68,6 +69,9 @@ class LeRobotAdapterConfig(EquitacConfig):
     tactile_view_key: str | None = Field(
         default=None, description="Batch entry of the base policy's tactile image (B, H, W, C) or (B, C, H, W); "
                                   "None: tactile_key.")
+    tactile_view_input: Literal["rgb", "normals"] = Field(
+        default="rgb", description="What tactile_view_key holds: 'rgb' frames (the contact and its shading are "
+                                   "turned), or 'normals' maps in the sensor frame (grid and vectors turned).")
     settle: SettleConfig = Field(default_factory=SettleConfig,
                                  description="Hold the base policy's progress while a correction settles.")
 

@@ -244,7 +244,8 @@ class EquitacLeRobotPolicy:
         angles = [None if a is None else c.config.yaw_sign * a for a, c in zip(self._last_alpha_t, self.correctors)]
         backgrounds = [getattr(c.reconstructor, "background", None) for c in self.correctors]
         return {**shown, key: canonical_tactile_batch(shown[key], angles, backgrounds=backgrounds,
-                                                      normal_maps=self._last_normal_maps)}
+                                                      normal_maps=self._last_normal_maps,
+                                                      kind=cfg.tactile_view_input)}
 
     def _estimate_now(self, batch) -> None:
         """The estimate of the current frame, before the base policy sees its tactile image.
