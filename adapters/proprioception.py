@@ -133,13 +133,12 @@ class StatePresenter:
         """batch (dict with state (B, S) or (S,)), one commanded alpha per element, and (mode
         "correction_reached") one CorrectionHistory per element -> the batch the base policy gets."""
         alphas = np.asarray(alphas_rad, dtype=np.float64).reshape(-1)
-        if not self.active or not np.any(alphas != 0.0):
+        layout = self.layout
+        if layout is None or self.mode == "as_measured" or not np.any(alphas != 0.0):
             return batch
         if not isinstance(batch, dict) or self.state_key not in batch:
             raise InputError(f"the batch has no {self.state_key!r} entry; expected the robot state there "
                              "(or set state_layout=None to pass proprioception through)")
-        layout = self.layout
-        assert layout is not None
         state = batch[self.state_key]
         s = to_float64_numpy(state, self.state_key)
         s2 = s if s.ndim == 2 else s[None]
