@@ -41,6 +41,7 @@ from equitac_sdk.adapters.action_layout.configuration_action_layout import Actio
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
 from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
 from equitac_sdk.errors import ConfigError, InputError
+from equitac_sdk.geometry.se3 import rotation_angle
 
 PROPRIOCEPTION_MODES = ("correction_reached", "correction_removed", "as_measured")
 #: sent targets remembered per element (at 30 Hz: 0.4 s, far more than a servo's lag)
@@ -55,12 +56,6 @@ def remove_correction(T_world_tcp, alpha_rad):
     return apply_yaw_in_tcp_frame(T_world_tcp, -np.asarray(alpha_rad, dtype=np.float64))
 
 
-def rotation_angle_rad(R_a, R_b) -> np.ndarray:
-    """Angle (rad, [0, pi]) of R_a^T R_b for (..., 3, 3) rotations."""
-    cos = (np.einsum("...ij,...ij->...", np.asarray(R_a), np.asarray(R_b)) - 1.0) / 2.0
-    return np.arccos(np.clip(cos, -1.0, 1.0))
-
-
 def reached_alpha_rad(R_measured, R_sent, alpha_sent, default: float) -> float:
     """The part of the correction a measured orientation holds, from the history of sent targets.
 
@@ -73,7 +68,7 @@ def reached_alpha_rad(R_measured, R_sent, alpha_sent, default: float) -> float:
     alphas = np.asarray(alpha_sent, dtype=np.float64)
     if alphas.size == 0:
         return float(default)
-    d = rotation_angle_rad(np.asarray(R_sent), np.asarray(R_measured)[None])
+    d = rotation_angle(np.asarray(R_sent), np.asarray(R_measured)[None])
     j = int(np.argmin(d))
     neighbours = [k for k in (j - 1, j + 1) if 0 <= k < len(d)]
     if not neighbours:

@@ -43,6 +43,7 @@ import cv2
 import numpy as np
 
 from equitac_sdk.errors import FrameShapeError, InputError
+from equitac_sdk.geometry.vector_field import rotate_vector_field
 
 
 def turn_back_image(image: np.ndarray, angle_rad: float) -> np.ndarray:
@@ -163,8 +164,6 @@ def canonical_tactile_batch(images, angles_rad, channels_first: bool | None = No
             continue
         hwc = np.moveaxis(arr[b], 0, -1) if cf else arr[b]
         if kind == "normals":
-            from equitac_sdk.geometry.vector_field import rotate_vector_field
-
             turned = rotate_vector_field(hwc, float(angle)).astype(hwc.dtype)
         else:
             turned = turn_back_contact(hwc, float(angle), bgs[b], nms[b])

@@ -135,9 +135,7 @@ def test_the_pose_shown_removes_what_the_wrist_reached_not_what_was_commanded():
         q = out["observation.state"][0, 3:7]
         shown[mode] = se3.quat_xyzw_to_matrix(q)
     np.testing.assert_allclose(shown["correction_reached"], T_base[:3, :3], atol=1e-9)  # the canonical pose
-    from equitac_sdk.adapters.proprioception import rotation_angle_rad
-
-    lag = rotation_angle_rad(T_base[:3, :3], shown["correction_removed"])
+    lag = se3.rotation_angle(T_base[:3, :3], shown["correction_removed"])
     assert np.degrees(lag) == pytest.approx(5.0, abs=1e-6)  # commanded: the lag shows as a 5 deg error
 
 
@@ -184,6 +182,23 @@ def test_reshading_turns_gradients_with_the_contact():
     np.testing.assert_allclose(reshade_matrix(J, 0.0), np.eye(3), atol=1e-12)
 
 
+def _spy_policy(seen: dict, key: str):
+    """A LeRobot-interface base policy that keeps what it was shown in batch[key] (seen[key]) and holds still."""
+
+    class Spy:
+        def reset(self):
+            pass
+
+        def select_action(self, batch):
+            return self.predict_action_chunk(batch)[:, 0]
+
+        def predict_action_chunk(self, batch):
+            seen[key] = np.array(batch[key])
+            return np.tile(np.array([0.4, 0.0, 0.2, math.pi, 0.0, 0.0, 1.0]), (1, 4, 1))
+
+    return Spy
+
+
 @pytest.fixture(scope="module")
 def key_frames():
     pytest.importorskip("taxim", reason="contact frames are rendered with the sim extra (taxim + jax)")
@@ -205,17 +220,7 @@ def test_the_base_policy_sees_the_contact_turned_back_by_the_estimate_and_the_co
     corrector = TactileCorrector.from_bundle()
     corrector.reconstructor.set_background(key_frames["background"])
     seen = {}
-
-    class Spy:
-        def reset(self):
-            pass
-
-        def select_action(self, batch):
-            return self.predict_action_chunk(batch)[:, 0]
-
-        def predict_action_chunk(self, batch):
-            seen["tactile"] = np.array(batch["observation.images.tactile"])
-            return np.tile(np.array([0.4, 0.0, 0.2, math.pi, 0.0, 0.0, 1.0]), (1, 4, 1))
+    Spy = _spy_policy(seen, "observation.images.tactile")
 
     raw = key_frames["turned"][None]
     batch = {"observation.images.tactile": raw.copy()}
@@ -226,7 +231,7 @@ def test_the_base_policy_sees_the_contact_turned_back_by_the_estimate_and_the_co
     assert np.array_equal(batch["observation.images.tactile"], raw)  # the input batch is untouched
     report = wrapped.last_reports[0]
     assert report.applied and report.correction.alpha_t_rad == pytest.approx(-math.radians(25.0), abs=math.radians(2))
-    canonical, shown = key_frames["canonical"].astype(float), seen["tactile"][0].astype(float)
+    canonical, shown = key_frames["canonical"].astype(float), seen["observation.images.tactile"][0].astype(float)
     err_shown = np.abs(shown - canonical).mean()
     err_raw = np.abs(raw[0].astype(float) - canonical).mean()
     assert err_shown < 0.5 * err_raw, (err_shown, err_raw)
@@ -236,11 +241,11 @@ def test_the_base_policy_sees_the_contact_turned_back_by_the_estimate_and_the_co
     # and with the raw view the policy sees the frame as it came
     raw_view = EquitacLeRobotPolicy(Spy(), TactileCorrector.from_bundle(), {**cfg, "tactile_view": "raw"})
     raw_view.predict_action_chunk(batch)
-    assert np.array_equal(seen["tactile"], raw)
+    assert np.array_equal(seen["observation.images.tactile"], raw)
     # without an estimate (no contact) nothing is turned
     contact_free = {"observation.images.tactile": key_frames["background"][None].copy()}
     EquitacLeRobotPolicy(Spy(), corrector, cfg).predict_action_chunk(contact_free)
-    assert np.array_equal(seen["tactile"], contact_free["observation.images.tactile"])
+    assert np.array_equal(seen["observation.images.tactile"], contact_free["observation.images.tactile"])
 
 
 def test_a_policy_fed_normal_maps_sees_the_map_turned_back_grid_and_vectors(key_frames):
@@ -251,17 +256,7 @@ def test_a_policy_fed_normal_maps_sees_the_map_turned_back_grid_and_vectors(key_
     turned = corrector.reconstructor.reconstruct(key_frames["turned"])
     canonical = corrector.reconstructor.reconstruct(key_frames["canonical"])
     seen = {}
-
-    class Spy:
-        def reset(self):
-            pass
-
-        def select_action(self, batch):
-            return self.predict_action_chunk(batch)[:, 0]
-
-        def predict_action_chunk(self, batch):
-            seen["normals"] = np.array(batch["observation.normals"])
-            return np.tile(np.array([0.4, 0.0, 0.2, math.pi, 0.0, 0.0, 1.0]), (1, 4, 1))
+    Spy = _spy_policy(seen, "observation.normals")
 
     batch = {"observation.images.tactile": key_frames["turned"][None],
              "observation.normals": turned.normals[None].copy()}
@@ -274,7 +269,7 @@ def test_a_policy_fed_normal_maps_sees_the_map_turned_back_grid_and_vectors(key_
     def angle_deg(a, b):
         return np.degrees(np.arccos(np.clip(np.sum(a * b, -1), -1, 1)))[contact].mean()
 
-    shown = seen["normals"][0]
+    shown = seen["observation.normals"][0]
     assert np.allclose(np.linalg.norm(shown, axis=-1), 1.0, atol=1e-4)
     assert angle_deg(shown, canonical.normals) < 0.5 * angle_deg(turned.normals, canonical.normals)
 

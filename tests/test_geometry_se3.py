@@ -75,3 +75,9 @@ def test_twist_about_z_recovers_the_turn_about_the_normal_whatever_the_tilt(twis
     axis = np.array([np.cos(tilt_axis_angle), np.sin(tilt_axis_angle), 0.0])
     R = se3.axis_angle_to_matrix(tilt * axis) @ se3.rot_z(twist)
     assert abs(se3.twist_about_z(R) - twist) < 1e-9
+
+
+@given(st.floats(-3.1, 3.1), st.integers(0, 10_000))
+def test_rotation_angle_is_the_angle_of_the_relative_turn(angle, seed):
+    R = se3.axis_angle_to_matrix(np.random.default_rng(seed).normal(size=3))
+    assert abs(float(se3.rotation_angle(R, R @ se3.rot_z(angle))) - abs(angle)) < 1e-6

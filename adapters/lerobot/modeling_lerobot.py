@@ -263,8 +263,9 @@ class EquitacLeRobotPolicy:
             result = c.correct(probe, frame, commit=False)
             if result.applied and result.alpha_t_rad is not None:
                 self._last_alpha_t[i] = result.alpha_t_rad
-                # the frame's normals (the memo's, computed by the probe) re-shade the turned contact
-                self._last_normal_maps[i] = c.reconstructor.reconstruct(frame.image)
+                if self.adapter_config.tactile_view_input == "rgb":
+                    # the frame's normals (the memo's, computed by the probe) re-shade the turned contact
+                    self._last_normal_maps[i] = c.reconstructor.reconstruct(frame.image)
 
     def _postprocess(self, actions):
         return actions if self.postprocessor is None else self.postprocessor(actions)

@@ -99,8 +99,7 @@ def solve_checked(kinematics, T_world_tcp, q_base, q_current, alpha_rad: float, 
             why = r.message
         else:
             dp = float(np.linalg.norm(T_reached[i, :3, 3] - T_world_tcp[i, :3, 3]))
-            dR = T_reached[i, :3, :3].T @ T_world_tcp[i, :3, :3]
-            drot = float(np.arccos(np.clip((np.trace(dR) - 1.0) / 2.0, -1.0, 1.0)))
+            drot = float(se3.rotation_angle(T_reached[i, :3, :3], T_world_tcp[i, :3, :3]))
             step = float(np.max(np.abs(excess[i])))
             dev = float(np.max(np.abs(q[i] - q_base[i])))
             if dp > config.pose_tolerance_m or drot > config.rotation_tolerance_rad:

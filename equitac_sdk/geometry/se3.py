@@ -216,6 +216,13 @@ def yaw_of(R):
     return np.arctan2(R[..., 1, 0], R[..., 0, 0])
 
 
+def rotation_angle(R_a, R_b):
+    """Angle (rad, [0, pi]) of the rotation R_a^T R_b between (..., 3, 3) rotations (the geodesic distance)."""
+    cos = (np.einsum("...ij,...ij->...", np.asarray(R_a, dtype=np.float64), np.asarray(R_b, dtype=np.float64))
+           - 1.0) / 2.0
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
 def twist_about_z(R):
     """Angle (rad, in (-pi, pi]) of the twist about the local z axis in the swing-twist split of (..., 3, 3) R.
 

@@ -28,6 +28,8 @@ from typing import Any
 import numpy as np
 
 from equitac_sdk.errors import ChunkError, ConfigError
+from equitac_sdk.geometry.se3 import quat_xyzw_to_matrix, twist_about_z
+from equitac_sdk.geometry.so2 import wrap_to_pi
 from equitac_sdk.tactile import TactileFrame
 
 
@@ -138,6 +140,9 @@ class ClosedLoopRunner:
         obs, info = self.env.reset(seed=int(seed))
         env = self.env.unwrapped
         demo_yaw = getattr(env, "demonstrated_yaw_rad", lambda t_s: 0.0)  # a user's env may not have a plan
+        from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL
+
+        R_canonical_T = R_WORLD_TCP_CANONICAL.T
         initial_yaw = float(info.get("in_hand_yaw_rad", np.nan))
         self._observe(obs)
         corrector = self.policy.correctors[0] if self.wrapped else None
@@ -171,7 +176,7 @@ class ClosedLoopRunner:
                         self.policy.note_corrections(reports)
             held_now = settler is not None and settler.holding
             t_policy = float(np.asarray(obs["time_s"]).reshape(-1)[0]) - paused
-            drift.append(self._base_yaw_rad(base[min(executed, len(base) - 1)]) - demo_yaw(t_policy))
+            drift.append(_base_yaw_rad(base[min(executed, len(base) - 1)], R_canonical_T) - demo_yaw(t_policy))
             obs, _, terminated, truncated, info = self.env.step(np.asarray(action, dtype=np.float64))
             if not held_now:
                 executed += 1
@@ -192,21 +197,15 @@ class ClosedLoopRunner:
         return EpisodeOutcome(int(seed), success, reason, step, times[-1] if times else 0.0,
                               time.perf_counter() - t_wall, np.array(times), np.array(yaws), np.array(alphas),
                               np.array(errors), dict(statuses), initial_yaw, frames,
-                              held_yaw_error_rad=_wrap_pi(np.array(held_err)), base_drift_rad=_wrap_pi(np.array(drift)),
+                              held_yaw_error_rad=wrap_to_pi(np.array(held_err)), base_drift_rad=wrap_to_pi(np.array(drift)),
                               settling=np.array(holds, dtype=bool), settle=settle)
 
-    @staticmethod
-    def _base_yaw_rad(action) -> float:
-        """Twist about TCP z of the base policy's target orientation against the canonical one (rad)."""
-        from equitac_sdk.geometry.se3 import quat_xyzw_to_matrix, twist_about_z
-        from equitac_sdk.sim.closed_loop.tasks.base import R_WORLD_TCP_CANONICAL
-
-        q = np.asarray(action[3:7], dtype=np.float64)
-        return float(twist_about_z(R_WORLD_TCP_CANONICAL.T @ quat_xyzw_to_matrix(q / np.linalg.norm(q))))
 
 
-def _wrap_pi(angle_rad: np.ndarray) -> np.ndarray:
-    return (angle_rad + np.pi) % (2 * np.pi) - np.pi
+def _base_yaw_rad(action, R_canonical_world_T: np.ndarray) -> float:
+    """Twist about TCP z of an (8,) action's target orientation against the canonical one (rad)."""
+    q = np.asarray(action[3:7], dtype=np.float64)
+    return float(twist_about_z(R_canonical_world_T @ quat_xyzw_to_matrix(q / np.linalg.norm(q))))
 
 
 #: EquiTac's wrapper settings on top of the adapter's defaults (settling, the reached correction removed
