@@ -140,6 +140,9 @@ class StatePresenter:
         if s2.ndim != 2 or len(s2) != len(alphas):
             raise InputError(f"{self.state_key!r} has shape {s.shape}; expected (B, S) with B = {len(alphas)} "
                              "(one corrector per batch element)")
+        if histories is not None and len(histories) != len(alphas):
+            raise InputError(f"{len(histories)} correction histories for a batch of {len(alphas)}; expected one "
+                             "per batch element")
         sl = layout.config.corrected_slice
         rows, values = [], []
         for b, alpha in enumerate(alphas):

@@ -42,7 +42,7 @@ import math
 import cv2
 import numpy as np
 
-from equitac_sdk.errors import FrameShapeError, InputError
+from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError
 from equitac_sdk.geometry.vector_field import rotate_vector_field
 
 
@@ -54,8 +54,9 @@ def turn_back_image(image: np.ndarray, angle_rad: float) -> np.ndarray:
     img = np.asarray(image)
     if img.ndim not in (2, 3) or min(img.shape[:2]) < 2:
         raise FrameShapeError(f"tactile image has shape {img.shape}; expected (H, W) or (H, W, C)")
-    if not math.isfinite(float(angle_rad)):
-        raise InputError(f"turn angle {angle_rad!r}; expected finite radians")
+    if isinstance(angle_rad, bool) or not isinstance(angle_rad, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(float(angle_rad)):
+        raise InputError(f"turn angle {angle_rad!r:.40}; expected finite radians")
     if angle_rad == 0.0:
         return img.copy()
     h, w = img.shape[:2]
@@ -158,6 +159,12 @@ def canonical_tactile_batch(images, angles_rad, channels_first: bool | None = No
     cf = (arr.shape[1] <= 4 < arr.shape[-1]) if channels_first is None else bool(channels_first)
     bgs = [None] * len(angles) if backgrounds is None else list(backgrounds)
     nms = [None] * len(angles) if normal_maps is None else list(normal_maps)
+    if len(bgs) != len(angles) or len(nms) != len(angles):
+        raise InputError(f"{len(bgs)} backgrounds and {len(nms)} normal maps for a batch of {len(angles)}; expected "
+                         "one each (or None)")
+    if kind == "normals" and not np.issubdtype(arr.dtype, np.floating):
+        raise FrameDtypeError(f"tactile view of normal maps got dtype {arr.dtype}; expected float unit normals "
+                              "(tactile_view_input='rgb' for camera frames)")
     out = arr.copy()
     for b, angle in enumerate(angles):
         if angle is None or angle == 0.0:

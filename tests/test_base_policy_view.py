@@ -71,6 +71,9 @@ def test_settling_config_and_clock_errors_are_typed():
         s.update(float("nan"), None, 0.0)
     with pytest.raises(InputError):
         s.update(None, None, 0.0)
+    for alpha_t, alpha in ((float("nan"), 0.0), (0.1, float("inf")), ("0.1", 0.0), (0.1, None)):
+        with pytest.raises(InputError):
+            s.update(2.0, alpha_t, alpha)
 
 
 @settings(max_examples=150, deadline=None)
@@ -333,3 +336,21 @@ def test_the_state_layout_is_inferred_when_the_state_mirrors_the_action():
     assert w.adapter_config.state_layout is not None and w.adapter_config.state_layout.action_dim == 7
     assert w.state_layout_source.startswith("inferred")
     assert w.presenter.active
+
+
+def test_the_view_helpers_refuse_what_they_cannot_turn():
+    from equitac_sdk.adapters.tactile_view import canonical_tactile_batch
+    from equitac_sdk.errors import FrameDtypeError
+
+    img = np.zeros((1, 24, 32, 3), np.uint8)
+    for angle in (None, float("nan"), "0.3", True):
+        with pytest.raises(InputError):
+            turn_back_image(img[0], angle)
+    with pytest.raises(InputError):
+        canonical_tactile_batch(img, [0.3], backgrounds=[None, None])
+    with pytest.raises(FrameDtypeError):
+        canonical_tactile_batch(img, [0.3], kind="normals")  # camera pixels are not normals
+    layout = ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7, action_dim=8)
+    state = np.array([[0.4, 0.0, 0.2, 0.0, 0.0, 0.0, 1.0, 1.0]])
+    with pytest.raises(InputError):
+        StatePresenter(layout).present({"observation.state": state}, [0.1], [CorrectionHistory()] * 2)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Real
 
 from pydantic import ConfigDict, Field, model_validator
 
@@ -115,6 +116,12 @@ class Settler:
             raise InputError(f"settle time {now_s!r:.40}; expected finite seconds") from None
         if not math.isfinite(now):
             raise InputError(f"settle time {now_s!r}; expected finite seconds")
+        for name, value in (("alpha_t_rad", alpha_t_rad), ("alpha_rad", alpha_rad)):
+            if value is None and name == "alpha_t_rad":
+                continue
+            if isinstance(value, bool) or not isinstance(value, Real) or not math.isfinite(float(value)):
+                raise InputError(f"{name} is {value!r:.40}; expected a finite angle in rad"
+                                 + (" or None (no trusted estimate)" if name == "alpha_t_rad" else ""))
         if self._last_s is not None and now < self._last_s:
             raise InputError(f"settle time went back from {self._last_s:.6f} s to {now:.6f} s; expected a "
                              "monotonic clock")
