@@ -23,10 +23,11 @@ __all__ = [
 ]
 
 
-def load_bundle(path=None, clock=None, **corrector_overrides) -> TactileCorrector:
+def load_bundle(path=None, clock=None, precision: str | None = None, **corrector_overrides) -> TactileCorrector:
     """Build a TactileCorrector from a bundle folder (default: the shipped one).
 
     clock: monotonic seconds for stale-frame and rate checks (default time.monotonic).
+    precision: 'fp32' or 'int8' estimator; None = the bundle's estimator_precision.
     corrector_overrides: CorrectorConfig fields to change, e.g. k_p=0.3.
     """
-    return TactileCorrector.from_bundle(path, clock=clock, **corrector_overrides)
+    return TactileCorrector.from_bundle(path, clock=clock, precision=precision, **corrector_overrides)

@@ -32,6 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from equitac_sdk.correction.config import CorrectorConfig
 from equitac_sdk.correction.protocols import YawEstimator
 from equitac_sdk.errors import ModelFileError, ModelMetadataError
+from equitac_sdk.estimation.precision import PRECISIONS, Precision, QuantizationRecord
 from equitac_sdk.estimation.refinement import RefinementConfig
 from equitac_sdk.guards.unknown_object import ObjectSignature
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
@@ -81,6 +82,15 @@ class BundleManifest(BaseModel):
     created: str = Field(default_factory=lambda: time.strftime("%Y-%m-%dT%H:%M:%S"))
     reconstructor_file: str = "reconstructor.onnx"
     estimator_file: str = "estimator.onnx"
+    estimator_int8_file: str | None = Field(
+        default=None, description="The int8 copy of estimator_file (equitac_sdk.training.quantize_estimator), "
+                                  "present only if it passed the accuracy gate recorded in `quantization`.")
+    estimator_precision: Precision = Field(
+        default="fp32", description="Which estimator runs when from_bundle() is not told: 'fp32' (estimator_file) "
+                                    "or 'int8' (estimator_int8_file). from_bundle(precision=...) overrides it.")
+    quantization: QuantizationRecord | None = Field(
+        default=None, description="What quantizing the estimator measured against fp32 on frames it was not "
+                                  "calibrated on, and whether it passed (kept even when it did not, to say why).")
     background_file: str | None = Field(
         default=None, description="No-contact frame (PNG, RGB) of the sensor the bundle was made for; None = the "
                           "reconstructor's calibration background. On a real sensor, capture your own at start-up "
@@ -113,6 +123,16 @@ class BundleManifest(BaseModel):
         default_factory=dict, description="Size and sha256 of every file named above, checked at load.")
 
     @model_validator(mode="after")
+    def _check_precision(self):
+        if self.estimator_int8_file is not None and (self.quantization is None or not self.quantization.passed):
+            raise ValueError("estimator_int8_file is set without a passed quantization record; expected an int8 "
+                             "estimator only beside the record of the accuracy gate it passed")
+        if self.estimator_precision == "int8" and self.estimator_int8_file is None:
+            raise ValueError("estimator_precision is 'int8' but there is no estimator_int8_file; expected 'fp32', "
+                             "or an int8 estimator that passed the accuracy gate")
+        return self
+
+    @model_validator(mode="after")
     def _check_sizes(self):
         for field, hw in (("frame_hw_px", self.frame_hw_px), ("reconstruct_hw_px", self.reconstruct_hw_px)):
             if hw is not None and any(v < MIN_SIDE_PX for v in hw):
@@ -131,6 +151,8 @@ class BundleManifest(BaseModel):
     def file_fields(self) -> dict[str, str]:
         """Field name -> file name of the bundle's own files (reconstructor, estimator, background if any)."""
         fields = {"reconstructor_file": self.reconstructor_file, "estimator_file": self.estimator_file}
+        if self.estimator_int8_file is not None:
+            fields["estimator_int8_file"] = self.estimator_int8_file
         if self.background_file is not None:
             fields["background_file"] = self.background_file
         if self.refinement_file is not None:
@@ -254,13 +276,14 @@ def read_manifest(path) -> tuple[Path, BundleManifest]:
     return folder, manifest
 
 
-def bundle_parts(path=None, clock=None, **corrector_overrides) -> dict:
+def bundle_parts(path=None, clock=None, precision: str | None = None, **corrector_overrides) -> dict:
     """The keyword arguments of a `TactileCorrector` built from a bundle folder (default: the shipped one).
 
     Returns reconstructor, estimator, config, provenance (the manifest), guard and,
     when given, clock. Kept apart from the corrector so that the corrector can
     load a bundle without this module importing the corrector (no import cycle).
     clock: monotonic seconds for stale-frame and rate checks (default time.monotonic).
+    precision: 'fp32' or 'int8' estimator; None = the bundle's estimator_precision.
     corrector_overrides: CorrectorConfig fields to change, e.g. k_p=0.3.
     """
     from equitac_sdk.estimation import OnnxYawEstimator
@@ -279,10 +302,12 @@ def bundle_parts(path=None, clock=None, **corrector_overrides) -> dict:
     if tuple(reconstructor.input_hw_px) != expected and not _same_aspect(reconstructor.input_hw_px, expected):
         raise ModelMetadataError(f"bundle frames are {expected} px but its reconstructor was calibrated for "
                                  f"{tuple(reconstructor.input_hw_px)} px")
-    network = OnnxYawEstimator(paths["estimator_file"])
+    network = OnnxYawEstimator(paths[estimator_field(manifest, precision)])
     check_trained_resolution(network, manifest, paths["estimator_file"])
     check_bundle_consistency(network.metadata, manifest, paths["estimator_file"],
                              contact_threshold_rgb_levels=reconstructor.contact_config.threshold_rgb_levels)
+    if network.precision == "int8":
+        check_int8_origin(network.metadata, manifest, paths["estimator_int8_file"])
     estimator: YawEstimator = network
     if manifest.refinement is not None and manifest.refinement_file is not None:
         from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
@@ -294,6 +319,42 @@ def bundle_parts(path=None, clock=None, **corrector_overrides) -> dict:
     if clock is not None:
         parts["clock"] = clock
     return parts
+
+
+def estimator_field(manifest: BundleManifest, precision: str | None) -> str:
+    """The manifest field of the estimator file to run: precision None = the bundle's estimator_precision.
+
+    ConfigError for a precision that is not 'fp32' / 'int8', or 'int8' from a bundle without an int8
+    estimator (its quantization record, if any, says why it was not kept).
+    """
+    from equitac_sdk.errors import ConfigError
+
+    chosen = manifest.estimator_precision if precision is None else precision
+    if chosen not in PRECISIONS:
+        raise ConfigError(f"precision is {chosen!r}; expected one of {list(PRECISIONS)} (or None: the bundle's own)")
+    if chosen == "fp32":
+        return "estimator_file"
+    if manifest.estimator_int8_file is None:
+        why = (f" (quantization refused it: {'; '.join(manifest.quantization.reasons)})"
+               if manifest.quantization is not None and not manifest.quantization.passed else "")
+        raise ConfigError(f"bundle {manifest.name!r} has no int8 estimator{why}; expected precision 'fp32', or a "
+                          "bundle made with an int8 estimator (equitac make-bundle / equitac bundle --int8)")
+    return "estimator_int8_file"
+
+
+def check_int8_origin(int8_metadata: dict, manifest: BundleManifest, path) -> None:
+    """ModelMetadataError unless the int8 estimator was quantized from this bundle's fp32 estimator file.
+
+    Its ONNX metadata records the sha256 of the fp32 file it came from; the manifest records the
+    fp32 file's. An int8 model of another estimator would run another object's (or training's) yaw.
+    """
+    source = int8_metadata.get("quantized_from_sha256")
+    record = manifest.files.get(manifest.estimator_file)
+    if record is None or source != record.sha256:
+        raise ModelMetadataError(
+            f"{Path(str(path)).name} was quantized from an estimator with sha256 {str(source)[:12]}... but the bundle's "
+            f"{manifest.estimator_file} is {record.sha256[:12] if record else None}...; expected the int8 copy of "
+            "this bundle's own estimator (quantize it again)")
 
 
 def check_trained_resolution(estimator, manifest: BundleManifest, path) -> None:
@@ -401,7 +462,7 @@ def read_png_rgb(path) -> np.ndarray:
 
 
 def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None,
-                 refinement_references=None) -> Path:
+                 refinement_references=None, estimator_int8_path=None) -> Path:
     """Write a bundle folder: copies both ONNX files next to bundle.json and records their sha256.
 
     background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
@@ -409,6 +470,8 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
     refinement_references: optional (n, H, W, 3) canonical normal maps for the registration
     refinement (estimation.refinement), stored as manifest.refinement_file (default
     refinement.npz); manifest.refinement defaults to RefinementConfig() then. Off otherwise.
+    estimator_int8_path: the int8 copy of the estimator that passed manifest.quantization's gate,
+    stored as manifest.estimator_int8_file (default name estimator.int8.onnx).
     The estimator's metadata is checked against the manifest first (check_bundle_consistency:
     ModelMetadataError, nothing written).
     """
@@ -434,7 +497,19 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
         if manifest.background_file is None:
             manifest = manifest.model_copy(update={"background_file": "background.png"})
         cv2.imwrite(str(folder / manifest.background_file), np.ascontiguousarray(background[..., ::-1]))
-    for source, name in ((reconstructor_path, manifest.reconstructor_file), (estimator_path, manifest.estimator_file)):
+    copies = [(reconstructor_path, manifest.reconstructor_file), (estimator_path, manifest.estimator_file)]
+    if estimator_int8_path is not None:
+        if manifest.quantization is None or not manifest.quantization.passed:
+            raise ModelMetadataError(f"{estimator_int8_path} given without a passed quantization record in the "
+                                     "manifest; expected an int8 estimator only beside the accuracy gate it passed")
+        if manifest.estimator_int8_file is None:
+            manifest = manifest.model_copy(update={"estimator_int8_file": "estimator.int8.onnx"})
+        int8_meta = OnnxYawEstimator(estimator_int8_path).metadata
+        check_bundle_consistency(int8_meta, manifest, estimator_int8_path)
+        check_int8_origin(int8_meta, manifest.model_copy(
+            update={"files": {manifest.estimator_file: file_record(Path(estimator_path))}}), estimator_int8_path)
+        copies.append((estimator_int8_path, manifest.estimator_int8_file))
+    for source, name in copies:
         if Path(source).resolve() != (folder / name).resolve():
             shutil.copyfile(source, folder / name)
     return rehash_bundle(folder, manifest)

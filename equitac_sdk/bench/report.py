@@ -46,6 +46,26 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
+def cpu_flags() -> list[str]:
+    """The CPU features int8 and fp32 speed depend on, as Linux names them (avx2, avx512f, avx512_vnni, avx_vnni,
+    amx_int8); [] where /proc/cpuinfo is not readable. Without VNNI, int8 products run through saturating 16-bit adds."""
+    wanted = ("avx2", "avx512f", "avx512_vnni", "avx_vnni", "amx_int8")
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.lower().startswith("flags"):
+                have = set(line.split(":", 1)[1].split())
+                return [f for f in wanted if f in have]
+    except OSError:
+        pass
+    return []
+
+
+def machine_kind() -> str:
+    """The CPU model and its vector features in one line, e.g. 'AMD EPYC (avx2)': what docs name beside a timing."""
+    flags = cpu_flags()
+    return f"{cpu_model()} ({', '.join(flags)})" if flags else cpu_model()
+
+
 def load_average() -> list[float]:
     """1 / 5 / 15 min load average ([] where the OS has none): a loaded machine makes timings meaningless."""
     try:
@@ -64,6 +84,7 @@ def environment() -> dict:
         "machine": platform.machine(),
         "processor": platform.processor() or platform.machine(),
         "cpu_model": cpu_model(),
+        "cpu_flags": " ".join(cpu_flags()),
         "cpu_count": str(os.cpu_count() or 0),
         "load_average": " ".join(f"{v:.2f}" for v in load_average()),  # all values str (schemas keep dict[str, str])
         "numpy": np.__version__,

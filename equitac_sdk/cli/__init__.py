@@ -23,6 +23,7 @@ SUBCOMMANDS = {
     "calibrate": ("equitac_sdk.cli.calibrate", "train a normal reconstructor from ball presses"),
     "train-estimator": ("equitac_sdk.cli.train_estimator", "train the C8 yaw estimator from canonical frames"),
     "make-bundle": ("equitac_sdk.cli.make_bundle", "build a corrector bundle (reconstructor + estimator + config)"),
+    "quantize": ("equitac_sdk.cli.quantize", "add an accuracy-gated int8 estimator to a bundle"),
     "import-gs-sdk": ("equitac_sdk.cli.import_gs_sdk", "import a gs_sdk calibration (nnmodel.pth) as an ONNX reconstructor"),
     "capture": ("equitac_sdk.cli.capture", "capture a background or canonical frames from a sensor (PNG)"),
     "bundle": ("equitac_sdk.cli.bundle", "write a bundle from your reconstructor, estimator, background, canonical frames"),

@@ -3,7 +3,8 @@
     equitac bundle --reconstructor R.onnx --estimator E.onnx --background frames/background.png \\
         --canonical frames/ --out my_bundle [--name stick] [--sensor-preset gelsight_mini_processed]
 
---refine (with --canonical) stores the canonical normal maps and turns on the
+--int8 (with --canonical) adds an int8 copy of the estimator that passed the
+accuracy gate (equitac quantize says how). --refine (with --canonical) stores the canonical normal maps and turns on the
 registration refinement (estimation.refinement) of every estimate.
 
 --canonical is the folder of canonical frames the estimator was trained on
@@ -63,6 +64,9 @@ def register(subparsers):
     p.add_argument("--refine", action="store_true",
                    help="store the canonical frames' normal maps and turn on the registration refinement of "
                         "each estimate (estimation.refinement; needs --canonical; off when not given)")
+    p.add_argument("--int8", action="store_true",
+                   help="also quantize the estimator on the canonical frames (needs --canonical and the train extra); "
+                        "shipped and run only if it passes the accuracy gate on the held-out frames (equitac quantize)")
     p.set_defaults(func=run)
 
 
@@ -131,6 +135,15 @@ def run(args) -> int:
                 raise ConfigError(f"unknown sensor preset {args.sensor_preset!r}; expected one of "
                                   f"{sorted(SENSOR_PRESETS)}")
             sensor = SENSOR_PRESETS[args.sensor_preset]()
+        if args.int8 and not args.canonical:
+            raise ConfigError("--int8 calibrates on the canonical frames; expected --canonical DIR too")
+        if args.int8:
+            from equitac_sdk.cli.extras import missing_extras_message
+            from equitac_sdk.errors import MissingDependencyError
+
+            missing = missing_extras_message("bundle --int8", ("train",))
+            if missing:
+                raise MissingDependencyError(missing)
         if args.refine and not args.canonical:
             raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
         background = read_png_rgb(args.background)
@@ -174,6 +187,14 @@ def run(args) -> int:
         with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
             staged = write_bundle(Path(tmp) / "bundle", manifest, args.reconstructor, args.estimator,
                                   background=background, refinement_references=references)
+            if args.int8:
+                from equitac_sdk.cli.quantize import add_int8
+
+                held = [str(n) for n in estimator.metadata.get("holdout_frames", [])]
+                if not add_int8(staged, load_bundle(staged, precision="fp32"), [p.name for p in frames],
+                                [read_png_rgb(p) for p in frames], held, None, obj, keep_fp32=False):
+                    print("warning: the int8 estimator failed the accuracy gate; the bundle runs fp32 (its manifest "
+                          "records why)", file=sys.stderr)
             corrector = load_bundle(staged)
             chunk = ActionChunk.from_matrices(np.eye(4)[None])
             refused = []

@@ -66,6 +66,14 @@ def check_bundle(folder: str | None) -> tuple[bool, str, Any]:
                 f"correct(): status {result.status.value}, {est}, {ms:.0f} ms (first call)"), corrector
 
 
+def estimator_line(manifest) -> str:
+    """Which estimator the bundle runs and, if it was quantized, the accuracy figures its int8 model was kept on."""
+    line = f"estimator: {manifest.estimator_precision} ({manifest.estimator_file}"
+    line += f", int8 {manifest.estimator_int8_file})" if manifest.estimator_int8_file else ", no int8 copy)"
+    q = manifest.quantization
+    return line + ("" if q is None else f"; {q.summary()}")
+
+
 def check_camera(device: str, frame_hw_px: tuple[int, int] | None) -> tuple[bool, str]:
     """(ok, one line): open the camera as a GelSight Mini, read one frame, compare its size to the bundle's."""
     from equitac_sdk.adapters.opencv import OpenCVSensorConfig, OpenCVTactileSensor
@@ -101,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
     ok, line, corrector = check_bundle(args.bundle)
     checks_ok &= ok
     print(("ok   " if ok else "FAIL ") + line)
+    if corrector is not None:
+        print(estimator_line(corrector.provenance))
     if args.camera is not None:
         hw = None if corrector is None else tuple(corrector.provenance.frame_hw_px)
         ok, line = check_camera(args.camera, hw)

@@ -17,7 +17,10 @@ whose mean error on the re-rendered yaws exceeds --max-check-error-deg (or
 whose median confidence there is below CorrectorConfig's min_confidence) is
 not written (exit 1) unless --write-even-if-inaccurate is given. The estimator and
 the manifest record the same canonical frames (sha256 of each rendered
-frame), which the bundle's loader checks.
+frame), which the bundle's loader checks. Unless --no-int8, an int8 copy of the
+estimator (training.quantize_estimator) is calibrated on the canonical frames,
+checked on the same re-rendered yaws, and shipped and run only if it passes
+the accuracy gate; the manifest records the figures either way.
 """
 from __future__ import annotations
 
@@ -69,6 +72,9 @@ def register(subparsers):
                         "is written (a median confidence below CorrectorConfig's min_confidence is refused too)")
     p.add_argument("--write-even-if-inaccurate", action="store_true",
                    help="write the bundle even when its mean error exceeds --max-check-error-deg")
+    p.add_argument("--no-int8", action="store_true",
+                   help="no int8 estimator (default: quantize on the canonical frames, check on the --eval-frames, "
+                        "ship it and run it if it passes the accuracy gate, equitac_sdk.estimation.precision)")
     p.add_argument("--refine", action="store_true",
                    help="store the canonical normal maps and turn on the registration refinement of each "
                         "estimate (estimation.refinement; off when not given)")
@@ -169,8 +175,20 @@ def _run(args) -> int:
                   f"p95 {np.percentile(err_r, 95):.2f}, max {err_r.max():.2f}")
             refined_eval = {"eval_refined_mean_error_deg": float(err_r.mean()),
                             "eval_refined_p95_error_deg": float(np.percentile(err_r, 95))}
+        quantization, int8_path = None, None
+        if not args.no_int8:  # calibrated on the canonical maps, checked on the re-rendered yaws above
+            from equitac_sdk.estimation.preprocess import normal_map_to_input
+            from equitac_sdk.training.quantize_estimator import quantize_for_bundle
+
+            check_x = np.stack([normal_map_to_input(m, estimator.input_px) for m in test_maps])
+            quantization = quantize_for_bundle(
+                est_path, Path(tmp) / "estimator.int8.onnx", fields, np.zeros(len(fields)), object_name=name,
+                check=(check_x, -np.asarray(test.yaws_rad), f"{len(test_maps)} re-rendered random yaws of {name}"))
+            int8_path = Path(tmp) / "estimator.int8.onnx" if quantization.passed else None
         manifest = BundleManifest(
             name=f"{name}-{args.preset}",
+            quantization=quantization,
+            estimator_precision="int8" if int8_path is not None else "fp32",
             frame_hw_px=frame_hw,
             reconstruct_hw_px=rec_hw,
             contact_mask=contact,
@@ -192,7 +210,7 @@ def _run(args) -> int:
         # A private copy: the shipped calibration lives in the default bundle, which may be the output.
         rec_copy = shutil.copyfile(rec_path, Path(tmp) / "reconstructor.onnx")
         folder = write_bundle(args.out, manifest, rec_copy, est_path, background=background,
-                              refinement_references=fields if args.refine else None)
+                              refinement_references=fields if args.refine else None, estimator_int8_path=int8_path)
     k = min(args.demo_frames, len(test.frames))
     np.savez_compressed(folder / "demo_frames.npz", frames=test.frames[:k], yaws_rad=test.yaws_rad[:k])
     print(f"[make-bundle] wrote {folder} ({k} demo frames) in {time.perf_counter() - t_start:.0f} s")

@@ -203,14 +203,15 @@ class TactileCorrector:
         self.guard = guard
 
     @classmethod
-    def from_bundle(cls, path=None, clock=None, **overrides) -> "TactileCorrector":
+    def from_bundle(cls, path=None, clock=None, precision: str | None = None, **overrides) -> "TactileCorrector":
         """Load reconstructor + estimator + config from a bundle (default: the shipped one).
 
+        precision: 'fp32' or 'int8' estimator; None = the one the bundle names (its estimator_precision).
         overrides: CorrectorConfig fields, e.g. from_bundle(k_p=0.3).
         """
         from equitac_sdk.bundle_format import bundle_parts
 
-        return cls(**bundle_parts(path, clock=clock, **overrides))
+        return cls(**bundle_parts(path, clock=clock, precision=precision, **overrides))
 
     # -- state ---------------------------------------------------------------------
     @property

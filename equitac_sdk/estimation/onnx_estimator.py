@@ -75,6 +75,11 @@ class OnnxYawEstimator:
         return self._input_px
 
     @property
+    def precision(self) -> str:
+        """'int8' for a quantized copy (training.quantize_estimator), else 'fp32'."""
+        return str(self._model.metadata.get("precision", "fp32"))
+
+    @property
     def input_kind(self) -> str:
         """'normals' (the estimator) or 'rgb' (the ablation model)."""
         return self._model.metadata["input_kind"]

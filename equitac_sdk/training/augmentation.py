@@ -31,6 +31,16 @@ def rotate_label(alpha_t_rad, angle_rad):
     return wrap_to_half_pi(np.asarray(alpha_t_rad, dtype=np.float64) - np.asarray(angle_rad, dtype=np.float64))
 
 
+def held_out_angles_rad(n_angles: int) -> np.ndarray:
+    """(n,) angles (k + 1/3) * 2 pi / n, rad: evenly spaced, none a multiple of 45 deg for n = 16 or 24."""
+    return (np.arange(n_angles) + 1.0 / 3.0) * (2 * np.pi / n_angles)
+
+
+def calibration_angles_rad(n_angles: int) -> np.ndarray:
+    """(n,) angles (k + 1/2) * 2 pi / n, rad: a full turn that shares no angle with held_out_angles_rad(n)."""
+    return (np.arange(n_angles) + 0.5) * (2 * np.pi / n_angles)
+
+
 def _check_square(field, name):
     f = np.asarray(field)
     if f.ndim != 3 or f.shape[2] != 3 or f.shape[0] != f.shape[1]:

@@ -37,7 +37,7 @@ from equitac_sdk.errors import FrameDtypeError, FrameShapeError, InputError, NoC
 from equitac_sdk.estimation.preprocess import square_normals, square_rgb01
 from equitac_sdk.geometry.so2 import decode_double_angle, wrap_to_half_pi
 from equitac_sdk.training.adam import Adam
-from equitac_sdk.training.augmentation import (augment_batch, background_rgb, rotate_label,
+from equitac_sdk.training.augmentation import (augment_batch, background_rgb, held_out_angles_rad, rotate_label,
                                                sample_augmentation)
 from equitac_sdk.training.estimator_config import EstimatorTrainConfig
 from equitac_sdk.training.estimator_net import build_estimator_net, count_parameters
@@ -137,11 +137,6 @@ def _lr_at(step, total, cfg):
     """Cosine decay from lr to lr * final_lr_fraction."""
     frac = cfg.final_lr_fraction + (1 - cfg.final_lr_fraction) * 0.5 * (1 + math.cos(math.pi * step / max(total, 1)))
     return cfg.lr * frac
-
-
-def held_out_angles_rad(n_angles: int) -> np.ndarray:
-    """(n,) angles (k + 1/3) * 2 pi / n, rad: evenly spaced, none a multiple of 45 deg for n = 16 or 24."""
-    return (np.arange(n_angles) + 1.0 / 3.0) * (2 * np.pi / n_angles)
 
 
 def turned_check(model, squares, alpha, input_kind, fills, angles_rad) -> tuple[np.ndarray, np.ndarray]:
