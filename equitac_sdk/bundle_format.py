@@ -498,6 +498,10 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
             manifest = manifest.model_copy(update={"background_file": "background.png"})
         cv2.imwrite(str(folder / manifest.background_file), np.ascontiguousarray(background[..., ::-1]))
     copies = [(reconstructor_path, manifest.reconstructor_file), (estimator_path, manifest.estimator_file)]
+    if estimator_int8_path is None and manifest.estimator_int8_file is not None:
+        raise ModelMetadataError(f"the manifest names an int8 estimator {manifest.estimator_int8_file!r} but no "
+                                 "estimator_int8_path was given; expected the int8 file, or a manifest with "
+                                 "estimator_int8_file None and estimator_precision 'fp32'")
     if estimator_int8_path is not None:
         if manifest.quantization is None or not manifest.quantization.passed:
             raise ModelMetadataError(f"{estimator_int8_path} given without a passed quantization record in the "

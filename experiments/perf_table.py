@@ -31,10 +31,11 @@ def main(folder: str) -> None:
         if big.is_file() and big.read_text().strip():
             print(row(f"round {rnd} before, 480x640", json.loads(big.read_text())))
         print(row(f"round {rnd} before, reference", ref_b, f"{ref_b['p50_ms'] / fast_b['p50_ms']:.0f}x"))
-        fast_a = after["fast 240x320"]
+        fast_a = after.get("fast 240x320") or after["fast fp32 240x320"]  # rows named by precision since issue 24
         print(row(f"round {rnd} **after, 240x320**", fast_a))
-        if "fast 480x640" in after:
-            print(row(f"round {rnd} **after, 480x640**", after["fast 480x640"]))
+        big_a = after.get("fast 480x640") or after.get("fast fp32 480x640")
+        if big_a:
+            print(row(f"round {rnd} **after, 480x640**", big_a))
         ref_a = after["reference 240x320"]
         print(row(f"round {rnd} after, reference", ref_a, f"{ref_a['p50_ms'] / fast_a['p50_ms']:.0f}x"))
         for extra in sorted(d.glob(f"latency_*_r{rnd}.json")):

@@ -11,6 +11,7 @@ import pytest
 
 from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle, read_manifest, rehash_bundle
 from equitac_sdk.errors import ModelMetadataError
+from bundle_copies import fp32_bundle_copy
 
 onnx = pytest.importorskip("onnx", reason="rewriting model metadata needs the onnx package (dev extra)")
 
@@ -19,8 +20,7 @@ FRAMES = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"]
 
 def _bundle_with(tmp_path, trained_on_hw_px, reconstruct_hw_px):
     """A copy of the shipped bundle whose estimator says it was trained at trained_on_hw_px."""
-    folder = tmp_path / "bundle"
-    shutil.copytree(DEFAULT_BUNDLE, folder)
+    folder = fp32_bundle_copy(tmp_path / "bundle")
     model = onnx.load(str(folder / "estimator.onnx"))
     for entry in model.metadata_props:
         if entry.key == "trained_on_hw_px":
@@ -69,8 +69,7 @@ def _set_estimator_metadata(path, **values):
 
 
 def _copy(tmp_path, **estimator_metadata):
-    folder = tmp_path / "bundle"
-    shutil.copytree(DEFAULT_BUNDLE, folder)
+    folder = fp32_bundle_copy(tmp_path / "bundle")
     if estimator_metadata:
         _set_estimator_metadata(folder / "estimator.onnx", **estimator_metadata)
     return folder

@@ -42,7 +42,10 @@ def test_bench_latency_records_busy_cores(tmp_path):
                  "--json", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["busy_cores"] == 1
-    assert data["results"]["fast 240x320"]["n"] == 3
+    assert data["results"]["fast fp32 240x320"]["n"] == 3
+    assert data["results"]["fast int8 240x320"]["n"] == 3  # the shipped bundle's int8 estimator, same run
+    assert data["estimator_precision"] == "int8" and data["quantization"]["passed"]
+    assert set(data["int8_over_fp32"]["240x320"]) == {"end_to_end", "estimate"}
     view = data["base_policy_view"]  # what the wrappers add for the base policy's view (issue 19)
     assert view["settling + sent-target history"]["runs"] == "per correct() call"
     assert all(r["n"] >= 3 and r["p50_ms"] > 0 for r in view.values())

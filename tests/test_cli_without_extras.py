@@ -64,6 +64,7 @@ def _arguments(tmp_path) -> dict[str, list[str]]:
         "calibrate": ["--datapack", str(tmp_path / "pack.npz"), "--ball-radius-mm", "2.0", "--mm-per-px", "0.0295", "--out", str(tmp_path / "rec.onnx")],
         "train-estimator": ["--frames", str(frames), "--out", str(tmp_path / "est.onnx")],
         "make-bundle": ["--out", str(tmp_path / "bundle")],
+        "quantize": [str(tmp_path / "bundle"), "--sim-object", "key"],
         "bench latency": ["--repeats", "5"],
         "bench batch": ["--repeats", "2", "--batch-sizes", "1", "3", "--threads", "1"],
         "bench soak": ["--calls", "100", "--lock-repeats", "10"],

@@ -19,9 +19,9 @@ from equitac_sdk.estimation.precision import QuantizationGate, gate_reasons
 
 pytest.importorskip("onnx", reason="quantization writes ONNX with the onnx package (train extra)")
 
-from equitac_sdk.cli.quantize import add_int8  # noqa: E402
 from equitac_sdk.training.augmentation import calibration_angles_rad, held_out_angles_rad  # noqa: E402
-from equitac_sdk.training.quantize_estimator import quantize_estimator, turned_inputs  # noqa: E402
+from equitac_sdk.training.quantize_estimator import (add_int8_to_bundle, quantize_estimator,  # noqa: E402
+                                                     turned_inputs)
 
 FP32 = DEFAULT_BUNDLE / "estimator.onnx"
 
@@ -110,7 +110,7 @@ def _bundle_copy(tmp_path):
 def _add(folder, stored, gate=None):
     corrector, frames, alpha = stored
     names = [f"f{i:02d}" for i in range(len(frames))]
-    return add_int8(folder, load_bundle(folder, precision="fp32"), names, list(frames), names[8:], None, "key",
+    return add_int8_to_bundle(folder, load_bundle(folder, precision="fp32"), names, list(frames), names[8:], None, "key",
                     keep_fp32=False, gate=gate, alpha_t_rad=alpha)
 
 

@@ -130,7 +130,8 @@ def test_a_bundle_can_carry_the_refinement_and_is_checked_like_its_models(tmp_pa
     background = read_png_rgb(DEFAULT_BUNDLE / manifest.background_file) if manifest.background_file else None
     folder = write_bundle(tmp_path / "b", manifest.model_copy(update={"files": {}}),
                           DEFAULT_BUNDLE / manifest.reconstructor_file, DEFAULT_BUNDLE / manifest.estimator_file,
-                          background=background, refinement_references=refs)
+                          background=background, refinement_references=refs,
+                          estimator_int8_path=DEFAULT_BUNDLE / manifest.estimator_int8_file)
     _, written = read_manifest(folder)
     assert written.refinement == RefinementConfig() and written.refinement_file in written.files
     refined = load_bundle(folder)
@@ -156,7 +157,8 @@ def test_a_damaged_references_file_with_a_matching_hash_is_a_model_file_error_na
     _, manifest = read_manifest(DEFAULT_BUNDLE)
     folder = write_bundle(tmp_path / "b", manifest.model_copy(update={"files": {}}),
                           DEFAULT_BUNDLE / manifest.reconstructor_file, DEFAULT_BUNDLE / manifest.estimator_file,
-                          background=read_png_rgb(DEFAULT_BUNDLE / "background.png"), refinement_references=refs)
+                          background=read_png_rgb(DEFAULT_BUNDLE / "background.png"), refinement_references=refs,
+                          estimator_int8_path=DEFAULT_BUNDLE / manifest.estimator_int8_file)
     path = folder / read_manifest(folder)[1].refinement_file
     data = path.read_bytes()
     if damage == "truncated":

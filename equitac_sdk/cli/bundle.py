@@ -188,10 +188,10 @@ def run(args) -> int:
             staged = write_bundle(Path(tmp) / "bundle", manifest, args.reconstructor, args.estimator,
                                   background=background, refinement_references=references)
             if args.int8:
-                from equitac_sdk.cli.quantize import add_int8
+                from equitac_sdk.training.quantize_estimator import add_int8_to_bundle
 
                 held = [str(n) for n in estimator.metadata.get("holdout_frames", [])]
-                if not add_int8(staged, load_bundle(staged, precision="fp32"), [p.name for p in frames],
+                if not add_int8_to_bundle(staged, load_bundle(staged, precision="fp32"), [p.name for p in frames],
                                 [read_png_rgb(p) for p in frames], held, None, obj, keep_fp32=False):
                     print("warning: the int8 estimator failed the accuracy gate; the bundle runs fp32 (its manifest "
                           "records why)", file=sys.stderr)

@@ -188,6 +188,7 @@ def _run(args) -> int:
         manifest = BundleManifest(
             name=f"{name}-{args.preset}",
             quantization=quantization,
+            estimator_int8_file="estimator.int8.onnx" if int8_path is not None else None,
             estimator_precision="int8" if int8_path is not None else "fp32",
             frame_hw_px=frame_hw,
             reconstruct_hw_px=rec_hw,

@@ -43,11 +43,6 @@ def register(subparsers):
     p.set_defaults(func=run)
 
 
-def bundle_maps(corrector, frames) -> np.ndarray:
-    """(n, H, W, 3) normal maps of raw frames through the bundle's own reconstructor (its size, mask, background)."""
-    return np.stack([corrector.reconstructor.reconstruct(f).normals for f in frames])
-
-
 def _canonical_from_pngs(folder, manifest) -> tuple[list[str], list[np.ndarray]]:
     from equitac_sdk.bundle_format import file_record, read_png_rgb
     from equitac_sdk.cli.bundle import canonical_pngs
@@ -67,32 +62,10 @@ def _canonical_from_pngs(folder, manifest) -> tuple[list[str], list[np.ndarray]]
     return [p.name for p in files], [read_png_rgb(p) for p in files]
 
 
-def add_int8(folder: Path, corrector, names, frames, holdout_names, check, object_name: str,
-             keep_fp32: bool, gate=None, alpha_t_rad=None) -> bool:
-    """Quantize the bundle in `folder` on its canonical frames and record the outcome in its manifest.
-
-    corrector: the bundle loaded at fp32; frames: raw canonical frames (labels alpha_t_rad, default 0);
-    check: None (the held-out frames) or (x, truth_rad, source). True when the int8 model passed and was added.
-    """
-    from equitac_sdk.bundle_format import bundle_file, rehash_bundle
-    from equitac_sdk.training.quantize_estimator import quantize_for_bundle
-
-    manifest = corrector.provenance
-    fp32 = bundle_file(folder, manifest.estimator_file, "estimator_file")
-    int8_name = manifest.estimator_int8_file or "estimator.int8.onnx"
-    holdout = tuple(i for i, n in enumerate(names) if n in set(holdout_names))
-    alpha = np.zeros(len(frames)) if alpha_t_rad is None else np.asarray(alpha_t_rad, dtype=np.float64)
-    record = quantize_for_bundle(fp32, folder / int8_name, bundle_maps(corrector, frames), alpha,
-                                 holdout=holdout, check=check, object_name=object_name, gate=gate)
-    update = {"quantization": record, "estimator_int8_file": int8_name if record.passed else None,
-              "estimator_precision": "int8" if record.passed and not keep_fp32 else "fp32"}
-    rehash_bundle(folder, manifest.model_copy(update=update))
-    return record.passed
-
-
 def run(args) -> int:
     from equitac_sdk.bundle import load_bundle
     from equitac_sdk.errors import ConfigError, EquitacError
+    from equitac_sdk.training.quantize_estimator import add_int8_to_bundle
 
     try:
         if args.check_frames < 1:
@@ -122,7 +95,7 @@ def run(args) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             staged = Path(tmp) / "bundle"
             shutil.copytree(args.bundle, staged)
-            passed = add_int8(staged, corrector, names, frames, holdout, check, obj, args.keep_fp32)
+            passed = add_int8_to_bundle(staged, corrector, names, frames, holdout, check, obj, args.keep_fp32)
             load_bundle(staged)  # what was written loads, with the precision it names
             if args.out:
                 target = Path(args.out)

@@ -91,11 +91,14 @@ def contact_features(normals, mask, mm_per_px: float) -> np.ndarray:
     hull_area = cv2.contourArea(hull) if hull is not None else 0.0
     solidity = min(1.0, n_px / hull_area) if hull_area > 0 else 1.0
     # (n_px, 3): one gather (np.take of the flat indices) for every per-pixel feature
-    inside = np.take(full_normals.reshape(-1, 3), np.flatnonzero(full_mask), axis=0).astype(np.float64)
-    n_axis, coherence = in_plane_axis(inside[:, 0], inside[:, 1])
+    inside = np.take(full_normals.reshape(-1, 3), np.flatnonzero(full_mask), axis=0)
+    n_axis, coherence = in_plane_axis(inside[:, 0].astype(np.float64), inside[:, 1].astype(np.float64))
     relation = math.cos(2.0 * (n_axis - m_axis)) if math.isfinite(n_axis) and math.isfinite(m_axis) else 0.0
+    # the tilt in the normals' own precision (float32 arccos is twice as fast; features agree to 1e-5 deg),
+    # its mean accumulated in float64
     tilt = np.degrees(np.arccos(np.clip(inside[:, 2], -1.0, 1.0)))
     return np.array([
         math.log(n_px * mm2), math.log(length_mm), elongation, compactness, solidity, coherence, relation,
-        float(tilt.mean()), linear_percentile(tilt, 90.0), float(np.count_nonzero(tilt < FLAT_TILT_DEG)) / n_px,
+        float(tilt.mean(dtype=np.float64)), linear_percentile(tilt, 90.0),
+        float(np.count_nonzero(tilt < FLAT_TILT_DEG)) / n_px,
     ], dtype=np.float64)

@@ -39,7 +39,7 @@ from equitac_sdk.errors import BackgroundMissingError, ConfigError, FrameShapeEr
 from equitac_sdk.lru import SizeBoundedLRU
 from equitac_sdk.onnx_model import load_onnx_model
 from equitac_sdk.reconstruction.background import decode_background_png
-from equitac_sdk.reconstruction.colour_order import check_colour_order
+from equitac_sdk.reconstruction.colour_order import check_colour_order, strided_backgrounds
 from equitac_sdk.reconstruction.contact import ContactMaskConfig, contact_mask, difference_magnitude
 from equitac_sdk.reconstruction.sensor import check_sensor_matches_calibration
 from equitac_sdk.reconstruction.resolution import (check_same_aspect, mm_per_px_at, normalised_pixel_coordinates,
@@ -90,12 +90,14 @@ def _validate_metadata(meta: dict, path: str) -> None:
 
 class _SizeConstants(NamedTuple):
     """What every frame of one output size shares: (U, V) (2, h, w), the background
-    (h, w, 3) float32 uint8 levels, and the flat normal map (h, w, 3).
-    A tuple, so the size-bounded cache counts its arrays."""
+    (h, w, 3) float32 uint8 levels, the flat normal map (h, w, 3), and the colour-order check's
+    strided background grids (as is, R and B swapped). A tuple, so the size-bounded cache counts its arrays."""
 
     uv: np.ndarray
     bg_hwc: np.ndarray
     flat: np.ndarray
+    bg_grid: np.ndarray
+    bg_grid_swapped: np.ndarray
 
 
 class OnnxNormalReconstructor:
@@ -277,7 +279,7 @@ class OnnxNormalReconstructor:
             flat[:] = FLAT_NORMAL
             for a in (uv, bg_hwc, flat):
                 a.setflags(write=False)
-            return _SizeConstants(uv, bg_hwc, flat)
+            return _SizeConstants(uv, bg_hwc, flat, *strided_backgrounds(bg_hwc))
 
         return self._cache.get_or_create((hw, id(background)), build)
 
@@ -324,7 +326,7 @@ class OnnxNormalReconstructor:
         consts = self._constants(hw)
         small = resize_image(img, hw)
         if self._check_colour:
-            check_colour_order(small, consts.bg_hwc)
+            check_colour_order(small, consts.bg_hwc, strided=(consts.bg_grid, consts.bg_grid_swapped))
         diff = np.subtract(small, consts.bg_hwc, dtype=np.float32)  # (h, w, 3), uint8 levels
         mm = mm_per_px_at(hw, self._input_hw, self._mm_per_px)
         mask = contact_mask(difference_magnitude(diff), self._contact, mm)

@@ -239,3 +239,30 @@ def quantize_for_bundle(fp32_path, out_path, canonical_fields, canonical_alpha_r
                       f"the {len(rows)} calibration frames at {check_turns} other turns (no held-out frame)")
     return quantize_estimator(fp32_path, out_path, cal_x, chk_x, chk_truth, calibration_source=cal_source,
                               check_source=chk_source, gate=gate, progress=progress)
+
+
+def bundle_maps(corrector, frames) -> np.ndarray:
+    """(n, H, W, 3) normal maps of raw frames through the bundle's own reconstructor (its size, mask, background)."""
+    return np.stack([corrector.reconstructor.reconstruct(f).normals for f in frames])
+
+
+def add_int8_to_bundle(folder: Path, corrector, names, frames, holdout_names, check, object_name: str,
+             keep_fp32: bool, gate=None, alpha_t_rad=None) -> bool:
+    """Quantize the bundle in `folder` on its canonical frames and record the outcome in its manifest.
+
+    corrector: the bundle loaded at fp32; frames: raw canonical frames (labels alpha_t_rad, default 0);
+    check: None (the held-out frames) or (x, truth_rad, source). True when the int8 model passed and was added.
+    """
+    from equitac_sdk.bundle_format import bundle_file, rehash_bundle
+
+    manifest = corrector.provenance
+    fp32 = bundle_file(folder, manifest.estimator_file, "estimator_file")
+    int8_name = manifest.estimator_int8_file or "estimator.int8.onnx"
+    holdout = tuple(i for i, n in enumerate(names) if n in set(holdout_names))
+    alpha = np.zeros(len(frames)) if alpha_t_rad is None else np.asarray(alpha_t_rad, dtype=np.float64)
+    record = quantize_for_bundle(fp32, folder / int8_name, bundle_maps(corrector, frames), alpha,
+                                 holdout=holdout, check=check, object_name=object_name, gate=gate)
+    update = {"quantization": record, "estimator_int8_file": int8_name if record.passed else None,
+              "estimator_precision": "int8" if record.passed and not keep_fp32 else "fp32"}
+    rehash_bundle(folder, manifest.model_copy(update=update))
+    return record.passed

@@ -31,6 +31,9 @@ def register(subparsers):
                    help="fast-preset variants train with the protocol's shared schedule (10 x 20 x 16 at 3e-3, "
                         "the tables' setting) or with EstimatorTrainConfig's default (8 x 15 x 8 at 1e-2, what "
                         "train-estimator and make-bundle use)")
+    p.add_argument("--variants", nargs="+", metavar="NAME", default=None,
+                   help="run only these rows (and the rows they reuse a model of), e.g. full_fast full_fast_int8 "
+                        "(default: every row of both tables)")
     p.add_argument("--from-json", metavar="PATH", help="do not run: re-print the tables of a saved run and redraw "
                    "its figures (frames reloaded from the sim cache, same settings)")
     p.set_defaults(func=run)
@@ -43,6 +46,22 @@ def default_fast_schedule():
 
     d = EstimatorTrainConfig()
     return TrainSchedule(epochs=d.epochs, steps_per_epoch=d.steps_per_epoch, batch_size=d.batch_size, lr=d.lr)
+
+
+def only_variants(protocol, names):
+    """The protocol restricted to `names` plus the variants whose models they reuse, in table order."""
+    from equitac_sdk.bench.angles.protocol import VARIANTS
+    from equitac_sdk.errors import ConfigError
+
+    unknown = [n for n in names if n not in VARIANTS]
+    if unknown:
+        raise ConfigError(f"--variants {unknown} unknown; expected some of {list(VARIANTS)}")
+    wanted = set(names) | {VARIANTS[n].model_of for n in names if VARIANTS[n].model_of}
+    keep = {t: tuple(v for v in getattr(protocol, t) if v in wanted) for t in ("table_i_variants", "table_ii_variants")}
+    if not keep["table_i_variants"] or not keep["table_ii_variants"]:
+        raise ConfigError(f"--variants {list(names)} leaves a table empty; expected at least one row of each "
+                          f"(Table I: {list(protocol.table_i_variants)}, Table II: {list(protocol.table_ii_variants)})")
+    return protocol.model_copy(update=keep)
 
 
 def run(args) -> int:
@@ -59,6 +78,8 @@ def run(args) -> int:
         if args.threads < 1:
             raise ConfigError(f"--threads is {args.threads}; expected a positive thread count")
         protocol = protocol.model_copy(update={"train_threads": args.threads})
+    if args.variants:
+        protocol = only_variants(protocol, args.variants)
     if args.fast_schedule == "default" and not args.quick:
         protocol = protocol.model_copy(update={"fast_schedule": default_fast_schedule()})
     progress = Progress()

@@ -51,6 +51,9 @@ class VariantSpec(BaseModel):
                                                            "(same schedule and seed) instead of training one.")
     refine: bool = Field(default=False, description="Follow each estimate by estimation.refinement's "
                                                     "registration against the training object's canonical maps.")
+    precision: Literal["fp32", "int8"] = Field(
+        default="fp32", description="int8: the model_of model quantized (training.quantize_estimator), activations "
+                                    "calibrated on the training object's canonical frames (never on test frames).")
 
     @model_validator(mode="after")
     def _check(self):
@@ -59,6 +62,9 @@ class VariantSpec(BaseModel):
                               f"{self.preset!r}, {self.network!r}, {self.augment!r}")
         if self.model_of is not None and (self.kind != "learned" or self.model_of == self.name):
             raise ConfigError(f"variant {self.name!r}: model_of needs a learned variant other than itself")
+        if self.precision == "int8" and self.model_of is None:
+            raise ConfigError(f"variant {self.name!r}: precision int8 quantizes another variant's model; expected "
+                              "model_of")
         if self.kind == "baseline" and self.baseline is None:
             raise ConfigError(f"baseline variant {self.name!r} needs baseline='principal_axis' or 'registration'")
         return self
@@ -71,6 +77,9 @@ VARIANTS: dict[str, VariantSpec] = {v.name: v for v in (
     VariantSpec(name="full_fast_refined", label="Full model (fast) + refinement", kind="learned",
                 input="reconstructed_normals", preset="fast", network="equivariant", augment=True,
                 model_of="full_fast", refine=True),
+    VariantSpec(name="full_fast_int8", label="Full model (fast), int8", kind="learned",
+                input="reconstructed_normals", preset="fast", network="equivariant", augment=True,
+                model_of="full_fast", precision="int8"),
     VariantSpec(name="full_reference", label="Full model (reference)", kind="learned",
                 input="reconstructed_normals", preset="reference", network="equivariant", augment=True,
                 paper_row="full"),
@@ -197,9 +206,9 @@ class AngleProtocol(BaseModel):
         return self.reference_architecture if VARIANTS[variant].preset == "reference" else self.fast_architecture
 
 
-TABLE_I_VARIANTS = ("full_fast", "full_fast_refined", "full_reference", "oracle_fast", "no_normal_map", "no_equivariance",
+TABLE_I_VARIANTS = ("full_fast", "full_fast_refined", "full_fast_int8", "full_reference", "oracle_fast", "no_normal_map", "no_equivariance",
                     "no_augmentation", "principal_axis", "registration")
-TABLE_II_VARIANTS = ("full_fast", "full_fast_refined", "full_reference", "oracle_fast", "principal_axis", "registration")
+TABLE_II_VARIANTS = ("full_fast", "full_fast_refined", "full_fast_int8", "full_reference", "oracle_fast", "principal_axis", "registration")
 
 #: The documented run (docs/angle_tables.md). Every fast-preset variant trains with one shared
 #: schedule, 10 x 20 x 16 at lr 3e-3 (3,200 samples; the loss has flattened by epoch 4): the

@@ -115,6 +115,20 @@ def reuse_model(spec: VariantSpec, data: ObjectData, models_dir: Path):
     return OnnxYawEstimator(path, intra_op_threads=1)
 
 
+def quantized(spec: VariantSpec, data: ObjectData, models_dir: Path, calibration_turns: int = 24):
+    """spec.model_of's model on this training object, quantized to int8 on its canonical frames only."""
+    from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.training.augmentation import calibration_angles_rad
+    from equitac_sdk.training.quantize_estimator import quantize_onnx, turned_inputs
+
+    source = models_dir / f"{spec.model_of}__{data.name}.onnx"
+    fields = data.training_fields(spec.input)
+    x, _ = turned_inputs(fields, np.zeros(fields.shape[0]), calibration_angles_rad(calibration_turns),
+                         OnnxYawEstimator(source).input_px)
+    path = quantize_onnx(source, models_dir / f"{spec.name}__{data.name}.onnx", x)
+    return OnnxYawEstimator(path, intra_op_threads=1)
+
+
 def refined(estimator, spec: VariantSpec, data: ObjectData):
     """estimator followed by the registration refinement against the training object's canonical maps."""
     from equitac_sdk.estimation.refinement import RefinedYawEstimator
@@ -166,6 +180,8 @@ def run_variant(spec: VariantSpec, protocol: AngleProtocol, datas: dict[str, Obj
     for train_obj, tests in evaluation_plan(protocol, spec.name).items():
         if spec.model_of is not None:  # the model another variant trained and exported just before
             estimator = reuse_model(spec, datas[train_obj], models_dir)
+            if spec.precision == "int8":
+                estimator = quantized(spec, datas[train_obj], models_dir)
             arch = _train_config(VARIANTS[spec.model_of], protocol, train_obj).arch
         elif spec.kind == "learned":
             estimator, record, arch = train_and_export(spec, protocol, datas[train_obj], models_dir, progress)

@@ -58,45 +58,77 @@ def _chunk(steps):
     return ActionChunk.from_matrices(T, np.full(steps, 0.5))
 
 
-def time_corrector(corrector, frames, chunk, repeats) -> dict:
-    """Latency of correct() over `repeats` calls cycling through frames, plus per-stage p50."""
+def _sample_calls(corrector, frames, chunk, n, bar, first: int = 0) -> tuple[list, dict, dict]:
+    """n timed correct() calls cycling through frames: (totals s, stage -> [ms], status -> count)."""
     from equitac_sdk.tactile import TactileFrame
 
     stages: dict[str, list[float]] = {k: [] for k in STAGES}
     totals: list[float] = []
     statuses: dict[str, int] = {}
-    bar = progress_bar(repeats + 5, "correct() latency", unit="call")
-    for i in range(repeats + 5):
+    for i in range(first, first + n):
         bar.update(1)
         frame = TactileFrame(frames[i % len(frames)], time.monotonic())
         t0 = time.perf_counter()
         result = corrector.correct(chunk, frame)
-        dt = time.perf_counter() - t0
-        if i < 5:
-            continue  # warm-up
-        totals.append(dt)
+        totals.append(time.perf_counter() - t0)
         statuses[result.status.value] = statuses.get(result.status.value, 0) + 1
         for k in stages:
             if k in result.timings_ms:
                 stages[k].append(result.timings_ms[k])
-    bar.close()
+    return totals, stages, statuses
+
+
+def _stats(totals, stages, statuses) -> dict:
     out = latency_stats_ms(totals)
     out["stage_p50_ms"] = {k: float(np.median(v)) for k, v in stages.items() if v}
     out["statuses"] = statuses
     return out
 
 
+def time_corrector(corrector, frames, chunk, repeats) -> dict:
+    """Latency of correct() over `repeats` calls cycling through frames (after 5 warm-up calls), plus per-stage p50."""
+    return time_correctors({"only": corrector}, frames, chunk, repeats, rounds=1)["only"]
+
+
+def time_correctors(correctors: dict, frames, chunk, repeats, rounds: int = 5) -> dict:
+    """time_corrector of several correctors on the same frames, interleaved in `rounds` blocks.
+
+    Alternating blocks (fp32, int8, fp32, ...) spread load from other processes over all of them,
+    so their ratio is meaningful on a shared machine.
+    """
+    bar = progress_bar(len(correctors) * (repeats + 5), "correct() latency", unit="call")
+    acc = {name: ([], {k: [] for k in STAGES}, {}) for name in correctors}
+    for name, c in correctors.items():
+        _sample_calls(c, frames, chunk, 5, bar)  # warm-up
+    sizes = [repeats // rounds + (1 if r < repeats % rounds else 0) for r in range(rounds)]
+    done = 0
+    for size in sizes:
+        for name, c in correctors.items():
+            totals, stages, statuses = _sample_calls(c, frames, chunk, size, bar, first=done)
+            acc[name][0].extend(totals)
+            for k, v in stages.items():
+                acc[name][1][k].extend(v)
+            for k, v in statuses.items():
+                acc[name][2][k] = acc[name][2].get(k, 0) + v
+        done += size
+    bar.close()
+    return {name: _stats(*acc[name]) for name in correctors}
+
+
 def run(args) -> int:
     import cv2
 
     from equitac_sdk.bench.latency.busy_cores import busy_cores
-    from equitac_sdk.bench.report import cpu_model, load_average
+    from equitac_sdk.bench.report import load_average, machine_kind
     from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
     from equitac_sdk.correction.corrector import TactileCorrector
 
     cv2.setNumThreads(1)
     folder = Path(args.bundle) if args.bundle else DEFAULT_BUNDLE
-    corrector = load_bundle(folder)
+    corrector = load_bundle(folder, precision="fp32")
+    correctors = {"fp32": corrector}
+    if corrector.provenance.estimator_int8_file is not None:
+        correctors["int8"] = load_bundle(folder, precision="int8")
     frames = np.load(folder / "demo_frames.npz")["frames"]
     chunk = _chunk(args.steps)
     preset = corrector.provenance.training.get("preset", "?")
@@ -104,11 +136,12 @@ def run(args) -> int:
     rec_hw = tuple(corrector.provenance.runtime_reconstruct_hw_px)
     print(f"[latency] bundle {folder.name}: {len(frames)} frames {hw[0]}x{hw[1]} px, reconstructed at "
           f"{rec_hw[0]}x{rec_hw[1]} px, {args.steps}-step chunk, onnxruntime 1 thread, {args.repeats} calls; "
-          f"{cpu_model()}, load average {load_average()}, {args.busy_cores} busy cores beside it")
+          f"{machine_kind()}, load average {load_average()}, {args.busy_cores} busy cores beside it; estimators "
+          f"{', '.join(correctors)} (the bundle runs {corrector.provenance.estimator_precision})")
     with busy_cores(args.busy_cores):
-        results = _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector)
+        results = _time_all(args, correctors, frames, chunk, preset, hw, TactileCorrector)
     large = tuple(args.large_hw)
-    main_p50 = results[f"{preset} {hw[0]}x{hw[1]}"]["p50_ms"]
+    main_p50 = results[f"{preset} fp32 {hw[0]}x{hw[1]}"]["p50_ms"]
     rows = []
     for name, r in results.items():
         s = r["stage_p50_ms"]
@@ -117,7 +150,11 @@ def run(args) -> int:
     print_table(f"end-to-end correct() latency, one core (ms); targets p50 <= {TARGET_P50_MS:g}, "
                 f"p99 <= {TARGET_P99_MS:g}, {large[0]}x{large[1]} p50 <= {TARGET_LARGE_P50_MS:g}, reference / fast "
                 f">= {TARGET_REFERENCE_RATIO:g}x",
-                ["pipeline", "n", "p50", "p99", *[f"{k} p50" for k in STAGES], f"p50 / {preset}"], rows)
+                ["pipeline", "n", "p50", "p99", *[f"{k} p50" for k in STAGES], f"p50 / {preset} fp32"], rows)
+    ratios = int8_ratios(results, preset)
+    if ratios:
+        print("int8 / fp32 p50 in the same run: " + ", ".join(
+            f"{size} end to end {r['end_to_end']:.2f}, estimate stage {r['estimate']:.2f}" for size, r in ratios.items()))
     view = time_base_policy_view(corrector, frames, chunk, args.repeats)
     print_table(f"added by the policy wrappers for the base policy's view (ms); target per correct() call p50 <= "
                 f"{TARGET_VIEW_PER_CALL_MS:g}", ["stage", "runs", "n", "p50", "p99"],
@@ -127,7 +164,11 @@ def run(args) -> int:
                            "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
                                        "large_p50_ms": TARGET_LARGE_P50_MS,
                                        "reference_ratio": TARGET_REFERENCE_RATIO},
-                           "busy_cores": args.busy_cores, "load_average_end": load_average(), "results": results})
+                           "busy_cores": args.busy_cores, "load_average_end": load_average(), "results": results,
+                           "machine": machine_kind(), "estimator_precision": corrector.provenance.estimator_precision,
+                           "int8_over_fp32": ratios,
+                           "quantization": (None if corrector.provenance.quantization is None
+                                            else corrector.provenance.quantization.model_dump(mode="json"))})
     return 0
 
 
@@ -181,17 +222,35 @@ def time_base_policy_view(corrector, frames, chunk, repeats) -> dict:
     return out
 
 
-def _time_all(args, corrector, frames, chunk, preset, hw, TactileCorrector) -> dict:
-    """Every pipeline the command times: the bundle's frames, the large frames, the reference preset."""
+def int8_ratios(results: dict, preset: str) -> dict:
+    """Per frame size: int8 p50 / fp32 p50 end to end and of the estimate stage (rows of the same run)."""
+    out = {}
+    for name, r in results.items():
+        if not name.startswith(f"{preset} int8 "):
+            continue
+        size = name.rsplit(" ", 1)[1]
+        base = results.get(f"{preset} fp32 {size}")
+        if base is None:
+            continue
+        out[size] = {"end_to_end": r["p50_ms"] / base["p50_ms"],
+                     "estimate": r["stage_p50_ms"]["estimate"] / base["stage_p50_ms"]["estimate"]}
+    return out
+
+
+def _time_all(args, correctors, frames, chunk, preset, hw, TactileCorrector) -> dict:
+    """Every pipeline the command times: fp32 and int8 on the bundle's frames and the large frames, the reference."""
     import cv2
 
-    results = {f"{preset} {hw[0]}x{hw[1]}": time_corrector(corrector, frames, chunk, args.repeats)}
+    def named(timed: dict, size) -> dict:
+        return {f"{preset} {prec} {size[0]}x{size[1]}": r for prec, r in timed.items()}
+
+    results = named(time_correctors(correctors, frames, chunk, args.repeats), hw)
     large = tuple(args.large_hw)
     if min(large) > 0 and large != hw:
         big = np.stack([cv2.resize(f, (large[1], large[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
-        results[f"{preset} {large[0]}x{large[1]}"] = time_corrector(corrector, big, chunk, args.repeats)
+        results.update(named(time_correctors(correctors, big, chunk, args.repeats), large))
     if args.with_reference:
-        results[f"reference {hw[0]}x{hw[1]}"] = _reference(corrector, frames, chunk, args.reference_repeats,
+        results[f"reference {hw[0]}x{hw[1]}"] = _reference(correctors["fp32"], frames, chunk, args.reference_repeats,
                                                            TactileCorrector)
     return results
 
