@@ -512,7 +512,7 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
         check_bundle_consistency(int8_meta, manifest, estimator_int8_path)
         check_int8_origin(int8_meta, manifest.model_copy(
             update={"files": {manifest.estimator_file: file_record(Path(estimator_path))}}), estimator_int8_path)
-        copies.append((estimator_int8_path, manifest.estimator_int8_file))
+        copies.append((estimator_int8_path, str(manifest.estimator_int8_file)))
     for source, name in copies:
         if Path(source).resolve() != (folder / name).resolve():
             shutil.copyfile(source, folder / name)

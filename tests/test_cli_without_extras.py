@@ -38,7 +38,8 @@ sys.exit(main(sys.argv[1:]))
 """
 
 # Commands that must work on the runtime alone (the rest need an extra).
-WORKS_WITHOUT_EXTRAS = {"demo", "doctor", "capture", "bundle", "live", "bench latency", "bench soak", "bench batch"}
+WORKS_WITHOUT_EXTRAS = {"demo", "doctor", "capture", "bundle", "live", "bench latency", "bench soak", "bench batch",
+                        "bench stage-split"}
 
 
 def _arguments(tmp_path) -> dict[str, list[str]]:
@@ -66,6 +67,7 @@ def _arguments(tmp_path) -> dict[str, list[str]]:
         "make-bundle": ["--out", str(tmp_path / "bundle")],
         "quantize": [str(tmp_path / "bundle"), "--sim-object", "key"],
         "bench latency": ["--repeats", "5"],
+        "bench stage-split": ["--repeats", "3"],
         "bench batch": ["--repeats", "2", "--batch-sizes", "1", "3", "--threads", "1"],
         "bench soak": ["--calls", "100", "--lock-repeats", "10"],
         "bench unknown-object": ["--test-frames", "2", "--canonical-frames", "1", "--objects", "key"],

@@ -12,6 +12,7 @@ BENCHES = {
     "estimator-latency": "equitac_sdk.bench.latency.estimator",
     "latency": "equitac_sdk.bench.latency.end_to_end",
     "batch": "equitac_sdk.bench.latency.batch",
+    "stage-split": "equitac_sdk.bench.latency.stage_split",
     "angles": "equitac_sdk.bench.angles.command",
     "soak": "equitac_sdk.bench.safety.soak",
     "unknown-object": "equitac_sdk.bench.safety.unknown_object",

@@ -96,6 +96,15 @@ def canonical_pngs(folder) -> list[Path]:
     return files
 
 
+def read_manifest_precision(folder) -> str:
+    """'int8 (passed the accuracy gate)' or 'fp32 (int8 refused)': what the written bundle runs."""
+    from equitac_sdk.bundle_format import read_manifest
+
+    manifest = read_manifest(folder)[1]
+    return ("int8 (passed the accuracy gate)" if manifest.estimator_precision == "int8"
+            else "fp32 (int8 refused by the accuracy gate)")
+
+
 def contact_config(args, estimator_metadata: dict):
     """The bundle's ContactMaskConfig: --contact-threshold, else the estimator's training threshold, else None.
 
@@ -210,8 +219,11 @@ def run(args) -> int:
                     f"corrector, so it would not correct for them either: {'; '.join(refused)}. {out} not written; "
                     "expected every canonical frame applied (capture them again, or leave them out and retrain)")
             shutil.copytree(staged, out, dirs_exist_ok=True)
+        if args.int8:
+            print(f"estimator: runs {read_manifest_precision(out)}")
         print(f"wrote {out} ({manifest.name}): reconstructor {rec.calibration_id}, estimator {estimator.input_px} px"
               + (", registration refinement on" if args.refine else "")
+
               + (f"; all {len(frames)} canonical frames applied by its corrector" if frames else ""))
     except EquitacError as exc:
         print(f"equitac bundle: {' '.join(str(exc).split())}", file=sys.stderr)

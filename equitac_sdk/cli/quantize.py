@@ -20,6 +20,7 @@ import shutil
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -72,7 +73,8 @@ def run(args) -> int:
             raise ConfigError(f"--check-frames {args.check_frames}; expected >= 1")
         corrector = load_bundle(args.bundle, precision="fp32")
         manifest = corrector.provenance
-        holdout = [str(n) for n in corrector.estimator.metadata.get("holdout_frames", [])]
+        network: Any = corrector.estimator  # the bundle's OnnxYawEstimator (fp32: not refined, see load above)
+        holdout = [str(n) for n in network.metadata.get("holdout_frames", [])]
         check = None
         if args.sim_object:
             from equitac_sdk.estimation.preprocess import normal_map_to_input
@@ -84,7 +86,7 @@ def run(args) -> int:
             frames = list(canonical.frames)
             names = [f"{args.sim_object}_canonical_{i:02d}" for i in range(len(frames))]
             test = random_yaw_set(args.sim_object, n=args.check_frames, seed=seed + 1)
-            s = int(corrector.estimator.input_px)
+            s = int(network.input_px)
             check = (np.stack([normal_map_to_input(corrector.reconstructor.reconstruct(f), s) for f in test.frames]),
                      -np.asarray(test.yaws_rad), f"{len(test.frames)} re-rendered random yaws of {args.sim_object}")
             obj = args.sim_object

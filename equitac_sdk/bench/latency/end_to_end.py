@@ -97,7 +97,8 @@ def time_correctors(correctors: dict, frames, chunk, repeats, rounds: int = 5) -
     so their ratio is meaningful on a shared machine.
     """
     bar = progress_bar(len(correctors) * (repeats + 5), "correct() latency", unit="call")
-    acc = {name: ([], {k: [] for k in STAGES}, {}) for name in correctors}
+    acc: dict[str, tuple[list, dict[str, list], dict[str, int]]] = {
+        name: ([], {k: [] for k in STAGES}, {}) for name in correctors}
     for name, c in correctors.items():
         _sample_calls(c, frames, chunk, 5, bar)  # warm-up
     sizes = [repeats // rounds + (1 if r < repeats % rounds else 0) for r in range(rounds)]
