@@ -124,13 +124,15 @@ class EquitacLeRobotPolicy:
     kinematics: RobotKinematics for joint-space actions.
     postprocessor: callable applied to the base's actions before correcting
         (lerobot >= 0.4 unnormaliser), or None.
+    logger: an equitac_sdk.viz.RerunLogger (or anything with its log_result) that gets every
+        correction with its frame, normal map and base chunk; it queues, so the call does not wait.
     `last_base_actions`: the base policy's actions of the last call, before
     correction (a two-rate loop re-corrects their not-yet-executed rest at
     sensor rate); `last_reports`: one ActionCorrectionReport per element.
     """
 
     def __init__(self, policy, corrector, config: LeRobotAdapterConfig | dict | None = None, frame_source=None,
-                 kinematics=None, postprocessor=None):
+                 kinematics=None, postprocessor=None, logger=None):
         missing = [m for m in _POLICY_METHODS if not callable(getattr(policy, m, None))]
         if missing:
             raise ConfigError(f"{type(policy).__name__} lacks {missing}; expected a LeRobot-style policy with "
@@ -169,6 +171,16 @@ class EquitacLeRobotPolicy:
         self.__dict__["settlers"] = [Settler(cfg.settle) for _ in self.correctors]
         self.__dict__["_last_alpha_t"] = [None] * len(self.correctors)  # newest applied estimate per element
         self.__dict__["_last_normal_maps"] = [None] * len(self.correctors)  # its frame's NormalMap (tactile view)
+        if logger is not None and not callable(getattr(logger, "log_result", None)):
+            raise ConfigError(f"logger is a {type(logger).__name__}; expected an equitac_sdk.viz.RerunLogger "
+                              "(something with log_result) or None")
+        self.__dict__["logger"] = logger
+        taps = []
+        if logger is not None:
+            from equitac_sdk.viz.rerun_logger import NormalMapTap
+
+            taps = [NormalMapTap.install(c) for c in self.correctors]
+        self.__dict__["_taps"] = taps
 
     @property
     def settling(self) -> bool:
@@ -291,7 +303,25 @@ class EquitacLeRobotPolicy:
                                            frames if batched else frames[0], per_step=per_step)
         self._reports.set(reports)
         self.note_corrections(reports)
+        if self.logger is not None:
+            self._log(actions, frames, reports, per_step=per_step, batched=batched)
         return out
+
+    def _log(self, actions, frames, reports, *, per_step: bool, batched: bool) -> None:
+        """Hand every element's correction to the logger (pose layouts: with the base chunk)."""
+        from equitac_sdk.adapters.action_layout.arrays import to_float64_numpy
+
+        a = to_float64_numpy(actions)
+        rows = a if batched else a[None]
+        for i, report in enumerate(reports):
+            result = report.correction
+            if result is None or not hasattr(result, "alpha_rad"):
+                continue
+            base = None
+            if self.adapter_config.layout.action_space != "joint_positions":
+                base = self.layout.to_chunk(rows[i][None] if per_step else rows[i])
+            frame = frames[i] if batched else frames[0]
+            self.logger.log_result(result, frame=frame, normal_map=self._taps[i].take(), base_chunk=base)
 
     def note_corrections(self, reports) -> None:
         """Keep the settling state and the estimate of the tactile view up to date with corrections made

@@ -101,13 +101,15 @@ class TwoRateRunner:
     on_stop: (RunReport) -> None, called once when the run has stopped (from
         the thread that called run()), after which the sink is never called.
     clock: monotonic seconds, the clock of the frame timestamps.
+    logger: an equitac_sdk.viz.RerunLogger (or anything with its log_result): every sensor-rate
+        correction with its frame, normal map and the chunk's rest, queued from the sensor thread.
     Settling (config.settle): while `settler.holding`, chunk_fn is not called
     and the published chunk's progress stands still; `policy_time_s()` is the
     clock minus the time held, the base policy's own notion of time.
     """
 
     def __init__(self, chunk_fn, sensor, corrector, sink=None, config: RunnerConfig | dict | None = None,
-                 clock=time.monotonic, on_stop=None):
+                 clock=time.monotonic, on_stop=None, logger=None):
         if not callable(chunk_fn):
             raise ConfigError(f"chunk_fn is a {type(chunk_fn).__name__}; expected a callable returning an ActionChunk")
         if not callable(getattr(sensor, "read", None)):
@@ -115,7 +117,16 @@ class TwoRateRunner:
         for name, fn in (("sink", sink), ("on_stop", on_stop)):
             if fn is not None and not callable(fn):
                 raise ConfigError(f"{name} is a {type(fn).__name__}; expected a callable or None")
+        if logger is not None and not callable(getattr(logger, "log_result", None)):
+            raise ConfigError(f"logger is a {type(logger).__name__}; expected an equitac_sdk.viz.RerunLogger "
+                              "(something with log_result) or None")
         self.chunk_fn, self.sensor, self.corrector = chunk_fn, sensor, corrector
+        self.logger = logger
+        self._tap = None
+        if logger is not None:  # the logger draws each frame's normal map: keep it as correct() makes it
+            from equitac_sdk.viz.rerun_logger import NormalMapTap
+
+            self._tap = NormalMapTap.install(corrector)
         self.sink = sink
         self.on_stop = on_stop
         self.config = coerce_config(config, RunnerConfig)
@@ -200,6 +211,8 @@ class TwoRateRunner:
                 remaining = chunk if k == 0 else chunk[k:]
                 result = self.corrector.correct(remaining, frame)
                 self.settler.observe(result)
+                if self.logger is not None:  # queued: the sensor thread does not wait for the viewer
+                    self.logger.log_result(result, frame=frame, normal_map=self._tap.take(), base_chunk=remaining)
                 with self._sink_lock:
                     if not self._sink_open:
                         return  # the run stopped while this frame was corrected: never send after the stop

@@ -15,6 +15,7 @@ EXTRAS: dict[str, tuple[tuple[str, ...], str]] = {
               "(or tools/setup_train_env.sh; docs/install_training.md)"),
     "sim": (("taxim", "jax", "jaxlib", "mujoco", "gymnasium"), "pip install 'equitac-sdk[sim]'"),
     "dev": (("matplotlib", "pytest", "hypothesis"), "pip install 'equitac-sdk[dev]'"),
+    "viz": (("rerun",), "pip install 'equitac-sdk[viz]' (rerun-sdk; with numpy 1: 'rerun-sdk[numpy1]'; docs/visualise.md)"),
     "lerobot": (("lerobot",), "pip install 'lerobot[diffusion]==0.6.1' (Python >= 3.12; `make test-lerobot`)"),
 }
 

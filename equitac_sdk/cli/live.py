@@ -9,6 +9,8 @@ estimated from the frame) and alpha (the correction held), in deg.
 --capture-background takes the background from the sensor first (nothing
 touching the gel); otherwise the bundle's background is used (or --background).
 Headless mode writes a video (.mp4 / .avi) or, for a folder, a PNG sequence.
+--rerun logs every frame to rerun (the [viz] extra; docs/visualise.md): the
+viewer, or --save F.rrd; with --headless and no --out nothing else is drawn.
 """
 from __future__ import annotations
 
@@ -33,6 +35,11 @@ def register(subparsers):
     p.add_argument("--print-every", type=int, default=1, metavar="N",
                    help="print one line (status, alpha_t and alpha in deg) for frame 0 and every N-th frame "
                         "after it (default 1: every frame; 0: none)")
+    p.add_argument("--rerun", action="store_true",
+                   help="also log every frame, normal map, contact, axis, alpha_t / alpha, status and timings to "
+                        "rerun (the [viz] extra): the viewer, or --save F.rrd (docs/visualise.md)")
+    p.add_argument("--save", default=None, metavar="F.rrd", help="with --rerun: write a recording instead of "
+                                                                 "starting the viewer")
     bg = p.add_mutually_exclusive_group()
     bg.add_argument("--capture-background", type=int, default=None, metavar="N",
                     help="first capture the background as the median of N frames from the sensor")
@@ -44,11 +51,13 @@ def run(args) -> int:
     from equitac_sdk.bundle import load_bundle, read_png_rgb
     from equitac_sdk.cli.sensor_spec import open_sensor
     from equitac_sdk.errors import ConfigError, EquitacError
-    from equitac_sdk.live.session import WindowSink, run_live, sink_for
+    from equitac_sdk.live.session import NullSink, WindowSink, run_live, sink_for
 
     try:
-        if args.headless and not args.out:
-            raise ConfigError("--headless needs --out (a .mp4 / .avi video or a folder for PNGs)")
+        if args.save and not args.rerun:
+            raise ConfigError("--save writes a rerun recording; expected --rerun too")
+        if args.headless and not args.out and not args.rerun:
+            raise ConfigError("--headless needs --out (a .mp4 / .avi video or a folder for PNGs) or --rerun")
         if args.print_every < 0:
             raise ConfigError(f"--print-every {args.print_every}: expected >= 0 frames (0: no per-frame lines)")
         corrector = load_bundle(args.bundle)
@@ -56,7 +65,12 @@ def run(args) -> int:
         if args.background:
             reconstructor.set_background(read_png_rgb(args.background))
         sensor = open_sensor(args.sensor, args.rate_hz)
-        sink = sink_for(args.out, args.fps) if args.headless or args.out else WindowSink()
+        logger = None
+        if args.rerun:
+            from equitac_sdk.viz.rerun_logger import RerunLogger
+
+            logger = RerunLogger(args.save, spawn=args.save is None, application_id="equitac_live")
+        sink = (sink_for(args.out, args.fps) if args.out else NullSink() if args.headless else WindowSink())
         with sensor:
             if args.capture_background:
                 print(f"capturing the background ({args.capture_background} frames): do not touch the gel", flush=True)
@@ -65,12 +79,22 @@ def run(args) -> int:
             if check is not None:
                 print(check.message)
             name = corrector.provenance.name if corrector.provenance is not None else "bundle"
-            print(f"live: {name} on {sensor.name} -> {args.out or 'window'}", flush=True)
-            summary = run_live(sensor, corrector, sink, max_frames=args.max_frames, duration_s=args.seconds,
-                               progress=lambda line: print(line, flush=True), print_every=args.print_every)
+            target = args.out or ("rerun only" if args.headless else "window")
+            print(f"live: {name} on {sensor.name} -> {target}" + (" + rerun" if logger and args.out else ""),
+                  flush=True)
+            try:
+                summary = run_live(sensor, corrector, sink, max_frames=args.max_frames, duration_s=args.seconds,
+                                   progress=lambda line: print(line, flush=True), print_every=args.print_every,
+                                   logger=logger)
+            finally:
+                if logger is not None:
+                    logger.close()
         print(f"live: {summary.line()}")
         if args.out:
             print(f"wrote {args.out}")
+        if logger is not None:
+            where = f"wrote {args.save}" if args.save else "sent to the rerun viewer"
+            print(f"rerun: {logger.logged} items logged, {logger.dropped} dropped; {where}")
     except EquitacError as exc:
         print(f"equitac live: {exc}", file=sys.stderr)
         return 1

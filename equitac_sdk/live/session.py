@@ -150,13 +150,24 @@ class LiveSummary:
         return f"{self.frames} frames: {counts}; correct() p50 {ms:.1f} ms"
 
 
+class NullSink:
+    """No panels (a live session that only logs to rerun)."""
+
+    def write(self, panel_rgb) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def run_live(sensor, corrector, sink, *, max_frames: int | None = None, duration_s: float | None = None,
-             progress=print, progress_every: int = 25, print_every: int = 1) -> LiveSummary:
+             progress=print, progress_every: int = 25, print_every: int = 1, logger=None) -> LiveSummary:
     """Read frames from a started sensor until max_frames / duration_s / the window is closed; returns counts.
 
     progress (None: silent) gets frame_line() of frame 0 and of every print_every-th
     frame after it (0: none), and the running summary every progress_every frames.
     The corrector's reconstructor is wrapped (LastMapRecorder) for the duration to draw its normal map.
+    logger: an equitac_sdk.viz.RerunLogger getting every result with its frame and normal map.
     """
     if print_every < 0 or progress_every < 1:
         raise ConfigError(f"print_every {print_every} / progress_every {progress_every}: expected >= 0 / >= 1 frames")
@@ -178,7 +189,10 @@ def run_live(sensor, corrector, sink, *, max_frames: int | None = None, duration
             summary.statuses[result.status.value] += 1
             summary.correct_ms.append(result.timings_ms.get("total", float("nan")))
             nm = recorder.last if recorder.last is not None else inner.reconstruct(frame.image)
-            sink.write(result_panel(frame.image, nm, result))
+            if logger is not None:
+                logger.log_result(result, frame=frame, normal_map=nm, base_chunk=chunk)
+            if not isinstance(sink, NullSink):
+                sink.write(result_panel(frame.image, nm, result))
             if progress is not None and print_every and (summary.frames - 1) % print_every == 0:
                 progress(f"  [live] {frame_line(summary.frames - 1, result)}")
             if progress is not None and summary.frames % progress_every == 0:
