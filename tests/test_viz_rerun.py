@@ -198,3 +198,29 @@ sys.exit(main(sys.argv[1:]))
     assert out.returncode == 1 and "Traceback" not in out.stderr
     lines = [line for line in out.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "'viz' extra" in lines[0] and "rerun-sdk" in lines[0], out.stderr
+
+
+def test_a_closed_loop_episode_records_the_scene_on_sim_time_and_the_corrections_on_the_corrector_clock(tmp_path):
+    pytest.importorskip("mujoco", reason="the closed-loop scene needs the sim extra")
+    pytest.importorskip("torch", reason="the closed-loop base policy is a torch policy")
+    from equitac_sdk.cli import main
+
+    assert main(["bench", "closed-loop", "--quick", "--rerun", "3000", "--no-plots", "--out-dir", str(tmp_path)]) == 0
+    rec = tmp_path / "closed_loop_flower_seed3000.rrd"
+    on_clock, on_sim = rows_per_entity(rec, TIMELINE), rows_per_entity(rec, "sim_time")
+    scene = {k for k in on_sim if k.startswith("world/scene/")}
+    assert any(k.startswith("world/scene/held") for k in scene) and len(scene) > 10, sorted(on_sim)
+    assert not any(k.startswith("world/scene/") for k in on_clock)       # the scene is on sim time only
+    assert not any(k.startswith(("corrector/", "tactile/")) for k in on_sim)
+    n = on_clock["corrector/alpha_deg"]
+    assert n > 10 and on_clock["tactile/frame"] == on_clock["world/chunk/corrected"] == n
+    assert on_clock["corrector/alpha_t_true_deg"] > 0  # the hinge's in-hand yaw, the true target
+
+
+def test_the_docs_entity_table_is_the_declared_one():
+    from pathlib import Path
+
+    from equitac_sdk.viz.entities import entities_markdown
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "visualise.md").read_text()
+    assert entities_markdown() in page, "docs/visualise.md: paste equitac_sdk.viz.entities.entities_markdown()"

@@ -212,7 +212,8 @@ class TwoRateRunner:
                 result = self.corrector.correct(remaining, frame)
                 self.settler.observe(result)
                 if self.logger is not None:  # queued: the sensor thread does not wait for the viewer
-                    self.logger.log_result(result, frame=frame, normal_map=self._tap.take(), base_chunk=remaining)
+                    nm = self._tap.take() if self._tap is not None else None
+                    self.logger.log_result(result, frame=frame, normal_map=nm, base_chunk=remaining)
                 with self._sink_lock:
                     if not self._sink_open:
                         return  # the run stopped while this frame was corrected: never send after the stop

@@ -36,3 +36,10 @@ ENTITIES: dict[str, tuple[str, str]] = {
 }
 
 TIMING_STAGES = ("reconstruct", "guard", "estimate", "correct", "total")
+
+
+def entities_markdown() -> str:
+    """The entity table of docs/visualise.md (tests/test_viz_rerun.py checks the page against it)."""
+    lines = ["| entity path | rerun archetype | what |", "|---|---|---|"]
+    lines += [f"| `{path}` | {kind} | {what} |" for path, (kind, what) in ENTITIES.items()]
+    return "\n".join(lines) + "\n"

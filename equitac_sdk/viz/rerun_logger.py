@@ -209,6 +209,7 @@ class RerunLogger:
         rr, rec = self._rr, self.recording
         if t is None:
             t = 0.0
+        rec.reset_time()  # a result is on the corrector's clock only (the scene's sim_time is not carried over)
         rec.set_time(TIMELINE, duration=float(t))
         if image is not None:
             rec.log("tactile/frame", rr.Image(image))
@@ -248,6 +249,7 @@ class RerunLogger:
 
     def _log_scene(self, t, poses, sizes) -> None:
         rr, rec = self._rr, self.recording
+        rec.reset_time()
         rec.set_time(SIM_TIMELINE, duration=t)
         for name, T in poses.items():
             path = f"world/scene/{name}"

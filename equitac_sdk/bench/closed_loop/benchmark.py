@@ -416,7 +416,7 @@ def _job(args):
     """One worker's share: some tasks (and the sample-efficiency study); returns its results as plain data."""
     import torch
 
-    protocol_json, tasks, with_se, out_dir, gifs = args
+    protocol_json, tasks, with_se, out_dir, gifs, rerun_seed = args
     torch.set_num_threads(1)
     protocol = ClosedLoopProtocol.model_validate_json(protocol_json)
     bench = ClosedLoopBenchmark(protocol, out_dir, Progress())
@@ -430,6 +430,10 @@ def _job(args):
         from equitac_sdk.bench.closed_loop.plots import write_gifs
 
         gif_paths = write_gifs(protocol, bench, out_dir, bench.progress)
+    if rerun_seed is not None:
+        from equitac_sdk.bench.closed_loop.recording import write_recordings
+
+        gif_paths += write_recordings(protocol, bench, out_dir, rerun_seed, bench.progress)
     return {"cells": [(k, c.model_dump()) for k, c in bench.cells.items()],
             "records": [r.model_dump() for r in bench.records],
             "training": [t.model_dump() for t in bench.training], "env_notes": bench.env_notes,
@@ -468,8 +472,10 @@ def report_from_partial(protocol: ClosedLoopProtocol, out_dir, command) -> Close
 
 
 def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=None, command=None, workers: int = 1,
-                              gifs: bool = False):
-    """Run a protocol in `workers` processes (one task per job); returns (ClosedLoopReport, GIF paths).
+                              gifs: bool = False, rerun_seed: int | None = None):
+    """Run a protocol in `workers` processes (one task per job); returns (ClosedLoopReport, GIF and .rrd paths).
+
+    rerun_seed: also record one EquiTac episode per task (Pert., this seed) to a rerun .rrd (the [viz] extra).
 
     Results do not depend on the number of workers: every task's training and
     episodes are seeded and independent of the others.
@@ -477,7 +483,8 @@ def run_closed_loop_benchmark(protocol: ClosedLoopProtocol, out_dir, progress=No
     progress = progress or Progress()
     load_start = _load_average()
     t0 = time.perf_counter()
-    jobs = [(protocol.model_dump_json(), tasks, se, str(out_dir), gifs) for tasks, se in plan_jobs(protocol)]
+    jobs = [(protocol.model_dump_json(), tasks, se, str(out_dir), gifs, rerun_seed)
+            for tasks, se in plan_jobs(protocol)]
     partial = Path(out_dir) / "partial.jsonl"
     if partial.exists():
         partial.unlink()

@@ -35,6 +35,10 @@ def register(subparsers):
                    help="processes (one task per job; results do not depend on N)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--gifs", action="store_true", help="also record one GIF per task (bare FM vs EquiTac, Pert.)")
+    p.add_argument("--rerun", type=int, default=None, metavar="SEED",
+                   help="also record one EquiTac episode per task (Pert., this seed) to DIR/closed_loop_TASK_seedSEED.rrd: "
+                        "the scene's bodies, every frame, normal map, estimate and corrected chunk (the [viz] extra; "
+                        "docs/visualise.md)")
     p.add_argument("--from-json", metavar="PATH", help="do not run: validate a saved run and re-print its tables")
     p.add_argument("--from-partial", metavar="DIR", help="do not run: the report of the cells a run (full protocol, "
                    "or --quick / --tasks / --episodes as given) finished in DIR/partial.jsonl, e.g. one cut short")
@@ -78,9 +82,13 @@ def run(args) -> int:
         return 0
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}; expected >= 1")
+    if args.rerun is not None:
+        from equitac_sdk.viz.rerun_logger import import_rerun
+
+        import_rerun()  # the missing extra in one line, before any training
     progress = Progress()
     report, gifs = run_closed_loop_benchmark(protocol, args.out_dir, progress, command=list(sys.argv),
-                                             workers=args.workers, gifs=args.gifs)
+                                             workers=args.workers, gifs=args.gifs, rerun_seed=args.rerun)
     plots = list(gifs)
     if not args.no_plots:
         from equitac_sdk.bench.closed_loop.plots import write_plots

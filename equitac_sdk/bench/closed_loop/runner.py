@@ -103,10 +103,13 @@ class ClosedLoopRunner:
     frames: the LatestFrame the wrapper reads its frames from (made here if None).
     replan_every_steps: env steps between base-policy calls.
     render_every_steps: keep env.render() every k steps in the outcome (0: none).
+    logger: an equitac_sdk.viz.RerunLogger: the scene's bodies every step (sim_time) and, for a wrapped
+        policy, every per-step re-correction with its frame, normal map and base rest, and the hinge's
+        in-hand yaw as the true target (the wrapper logs its own calls when it was given the logger).
     """
 
     def __init__(self, env, policy, batch_fn, clock: SimClock | None = None, frames: LatestFrame | None = None,
-                 replan_every_steps: int = 3, render_every_steps: int = 0):
+                 replan_every_steps: int = 3, render_every_steps: int = 0, logger=None):
         if replan_every_steps < 1:
             raise ConfigError(f"replan_every_steps = {replan_every_steps}; expected >= 1 env steps")
         self.env, self.policy, self.batch_fn = env, policy, batch_fn
@@ -117,6 +120,12 @@ class ClosedLoopRunner:
                               "(TactileCorrector(..., clock=clock)); frames carry simulated time")
         self.clock = clock
         self.frames = frames if frames is not None else LatestFrame()
+        self.logger = logger
+        self._tap = None
+        if logger is not None and self.wrapped:
+            from equitac_sdk.viz.rerun_logger import NormalMapTap
+
+            self._tap = NormalMapTap.install(policy.correctors[0])
 
     def _observe(self, obs) -> None:
         t = float(np.asarray(obs["time_s"]).reshape(-1)[0])
@@ -171,6 +180,11 @@ class ClosedLoopRunner:
                 if layout is not None:
                     rest, reports = layout.correct(base[executed:], corrector, self.frames.frame)
                     statuses[reports[0].status] += 1
+                    if self.logger is not None and reports[0].correction is not None:
+                        self.logger.log_result(reports[0].correction, frame=self.frames.frame,
+                                               normal_map=self._tap.take() if self._tap else None,
+                                               base_chunk=layout.to_chunk(base[executed:]),
+                                               true_alpha_t_rad=float(info.get("in_hand_yaw_rad", np.nan)))
                     action = np.asarray(rest, np.float64)[0]
                     if hasattr(self.policy, "note_corrections"):
                         self.policy.note_corrections(reports)
@@ -183,6 +197,10 @@ class ClosedLoopRunner:
             step += 1
             self._observe(obs)
             times.append(float(np.asarray(obs["time_s"]).reshape(-1)[0]))
+            if self.logger is not None and hasattr(env, "geom_boxes"):
+                boxes = env.geom_boxes()
+                self.logger.log_scene(times[-1], {k: v[0] for k, v in boxes.items()},
+                                      {k: v[1] for k, v in boxes.items()} if step == 1 else None)
             yaws.append(float(info["in_hand_yaw_rad"]))
             alphas.append(corrector.alpha_rad if corrector is not None else 0.0)
             errors.append(float(info.get("task_error", np.nan)))
@@ -241,10 +259,12 @@ def adapter_config(proprioception: str | None = None, **options):
 
 
 def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
-                proprioception: str | None = None, render_every_steps: int = 0, adapter_options: dict | None = None, **corrector_overrides):
+                proprioception: str | None = None, render_every_steps: int = 0, adapter_options: dict | None = None,
+                logger=None, **corrector_overrides):
     """A ClosedLoopRunner for a bare policy (bundle None) or EquiTac = base wrapped with the bundle's corrector.
 
     adapter_options: LeRobotAdapterConfig fields on top of adapter_config's (e.g. {"settle": {"enabled": False}}).
+    logger: an equitac_sdk.viz.RerunLogger for the episode (scene, and EquiTac's corrections), or None.
     """
     from equitac_sdk.adapters.lerobot.modeling_lerobot import EquitacLeRobotPolicy
     from equitac_sdk.bench.closed_loop.estimator import load_corrector
@@ -257,10 +277,10 @@ def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
 
     if bundle is None:
         return ClosedLoopRunner(env, base_policy, batch_fn, replan_every_steps=replan_every_steps,
-                                render_every_steps=render_every_steps)
+                                render_every_steps=render_every_steps, logger=logger)
     clock, frames = SimClock(), LatestFrame()
     corrector = load_corrector(bundle, clock, **corrector_overrides)
     policy = EquitacLeRobotPolicy(base_policy, corrector, adapter_config(proprioception, **(adapter_options or {})),
-                                  frame_source=frames)
+                                  frame_source=frames, logger=logger)
     return ClosedLoopRunner(env, policy, batch_fn, clock=clock, frames=frames, replan_every_steps=replan_every_steps,
-                            render_every_steps=render_every_steps)
+                            render_every_steps=render_every_steps, logger=logger)

@@ -160,8 +160,15 @@ def run(args) -> int:
     print_table(f"added by the policy wrappers for the base policy's view (ms); target per correct() call p50 <= "
                 f"{TARGET_VIEW_PER_CALL_MS:g}", ["stage", "runs", "n", "p50", "p99"],
                 [[name, r["runs"], r["n"], r["p50_ms"], r["p99_ms"]] for name, r in view.items()])
+    logging = time_rerun_logger(corrector, frames, chunk, args.repeats)
+    if logging is not None:
+        print_table("added by a rerun logger (equitac_sdk.viz, the [viz] extra) on the control loop's thread (ms)",
+                    ["stage", "runs", "n", "p50", "p99"],
+                    [[name, r["runs"], r["n"], r["p50_ms"], r["p99_ms"]] for name, r in logging.items()])
+    else:
+        print("rerun logger: not timed (the [viz] extra, rerun-sdk, is not installed)")
     write_json(args.json, {"bundle": str(folder), "steps": args.steps, "reconstruct_hw_px": list(rec_hw),
-                           "base_policy_view": view, "target_view_per_call_ms": TARGET_VIEW_PER_CALL_MS,
+                           "base_policy_view": view, "rerun_logger": logging, "target_view_per_call_ms": TARGET_VIEW_PER_CALL_MS,
                            "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
                                        "large_p50_ms": TARGET_LARGE_P50_MS,
                                        "reference_ratio": TARGET_REFERENCE_RATIO},
@@ -171,6 +178,42 @@ def run(args) -> int:
                            "quantization": (None if corrector.provenance.quantization is None
                                             else corrector.provenance.quantization.model_dump(mode="json"))})
     return 0
+
+
+def time_rerun_logger(corrector, frames, chunk, repeats) -> dict | None:
+    """p50 / p99 of RerunLogger.log_result per correct() call (the frame copied, the rest queued), ms; None without
+    rerun. The worker thread writes a temporary .rrd meanwhile: its cost is on another thread (and core, if any)."""
+    from equitac_sdk.bench.report import latency_stats_ms
+    from equitac_sdk.tactile import TactileFrame
+
+    try:
+        from equitac_sdk.viz.rerun_logger import RerunLogger
+        import rerun  # noqa: F401
+    except ImportError:
+        return None
+    corrector.reset()
+    results = [(corrector.correct(chunk, TactileFrame(frames[i % len(frames)], time.monotonic())),
+                corrector.reconstructor.reconstruct(frames[i % len(frames)])) for i in range(len(frames))]
+    corrector.reset()
+    out = {}
+    # back to back (the worker always busy: it shares the GIL with the caller), and at a 60 Hz sensor's pace
+    for name, period_s, n in (("log_result, back to back", 0.0, repeats),
+                              ("log_result, one per 60 Hz frame", 1.0 / 60.0, min(repeats, 120))):
+        with tempfile.TemporaryDirectory() as tmp:
+            logger = RerunLogger(Path(tmp) / "bench.rrd", max_queue=max(n, 1) + 8)
+            times = []
+            for i in range(n + 5):
+                r, nm = results[i % len(results)]
+                t0 = time.perf_counter()
+                logger.log_result(r, frame=frames[i % len(frames)], normal_map=nm, base_chunk=chunk)
+                dt = time.perf_counter() - t0
+                if i >= 5:
+                    times.append(dt)
+                if period_s:
+                    time.sleep(max(period_s - dt, 0.0))
+            logger.close()
+        out[name] = {"runs": "per correct() call", **latency_stats_ms(times), "dropped": logger.dropped}
+    return out
 
 
 def time_base_policy_view(corrector, frames, chunk, repeats) -> dict:

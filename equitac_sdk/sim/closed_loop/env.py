@@ -266,6 +266,34 @@ class EquitacTaskEnv(gym.Env):
         R = self.data.xmat[self.scene.held_body].reshape(3, 3)
         return float(se3.twist_about_z(R_WORLD_TCP_CANONICAL.T @ R))
 
+    def geom_boxes(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Every solid geom as a box, for viewers: "body/geom_k" -> ((4, 4) T_world_geom, (3,) half sizes, m).
+
+        Boxes as they are; spheres, capsules, cylinders and ellipsoids by their bounding box; meshes by their
+        bounding sphere's cube; planes left out. Read from the sim state, for logs (viz) only.
+        """
+        out = {}
+        for g in range(self.model.ngeom):
+            kind, size = int(self.model.geom_type[g]), self.model.geom_size[g]
+            if kind == mujoco.mjtGeom.mjGEOM_PLANE or kind == mujoco.mjtGeom.mjGEOM_HFIELD:
+                continue
+            if kind == mujoco.mjtGeom.mjGEOM_BOX or kind == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+                half = size[:3]
+            elif kind == mujoco.mjtGeom.mjGEOM_SPHERE:
+                half = np.full(3, size[0])
+            elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                half = np.array([size[0], size[0], size[1] + size[0]])
+            elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
+                half = np.array([size[0], size[0], size[1]])
+            else:
+                half = np.full(3, float(self.model.geom_rbound[g]) / math.sqrt(3.0))
+            body = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, int(self.model.geom_bodyid[g])) or "world"
+            T = np.eye(4)
+            T[:3, :3] = self.data.geom_xmat[g].reshape(3, 3)
+            T[:3, 3] = self.data.geom_xpos[g]
+            out[f"{body}/geom_{g}"] = (T, np.asarray(half, dtype=np.float64).copy())
+        return out
+
     def demonstrated_yaw_rad(self, t_s: float) -> float:
         """The turn about TCP z the demonstrations' plan has at task time t_s (rad): Pour's tilt, else 0."""
         if self._episode is None:
