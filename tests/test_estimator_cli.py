@@ -191,3 +191,21 @@ def test_a_background_captured_with_the_object_pressed_gives_flat_frames_and_no_
     flat[..., 2] = 1.0
     with pytest.raises(NoContactFrameError, match="3 of 3 frames .* are flat"):
         train_estimator(flat, np.zeros(3), EstimatorTrainConfig(epochs=1, steps_per_epoch=1), progress=None)
+
+
+def test_train_estimator_int8_writes_a_gated_copy_or_says_why_not(tmp_path, capsys):
+    pytest.importorskip("onnx", reason="quantization writes ONNX with the onnx package")
+    d = _write_frames(tmp_path / "frames")
+    out = tmp_path / "est.onnx"
+    assert main(["train-estimator", "--frames", str(d), "--out", str(out), *TINY, "--write-even-if-inaccurate",
+                 "--int8"]) == 0
+    text = capsys.readouterr().out
+    int8 = tmp_path / "est.int8.onnx"
+    line = [ln for ln in text.splitlines() if ln.startswith("[int8]")]
+    assert len(line) == 1 and "1 held-out canonical frames x 16 other turns" in line[0], text
+    if "passed" in line[0]:
+        est = OnnxYawEstimator(int8)
+        assert est.precision == "int8" and json.loads(json.dumps(est.metadata["quantization"]))["passed"]
+        assert f"wrote {int8} (int8" in text
+    else:  # a one-epoch model may not quantize within the gate: then no file, and the reason printed
+        assert not int8.exists() and "no int8 copy: the accuracy gate refused it" in text

@@ -104,6 +104,10 @@ def register(subparsers):
                    help="largest mean |error| of the self-check (held-out frames if any, else the training "
                         "frames) for which the model is written; a median confidence below CorrectorConfig's "
                         "min_confidence (0.5) is refused too")
+    p.add_argument("--int8", action="store_true",
+                   help="also write OUT's int8 copy (OUT.int8.onnx), calibrated on the training frames and kept only "
+                        "if it passes the accuracy gate on the held-out frames (a bundle quantizes again on its own "
+                        "reconstruction: equitac bundle --int8)")
     p.add_argument("--write-even-if-inaccurate", action="store_true",
                    help="write the model even when its self-check fails (error over --max-check-error-deg, or "
                         "a confidence the runtime refuses): deliberately small models, e.g. a benchmark's quick run")
@@ -277,6 +281,16 @@ def run(args) -> int:
     if failure:
         print(f"warning: {failure}; written anyway (--write-even-if-inaccurate)")
     print(f"trained in {log.train_seconds:.1f} s ({log.parameter_count} parameters); wrote {out}")
+    if args.int8 and frames.fields is not None and cfg.input_kind == "normals":
+        from equitac_sdk.training.quantize_estimator import int8_path_for, quantize_for_bundle
+
+        int8 = int8_path_for(out)
+        record = quantize_for_bundle(out, int8, frames.fields, frames.alpha_t_rad, holdout=tuple(held),
+                                     object_name=str(cfg.training_object))
+        print(f"wrote {int8} (int8, passed the accuracy gate)" if record.passed else
+              f"no int8 copy: the accuracy gate refused it ({'; '.join(record.reasons)})")
+    elif args.int8:
+        print("no int8 copy: --int8 quantizes normal-map estimators (this one takes RGB)")
     print(f"command {time.perf_counter() - T_START:.1f} s since the CLI loaded: network build {log.build_seconds:.1f} s, "
           f"training {log.train_seconds:.1f} s, self-check {log.sweep_seconds:.1f} s, export {export_s:.1f} s, "
           "the rest is Python, torch and escnn imports and reading the frames")

@@ -124,6 +124,18 @@ def quantize_onnx(fp32_path, out_path, calibration_x: np.ndarray) -> Path:
     return out
 
 
+def _record_in_metadata(path, record: QuantizationRecord) -> None:
+    """Store the gate's record in the int8 model's own metadata (`quantization`), for a file used outside a bundle."""
+    import onnx
+
+    model = onnx.load(str(path))
+    for entry in list(model.metadata_props):
+        if entry.key == "quantization":
+            model.metadata_props.remove(entry)
+    model.metadata_props.add(key="quantization", value=record.model_dump_json())
+    onnx.save(model, str(path))
+
+
 def _yaws_and_ms(estimator, x: np.ndarray) -> tuple[np.ndarray, float]:
     """Decoded yaws (rad) of every input, one at a time as the runtime runs them, and the median call in ms."""
     vectors, times = [], []
@@ -195,6 +207,7 @@ def quantize_estimator(fp32_path, out_path, calibration_x: np.ndarray, check_x: 
         if progress:
             progress(f"[int8] {record.summary()} ({time.perf_counter() - t0:.0f} s)")
         if record.passed:
+            _record_in_metadata(staged, record)
             out.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(staged, out)
         elif out.exists():  # an int8 file of an earlier estimator must not ship beside this one
