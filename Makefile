@@ -33,7 +33,7 @@ fuzz: venv
 # Real lerobot 0.6.1 ACT and Diffusion policies (Python 3.12; builds .venv-lerobot, ~5.5 GB, minutes).
 test-lerobot:
 	PYTHON312=$(PY312) tools/setup_lerobot_venv.sh
-	.venv-lerobot/bin/python -m pytest -q -p no:cacheprovider -rA tests/test_adapters_lerobot.py
+	.venv-lerobot/bin/python -m pytest -q -p no:cacheprovider -rA tests/test_adapters_lerobot.py tests/test_lerobot_closed_loop.py
 
 # Wheel + sdist in dist/, checked by twine.
 dist: venv

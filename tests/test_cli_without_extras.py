@@ -66,6 +66,7 @@ def _arguments(tmp_path) -> dict[str, list[str]]:
         "train-estimator": ["--frames", str(frames), "--out", str(tmp_path / "est.onnx")],
         "make-bundle": ["--out", str(tmp_path / "bundle")],
         "quantize": [str(tmp_path / "bundle"), "--sim-object", "key"],
+        "record-dataset": ["flower", "--episodes", "1", "--root", str(tmp_path / "ds")],
         "bench latency": ["--repeats", "5"],
         "bench stage-split": ["--repeats", "3"],
         "bench batch": ["--repeats", "2", "--batch-sizes", "1", "3", "--threads", "1"],

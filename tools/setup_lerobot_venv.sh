@@ -9,7 +9,7 @@ cd "$root"
 python="${PYTHON312:-/root/.pyenv/versions/3.12.1/bin/python}"
 command -v "$python" >/dev/null 2>&1 || python="python3.12"
 venv="${LEROBOT_VENV:-.venv-lerobot}"
-stamp_src="$( (cat pyproject.toml; echo lerobot-0.6.1-dataset-sim) | sha256sum | cut -c1-16)"
+stamp_src="$( (cat pyproject.toml; echo lerobot-0.6.1-dataset-training-viz-sim) | sha256sum | cut -c1-16)"
 stamp="$venv/.equitac-lerobot-$stamp_src"
 if [ -f "$stamp" ]; then
   exit 0
@@ -17,7 +17,7 @@ fi
 echo "[setup-lerobot] creating $venv with $("$python" --version) and lerobot[diffusion]==0.6.1 + the SDK[sim] (first run: minutes, ~5.5 GB)"
 [ -x "$venv/bin/python" ] || "$python" -m venv "$venv"
 "$venv/bin/python" -m pip install --quiet --upgrade pip >/dev/null 2>&1 || true
-"$venv/bin/python" -m pip install --quiet "lerobot[dataset,diffusion]==0.6.1" "pytest>=8" "hypothesis>=6"
+"$venv/bin/python" -m pip install --quiet "lerobot[dataset,diffusion,training,viz]==0.6.1" "pytest>=8" "hypothesis>=6"
 # The SDK with the sim extra: the checks render contact frames with Taxim (real GelSight calibration).
 "$venv/bin/python" -m pip install --quiet -e ".[sim]"
 rm -f "$venv"/.equitac-lerobot-*

@@ -28,6 +28,7 @@ SUBCOMMANDS = {
     "capture": ("equitac_sdk.cli.capture", "capture a background or canonical frames from a sensor (PNG)"),
     "bundle": ("equitac_sdk.cli.bundle", "write a bundle from your reconstructor, estimator, background, canonical frames"),
     "live": ("equitac_sdk.cli.live", "live view of a bundle on a sensor (window, video or PNG sequence)"),
+    "record-dataset": ("equitac_sdk.cli.record_dataset", "a closed-loop task's demonstrations as a LeRobotDataset"),
     "bench": ("equitac_sdk.cli.bench", "benchmarks: latency, accuracy, angle tables"),
 }
 

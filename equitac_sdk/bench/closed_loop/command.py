@@ -35,6 +35,13 @@ def register(subparsers):
                    help="processes (one task per job; results do not depend on N)")
     p.add_argument("--no-plots", action="store_true", help="skip the figures")
     p.add_argument("--gifs", action="store_true", help="also record one GIF per task (bare FM vs EquiTac, Pert.)")
+    p.add_argument("--base", default=None, metavar="lerobot:DIR",
+                   help="evaluate a LeRobot checkpoint (lerobot-train's pretrained_model folder, trained on `equitac "
+                        "record-dataset TASK`) bare and wrapped by EquiTac on --tasks TASK instead of the FM rows "
+                        "(needs lerobot: .venv-lerobot; docs/closed_loop_lerobot.md)")
+    p.add_argument("--equitac-bundle", default=None, metavar="DIR",
+                   help="with --base: the task's EquiTac bundle (default: OUT_DIR/models/TASK/bundle_normals as the "
+                        "main benchmark writes it, else trained now, which needs the train extra)")
     p.add_argument("--rerun", type=int, default=None, metavar="SEED",
                    help="also record one EquiTac episode per task (Pert., this seed) to DIR/closed_loop_TASK_seedSEED.rrd: "
                         "the scene's bodies, every frame, normal map, estimate and corrected chunk (the [viz] extra; "
@@ -79,6 +86,19 @@ def run(args) -> int:
             report = report.model_copy(update={"plots": write_plots(report, args.out_dir)})
         print_closed_loop_tables(report)
         write_json(args.json, report.model_dump(mode="json"))
+        return 0
+    if args.base is not None:
+        kind, _, path = args.base.partition(":")
+        if kind != "lerobot" or not path:
+            raise ConfigError(f"--base {args.base!r}; expected lerobot:CHECKPOINT_DIR")
+        if not (Path(path) / "config.json").is_file():
+            raise ConfigError(f"--base {path}: no config.json there; expected lerobot-train's pretrained_model folder "
+                              "(OUTPUT_DIR/checkpoints/last/pretrained_model)")
+        from equitac_sdk.bench.closed_loop.benchmark import Progress
+        from equitac_sdk.bench.closed_loop.lerobot_eval import run_lerobot_base
+
+        result = run_lerobot_base(protocol, path, args.out_dir, Progress(), equitac_bundle=args.equitac_bundle)
+        write_json(args.json, result)
         return 0
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}; expected >= 1")
