@@ -32,6 +32,9 @@ def register(subparsers):
     p.add_argument("--root", required=True, help="dataset folder to create (must not exist)")
     p.add_argument("--seed", type=int, default=0, help="first episode seed (failed expert seeds are skipped)")
     p.add_argument("--tactile", action="store_true", help="also store the tactile frame as an image feature")
+    p.add_argument("--disturbance-m", type=float, default=None, metavar="M",
+                   help="amplitude of the arm pushes the expert corrects while demonstrating, m (default: the "
+                        "benchmark protocol's for the task, as the FM rows are trained; 0: none)")
     p.add_argument("--repo-id", default=None, help="dataset repo id (default: equitac/TASK; nothing goes to a hub)")
     p.set_defaults(func=run)
 
@@ -48,7 +51,7 @@ def run(args) -> int:
         if Path(args.root).exists():
             raise ConfigError(f"--root {args.root} exists; expected a new folder (LeRobotDataset.create makes it)")
         record_dataset(args.task, args.episodes, args.root, seed=args.seed, tactile=args.tactile,
-                       repo_id=args.repo_id)
+                       repo_id=args.repo_id, disturbance_m=args.disturbance_m)
     except EquitacError as exc:
         print(f"equitac record-dataset: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1

@@ -4,7 +4,8 @@
     lerobot-train --dataset.repo_id=equitac/flower --dataset.root=datasets/flower --policy.type=act ...
     base = LeRobotBase("outputs/.../checkpoints/last/pretrained_model", "flower")
 
-The dataset holds the closed-loop env's canonical demonstrations (the scripted expert, No Var.), one frame
+The dataset holds the closed-loop env's canonical demonstrations (the scripted expert, No Var., with the
+benchmark's arm pushes it corrects, as the reference FM is trained), one frame
 per env step (fps = the env rate, 30 Hz):
   observation.state              (9,)  TCP pose [x, y, z (m), qx, qy, qz, qw] (quaternion in the canonical
                                        hemisphere), gripper, task time (s): the adapters' state layout
@@ -73,11 +74,18 @@ def episode_frames(episode: dict, q_ref, axes, tactile: bool):
 
 
 def record_dataset(task: str, episodes: int, root, *, seed: int = 0, tactile: bool = False,
-                   repo_id: str | None = None, progress=print) -> Path:
+                   repo_id: str | None = None, disturbance_m: float | None = None, progress=print) -> Path:
     """Write `episodes` canonical expert demonstrations of `task` as a LeRobotDataset at `root` (no hub).
 
-    Returns root. Also writes root/equitac_dataset.json (task, seeds, q reference, scene axes, fps).
+    disturbance_m: amplitude of the arm pushes the expert corrects while demonstrating (DART: the labels are
+    its corrections, so a learned policy sees how to recover); None = the benchmark protocol's for the task
+    (closed_loop.protocol.FULL_PROTOCOL.disturbance_m), as the reference FM rows are trained.
+    Returns root. Also writes root/equitac_dataset.json (task, seeds, q reference, scene axes, fps, pushes).
     """
+    from equitac_sdk.bench.closed_loop.protocol import FULL_PROTOCOL
+    from equitac_sdk.sim.closed_loop.expert import Disturbance
+
+    push_m = FULL_PROTOCOL.disturbance_m.get(task, 0.0) if disturbance_m is None else float(disturbance_m)
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     from equitac_sdk.progress import progress_bar
@@ -86,7 +94,8 @@ def record_dataset(task: str, episodes: int, root, *, seed: int = 0, tactile: bo
 
     q_ref, axes, description = task_conventions(task)
     fps = int(round(1.0 / ENV_DT_S))
-    demos = collect_demonstrations(task, int(episodes), seed=int(seed), condition="no_var", keep_tactile=tactile)
+    demos = collect_demonstrations(task, int(episodes), seed=int(seed), condition="no_var", keep_tactile=tactile,
+                                   disturbance=Disturbance(amplitude_m=push_m))
     first = demos[0]["obs"]
     hw = tuple(np.asarray(first["tactile"]).shape[1:3]) if tactile else None
     root = Path(root)
@@ -103,7 +112,7 @@ def record_dataset(task: str, episodes: int, root, *, seed: int = 0, tactile: bo
     ds.finalize()
     (root / META_FILE).write_text(json.dumps({
         "task": task, "episodes": len(demos), "seeds": [int(ep["seed"]) for ep in demos], "fps": fps,
-        "condition": "no_var", "tactile": bool(tactile), "q_reference_xyzw": q_ref.tolist(),
+        "condition": "no_var", "tactile": bool(tactile), "disturbance_m": push_m, "q_reference_xyzw": q_ref.tolist(),
         "scene_axes": list(axes), "keys": {"state": STATE_KEY, "environment_state": ENV_KEY,
                                            "tactile": TACTILE_KEY if tactile else None, "action": ACTION_KEY},
     }, indent=2))
