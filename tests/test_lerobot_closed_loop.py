@@ -58,6 +58,11 @@ def test_lerobots_own_loader_reads_the_recorded_dataset(dataset):
     assert tuple(item["observation.images.tactile"].shape)[0] == 3  # LeRobot serves images channels first
     q = item["observation.state"][3:7].numpy()
     assert abs(np.linalg.norm(q) - 1.0) < 1e-4 and float(np.dot(q, meta["q_reference_xyzw"])) >= 0.0
+    # the canonical quaternion never moves: its recorded std is floored, and LeRobot's metadata (what the
+    # trainer's normaliser reads) has the floor
+    assert set(meta["std_floored"]["observation.state"]["dims"]) >= {3, 4, 5, 6}
+    assert min(np.asarray(ds.meta.stats["observation.state"]["std"]).ravel()) >= 0.01 - 1e-9
+    assert min(np.asarray(ds.meta.stats["action"]["std"]).ravel()) >= 0.01 - 1e-9
     t = [float(ds[i]["observation.state"][8]) for i in range(3)]
     assert np.allclose(np.diff(t), 1.0 / 30.0, atol=1e-4)  # one frame per env step, the state's task time
 

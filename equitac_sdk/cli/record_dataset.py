@@ -35,6 +35,10 @@ def register(subparsers):
     p.add_argument("--disturbance-m", type=float, default=None, metavar="M",
                    help="amplitude of the arm pushes the expert corrects while demonstrating, m (default: the "
                         "benchmark protocol's for the task, as the FM rows are trained; 0: none)")
+    p.add_argument("--min-std", type=float, default=0.01,
+                   help="floor of the recorded std of every state / scene / action dim in meta/stats.json (the TCP "
+                        "quaternion never moves in canonical demonstrations: LeRobot's normaliser would make a wrist "
+                        "lag a 20-sigma input); 0: LeRobot's stats as computed")
     p.add_argument("--repo-id", default=None, help="dataset repo id (default: equitac/TASK; nothing goes to a hub)")
     p.set_defaults(func=run)
 
@@ -51,7 +55,8 @@ def run(args) -> int:
         if Path(args.root).exists():
             raise ConfigError(f"--root {args.root} exists; expected a new folder (LeRobotDataset.create makes it)")
         record_dataset(args.task, args.episodes, args.root, seed=args.seed, tactile=args.tactile,
-                       repo_id=args.repo_id, disturbance_m=args.disturbance_m)
+                       repo_id=args.repo_id, disturbance_m=args.disturbance_m,
+                       min_std=args.min_std or None)
     except EquitacError as exc:
         print(f"equitac record-dataset: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1

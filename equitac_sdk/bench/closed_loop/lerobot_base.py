@@ -73,14 +73,41 @@ def episode_frames(episode: dict, q_ref, axes, tactile: bool):
         yield frame
 
 
+#: Floor of the recorded std of every state / scene / action dim (their units: m, quaternion, gripper fraction).
+#: In canonical demonstrations the TCP quaternion never moves (std ~1e-4, the action's 0): LeRobot's mean/std
+#: normalisation then makes a 3 mrad wrist lag a 20-sigma input, and the chunks go wild. The reference FM
+#: floors its std at the same 0.01 (FlowMatchingConfig.min_std; docs/closed_loop.md, "How the base policy was
+#: made to work", cause 1). The floor is written into the dataset's meta/stats.json, which lerobot-train's
+#: normaliser reads: training and inference see the same normalisation.
+MIN_STD = 0.01
+
+
+def floor_stats(root, min_std: float = MIN_STD) -> dict:
+    """Raise the std of every state, scene and action dim in root/meta/stats.json to >= min_std; returns what changed."""
+    path = Path(root) / "meta" / "stats.json"
+    stats = json.loads(path.read_text())
+    changed = {}
+    for key in (STATE_KEY, ENV_KEY, ACTION_KEY):
+        std = np.asarray(stats[key]["std"], dtype=np.float64)
+        low = std < min_std
+        if low.any():
+            changed[key] = {"dims": np.flatnonzero(low).tolist(), "std_recorded": std[low].tolist()}
+            stats[key]["std"] = np.maximum(std, min_std).tolist()
+    path.write_text(json.dumps(stats, indent=4))
+    return changed
+
+
 def record_dataset(task: str, episodes: int, root, *, seed: int = 0, tactile: bool = False,
-                   repo_id: str | None = None, disturbance_m: float | None = None, progress=print) -> Path:
+                   repo_id: str | None = None, disturbance_m: float | None = None, min_std: float | None = MIN_STD,
+                   progress=print) -> Path:
     """Write `episodes` canonical expert demonstrations of `task` as a LeRobotDataset at `root` (no hub).
 
     disturbance_m: amplitude of the arm pushes the expert corrects while demonstrating (DART: the labels are
     its corrections, so a learned policy sees how to recover); None = the benchmark protocol's for the task
     (closed_loop.protocol.FULL_PROTOCOL.disturbance_m), as the reference FM rows are trained.
-    Returns root. Also writes root/equitac_dataset.json (task, seeds, q reference, scene axes, fps, pushes).
+    min_std: floor of the recorded std (MIN_STD; None: LeRobot's stats as computed).
+    Returns root. Also writes root/equitac_dataset.json (task, seeds, q reference, scene axes, fps, pushes,
+    the std floor and the dims it raised).
     """
     from equitac_sdk.bench.closed_loop.protocol import FULL_PROTOCOL
     from equitac_sdk.sim.closed_loop.expert import Disturbance
@@ -110,9 +137,11 @@ def record_dataset(task: str, episodes: int, root, *, seed: int = 0, tactile: bo
         bar.update(1)
     bar.close()
     ds.finalize()
+    floored = floor_stats(root, min_std) if min_std else {}
     (root / META_FILE).write_text(json.dumps({
         "task": task, "episodes": len(demos), "seeds": [int(ep["seed"]) for ep in demos], "fps": fps,
-        "condition": "no_var", "tactile": bool(tactile), "disturbance_m": push_m, "q_reference_xyzw": q_ref.tolist(),
+        "condition": "no_var", "tactile": bool(tactile), "disturbance_m": push_m,
+        "std_floor": min_std, "std_floored": floored, "q_reference_xyzw": q_ref.tolist(),
         "scene_axes": list(axes), "keys": {"state": STATE_KEY, "environment_state": ENV_KEY,
                                            "tactile": TACTILE_KEY if tactile else None, "action": ACTION_KEY},
     }, indent=2))
