@@ -124,7 +124,8 @@ def record_dataset(task: str, episodes: int, root, *, seed: int = 0, tactile: bo
     demos = collect_demonstrations(task, int(episodes), seed=int(seed), condition="no_var", keep_tactile=tactile,
                                    disturbance=Disturbance(amplitude_m=push_m))
     first = demos[0]["obs"]
-    hw = tuple(np.asarray(first["tactile"]).shape[1:3]) if tactile else None
+    shape = np.asarray(first["tactile"]).shape if tactile else None
+    hw = (int(shape[1]), int(shape[2])) if shape is not None else None
     root = Path(root)
     ds = LeRobotDataset.create(repo_id=repo_id or f"equitac/{task}", fps=fps,
                                features=dataset_features(np.asarray(first["scene"]).shape[1], hw), root=root,
