@@ -276,7 +276,8 @@ def test_a_sensor_that_stops_after_frames_stalls_after_stall_timeout_s_not_start
     sensor = camera_sensor(cam, stall_timeout_s=0.2, start_timeout_s=30.0, close_timeout_s=0.2)
     sensor.start()
     try:
-        last = [sensor.read() for _ in range(2)][-1]
+        # the two frames it delivers: a generous wait each, so a loaded machine does not stall them
+        last = [sensor.read(timeout_s=5.0) for _ in range(2)][-1]
         t0 = time.monotonic()
         with pytest.raises(SensorError, match=r"stalled: no new frame for 0.200 s \(after 2 frames\)"):
             sensor.read()
