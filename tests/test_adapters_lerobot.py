@@ -44,6 +44,9 @@ def frames():
     return sim.render_clean(yaw_rad=math.radians(20.0)), sim.render_clean(contact=False)
 
 
+# Settling off and the state shown as measured in these checks: they compare the wrapper with its base call by
+# call on the same inputs, and by design settling holds the base and the presented state removes the reached
+# correction (both on by default since issue 19; tests/test_base_policy_view.py covers them).
 @pytest.mark.parametrize("name", ["act", "diffusion"])
 def test_real_lerobot_policies_are_wrapped_drop_in(name, frames):
     contact, background = frames
@@ -53,7 +56,8 @@ def test_real_lerobot_policies_are_wrapped_drop_in(name, frames):
     corrector = TactileCorrector.from_bundle()
     corrector.reconstructor.set_background(background)  # the sensor's own background
     policy = EquitacLeRobotPolicy(base, corrector,
-                                  LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde()),
+                                  LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde(), settle={"enabled": False},
+                                                       proprioception="as_measured"),
                                   frame_source=lambda: TactileFrame(current["image"]))
     assert policy.config is base.config and type(base).__module__.startswith("lerobot.policies")
     policy.reset()
@@ -113,7 +117,8 @@ def _wrapped(name, frames_by_element, background, postprocessor=None, postproces
     # each robot's sensor shows frames_by_element[i] at call time (the test may swap it)
     sources = [(lambda i=i: TactileFrame(frames_by_element[i])) for i in range(len(frames_by_element))]
     policy = EquitacLeRobotPolicy(base, correctors if len(correctors) > 1 else correctors[0],
-                                  LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde()),
+                                  LeRobotAdapterConfig(layout=ActionLayoutConfig.ur_rtde(), settle={"enabled": False},
+                                                       proprioception="as_measured"),
                                   frame_source=sources if len(sources) > 1 else sources[0],
                                   postprocessor=postprocessor_for(base) if postprocessor_for else postprocessor)
     return policy, twin, batch, correctors
