@@ -52,6 +52,8 @@ def run(args) -> int:
     try:
         if args.episodes < 1:
             raise ConfigError(f"--episodes {args.episodes}; expected >= 1")
+        if not args.min_std >= 0:
+            raise ConfigError(f"--min-std {args.min_std}; expected >= 0 (0: LeRobot's stats as computed)")
         if Path(args.root).exists():
             raise ConfigError(f"--root {args.root} exists; expected a new folder (LeRobotDataset.create makes it)")
         record_dataset(args.task, args.episodes, args.root, seed=args.seed, tactile=args.tactile,

@@ -64,6 +64,16 @@ CACHE_MAX_BYTES = 64 * 2**20    # per-size constants kept at most (LRU)
 _NORMAL_RECORD = np.dtype((np.void, 3 * 4))  # one (nx, ny, nz) float32 normal
 
 
+def scatter_normals(normals_hw3: np.ndarray, pixels: np.ndarray, inside) -> None:
+    """Write the (N, 3) normals `inside` into the (h, w, 3) float32 map at flat pixel indices `pixels`, in place.
+
+    Rows as 12-byte records: one scatter of N records instead of N x 3 floats (np.put: a third faster
+    than the same fancy-index assignment).
+    """
+    np.put(normals_hw3.reshape(-1, 3).view(_NORMAL_RECORD).ravel(), pixels,
+           np.ascontiguousarray(inside, dtype=np.float32).view(_NORMAL_RECORD).ravel())
+
+
 def default_reconstructor_path() -> Path:
     """Path of the shipped GelSight calibration (equitac_sdk/assets/default_bundle/reconstructor.onnx)."""
     return Path(str(resources.files("equitac_sdk") / "assets" / "default_bundle" / DEFAULT_MODEL_FILE))
@@ -342,8 +352,5 @@ class OnnxNormalReconstructor:
                 inside = self._model.run(self._pixel_features(consts, small, diff, pixels))[0].reshape(-1, 3)
             else:
                 inside = self._model.run(self._full_features(consts, small, diff))[0].reshape(-1, 3)[pixels]
-            # rows as 12-byte records: one scatter of N records instead of N x 3 floats (np.put: a third
-            # faster than the same fancy-index assignment)
-            np.put(normals.reshape(-1, 3).view(_NORMAL_RECORD).ravel(), pixels,
-                   np.ascontiguousarray(inside).view(_NORMAL_RECORD).ravel())
+            scatter_normals(normals, pixels, inside)
         return NormalMap.flat_outside(normals, mask, mm)  # flat outside by construction (above)

@@ -84,6 +84,10 @@ MIN_STD = 0.01
 
 def floor_stats(root, min_std: float = MIN_STD) -> dict:
     """Raise the std of every state, scene and action dim in root/meta/stats.json to >= min_std; returns what changed."""
+    from equitac_sdk.errors import ConfigError
+
+    if not min_std > 0:
+        raise ConfigError(f"min_std is {min_std!r}; expected > 0 (the floor of every recorded std)")
     path = Path(root) / "meta" / "stats.json"
     stats = json.loads(path.read_text())
     changed = {}

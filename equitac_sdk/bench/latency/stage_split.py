@@ -41,11 +41,12 @@ def _cycled(fn, items):
 
 
 def _scatter(flat, pixels, inside, mask, mm):
-    from equitac_sdk.reconstruction.onnx_reconstructor import _NORMAL_RECORD
+    """The stage's last step: the flat map copied, the contact's normals scattered in, the NormalMap built."""
+    from equitac_sdk.reconstruction.onnx_reconstructor import scatter_normals
     from equitac_sdk.tactile import NormalMap
 
     out = flat.copy()
-    np.put(out.reshape(-1, 3).view(_NORMAL_RECORD).ravel(), pixels, inside.view(_NORMAL_RECORD).ravel())
+    scatter_normals(out, pixels, inside)
     return NormalMap.flat_outside(out, mask, mm)
 
 
