@@ -17,6 +17,7 @@ BENCHES = {
     "soak": "equitac_sdk.bench.safety.soak",
     "unknown-object": "equitac_sdk.bench.safety.unknown_object",
     "closed-loop": "equitac_sdk.bench.closed_loop.command",
+    "slip": "equitac_sdk.bench.slip.command",
 }
 
 

@@ -87,7 +87,8 @@ def _disc_offsets(rng: np.random.Generator, n: int, max_offset_mm: float) -> np.
 
 def render_object_set(name_or_spec, yaws_rad, offsets_mm=None, *, press_depth_mm=None,
                       noise_std: float = DEFAULT_NOISE_STD, seed: int = 0, renderer=None,
-                      cache: bool = True, cache_dir=None, progress: bool = True) -> TactileSet:
+                      cache: bool = True, cache_dir=None, progress: bool = True,
+                      allow_partial: bool = False) -> TactileSet:
     """Render one frame per yaw of an object, with ground truth; cached.
 
     name_or_spec: registry name (objects.OBJECTS) or an ObjectSpec.
@@ -100,6 +101,9 @@ def render_object_set(name_or_spec, yaws_rad, offsets_mm=None, *, press_depth_mm
     cache / cache_dir: reuse and store the set under cache_dir
         (None = default_cache_dir()); the key covers every input above.
     progress: print progress to stderr.
+    allow_partial: accept offsets that carry part of the object off the centred square crop (that
+        part is then off the pad); False: InputError. Frames that both accept are identical, so the
+        cache key does not include it.
     Inputs are not modified. Returns a TactileSet of n frames.
     """
     spec: ObjectSpec = get_object(name_or_spec)
@@ -114,7 +118,7 @@ def render_object_set(name_or_spec, yaws_rad, offsets_mm=None, *, press_depth_mm
     renderer = default_renderer() if renderer is None else renderer
     grid = renderer.render_grid
     reach = spec.bounding_radius_mm + np.hypot(offsets[:, 0], offsets[:, 1])
-    if np.any(reach > grid.crop_half_side_mm):
+    if np.any(reach > grid.crop_half_side_mm) and not allow_partial:
         i = int(np.argmax(reach))
         raise InputError(f"offset {offsets[i].tolist()} mm carries {spec.name} {reach[i]:.2f} mm from the centre; "
                          f"expected <= {grid.crop_half_side_mm:.2f} mm (half the centred square crop)")
@@ -140,7 +144,7 @@ def render_object_set(name_or_spec, yaws_rad, offsets_mm=None, *, press_depth_mm
     masks = np.empty((n, h, w), bool)
     bar = progress_bar(n, f"rendering {spec.name}", unit="frame", enabled=progress)
     for i in range(n):
-        hm = sample_height_map(spec, grid, yaws[i], offsets[i])
+        hm = sample_height_map(spec, grid, yaws[i], offsets[i], allow_partial=allow_partial)
         frame, gt = renderer.render_with_ground_truth(hm, press, noise_std=ns,
                                                       rng=np.random.default_rng([seed, i]))
         frames[i], normals[i], masks[i] = frame, gt.normals, gt.contact_mask

@@ -574,19 +574,21 @@ def object_coords_mm(grid: SensorGrid, yaw_rad: float = 0.0, offset_mm=(0.0, 0.0
 
 
 def sample_height_map(spec: ObjectSpec, grid: SensorGrid, yaw_rad: float = 0.0,
-                      offset_mm=(0.0, 0.0)) -> np.ndarray:
+                      offset_mm=(0.0, 0.0), *, allow_partial: bool = False) -> np.ndarray:
     """The object's height map on the sensor grid: (H, W) float64, mm, h >= 0.
 
     Geometry rotation, not image rotation: h is evaluated at R(-yaw)(p - offset)
     for each pixel centre p. Raises InputError if the placed object's bounding
     circle leaves the grid's centred square crop (then some yaw would carry
-    the contact out of the crop).
+    the contact out of the crop), unless allow_partial: then the part of the
+    object off the grid is simply not on the pad (a slip that carries the
+    object past the pad's edge, `equitac bench slip`).
     """
     spec = get_object(spec)
     off = np.asarray(offset_mm, dtype=np.float64)
     xo, yo = object_coords_mm(grid, yaw_rad, off)
     reach = spec.bounding_radius_mm + float(np.hypot(*off))
-    if reach > grid.crop_half_side_mm:
+    if reach > grid.crop_half_side_mm and not allow_partial:
         raise InputError(
             f"{spec.name} at offset {off.tolist()} mm reaches {reach:.2f} mm from the sensor centre; expected "
             f"<= {grid.crop_half_side_mm:.2f} mm (half the centred square crop) so every yaw stays in the crop")

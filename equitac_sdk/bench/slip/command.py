@@ -1,0 +1,67 @@
+"""`equitac bench slip`: the object's translation on the pad (open loop) in simulation, per object.
+
+    equitac bench slip [--quick] [--objects NAME ...] [--json F] [--models-dir DIR]
+    equitac bench slip --from-json F          # re-print a saved run
+
+Per object: canonical frames are the references; test frames re-render it at random in-hand yaws
+and random slips up to 3 mm (Taxim, the shipped reconstructor); the yaw from the equivariant
+network, the slip from equitac_sdk.estimation.pad_shift. Prints the translation error on the
+directions reported observable, their share, and the yaw error (docs/slip.md); --json writes the
+SlipReport (schema: equitac_sdk.bench.slip.schema). --quick: `make test`'s smoke run (one object,
+four frames, the shipped bundle's estimator; seconds).
+"""
+from __future__ import annotations
+
+import sys
+
+REQUIRES_EXTRAS = ("sim",)
+
+
+def register(subparsers):
+    p = subparsers.add_parser("slip", help="open-loop slip (in-plane translation) estimation per object",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="smoke run: the demo object, 4 frames, the bundle's estimator")
+    p.add_argument("--objects", nargs="+", metavar="NAME", help="only these objects (sim registry names)")
+    p.add_argument("--frames", type=int, metavar="N", help="test frames per object (default: the protocol's)")
+    p.add_argument("--json", metavar="PATH", help="write the results (SlipReport schema) here")
+    p.add_argument("--models-dir", metavar="DIR", help="keep (and reuse) the trained yaw estimators here")
+    p.add_argument("--reconstructor", metavar="ONNX", help="normal reconstructor (default: the shipped GelSight one)")
+    p.add_argument("--from-json", metavar="PATH", help="do not run: validate and re-print a saved run")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from equitac_sdk.bench.report import write_json
+    from equitac_sdk.bench.slip.protocol import FULL_SLIP_PROTOCOL, QUICK_SLIP_PROTOCOL
+    from equitac_sdk.bench.slip.runner import Progress, run_slip_benchmark
+    from equitac_sdk.bench.slip.schema import SlipReport
+    from equitac_sdk.bench.slip.tables import print_slip_tables
+    from equitac_sdk.errors import ConfigError
+
+    if args.from_json:
+        path = Path(args.from_json)
+        if not path.is_file():
+            raise ConfigError(f"--from-json {path} does not exist; expected a JSON file written by "
+                              "`equitac bench slip --json`")
+        report = SlipReport.model_validate_json(path.read_text())
+        print_slip_tables(report)
+        return 0
+    protocol = QUICK_SLIP_PROTOCOL if args.quick else FULL_SLIP_PROTOCOL
+    update: dict = {}
+    if args.objects:
+        update["objects"] = tuple(args.objects)
+    if args.frames is not None:
+        if args.frames < 1:
+            raise ConfigError(f"--frames is {args.frames}; expected a positive frame count")
+        update["n_test_frames"] = args.frames
+    if update:
+        protocol = type(protocol).model_validate({**protocol.model_dump(), **update})
+    report = run_slip_benchmark(protocol, models_dir=args.models_dir, reconstructor_path=args.reconstructor,
+                                progress=Progress(), command=list(sys.argv), mode="quick" if args.quick else "full")
+    print_slip_tables(report)
+    print(f"\nwall time {report.wall_s:.0f} s ({report.mode} run) on {report.machine.cpu}, load average "
+          f"{report.machine.load_average_start} -> {report.machine.load_average_end}")
+    write_json(args.json, report.model_dump(mode="json"))
+    return 0

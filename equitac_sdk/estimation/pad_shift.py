@@ -1,0 +1,410 @@
+"""The object's in-plane translation on the pad relative to its canonical grasp, from one frame.
+
+Why: EquiTac corrects the in-hand yaw only; an object that slips along the pad
+moves the tool tip by the slip and nothing sees it. This stage registers the
+frame's normal field against the canonical normal maps (the frames a bundle is
+trained on) after turning it back by the yaw estimate, so the answer is the
+object's pose relative to the canonical grasp: absolute, from one frame, no
+drift (unlike frame-to-frame tracking such as NormalFlow).
+
+Model (sensor frame: x along +W, y up, z out of the gel; docs/frames.md). The
+object at in-hand yaw theta (about the pad centre) and translation d (mm) shows
+the field f(p) = R(theta) c(R(-theta)(p - d)), c = the canonical field. Turned
+back about the pad centre, D(q) = R(-theta) f(R(theta) q) = c(q - R(-theta) d):
+a pure translation s = R(-theta) d of the canonical field (the slip in the
+object's own axes), found by cross-correlating (nx, ny_up) of D with c; then
+d = R(theta) s.
+
+Steps for one frame:
+
+1. centred square at input_px (estimation.preprocess.square_normal_map), the
+   contact's mean in-plane normal removed (estimation.refinement.remove_mean_tilt),
+2. turned back by theta = -(alpha_t - reference_yaw_rad) and by theta + pi (the
+   double angle does not tell the halves apart; the better match is kept, which
+   also tells the halves apart for the reported yaw),
+3. multiplied by a round window that is 0 within max_shift_mm of the square's
+   edge: a contact that runs out of the crop (a straw across the pad) then
+   correlates the same at every shift along itself instead of gaining a false
+   peak from the crop's edge,
+4. circular cross-correlation with the reference by FFT (the window keeps every
+   shift up to max_shift_mm free of wrap-around), maximum inside the disc of
+   max_shift_mm, sub-pixel peak from a quadratic fit to its 3 x 3 neighbourhood.
+
+Observability, per direction (the contact's principal axes, from the mask's
+second moments, geometry.contact_axes). Along a direction u the registration
+is trusted when both hold:
+
+* the correlation peak is sharp: width_u = sqrt(C0 / -d2C/du2) <= max_width_mm
+  (C0 the peak, the second derivative from the 3 x 3 fit). A line contact that
+  slides along itself looks the same after the slip: C is flat along it,
+  width_u is infinite;
+* it is unique: no second maximum of C along u (beyond the main lobe, within
+  2 max_shift_mm) reaches max_ambiguity * C0 (a thread or rib pitch repeats the
+  field every pitch: the slip is known only modulo the pitch).
+
+An unobservable direction's component is reported as 0 and flagged; it is never
+guessed. The sub-pixel fit then runs along the observable directions only.
+
+Frames: the shift in mm in the sensor frame (x, y up) and in m in the TCP frame:
+d_tcp = R_z(sensor_yaw_in_tcp_rad) @ diag(1, yaw_sign) @ d_sensor * 1e-3 (z = 0).
+yaw_sign = +1: sensor z is TCP z and sensor x, y are TCP x, y (the shipped
+mount, docs/frames.md); -1: the sensor is the TCP frame turned a half turn about
+TCP x (x kept, y and z reversed). The sensor centre's offset from the TCP origin
+(TcpConfig) does not enter a translation. Runtime only: numpy and OpenCV.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import cv2
+import numpy as np
+from pydantic import ConfigDict, Field
+
+from equitac_sdk.configuration import EquitacConfig
+from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
+from equitac_sdk.estimation.preprocess import square_normal_map, square_normals
+from equitac_sdk.estimation.refinement import remove_mean_tilt
+from equitac_sdk.geometry.contact_axes import axis_of_moments, mask_moments
+from equitac_sdk.geometry.so2 import rot2, wrap_to_half_pi, wrap_to_pi
+from equitac_sdk.tactile import NormalMap
+
+
+class PadShiftConfig(EquitacConfig):
+    """Settings of PadShiftEstimator (units in the names).
+
+    input_px: side of the square grid the fields are registered on, px.
+    max_shift_mm: largest slip searched (radius of the disc of shifts), mm.
+    taper_mm: width of the cosine edge of the frame's round window, mm.
+    remove_mean_tilt: subtract the contact's mean in-plane normal (a sensor-fixed reconstruction offset).
+    max_width_mm: a direction whose correlation peak is wider than this is unobservable, mm.
+    max_ambiguity: a direction with a second correlation maximum of at least this share of the peak is
+        unobservable (0..1).
+    reference_yaw_rad: estimator output alpha_t that means "as in the canonical frames" (CorrectorConfig's).
+    yaw_sign: CorrectorConfig.yaw_sign: +1 sensor z == TCP z (sensor x, y = TCP x, y), -1 opposite.
+    sensor_yaw_in_tcp_rad: turn of the sensor's x axis about TCP z from TCP x, rad (0 on the shipped mount).
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    input_px: int = Field(default=96, ge=32, le=512)
+    max_shift_mm: float = Field(default=3.2, gt=0.0, le=20.0)
+    taper_mm: float = Field(default=1.0, gt=0.0, le=10.0)
+    remove_mean_tilt: bool = True
+    max_width_mm: float = Field(default=0.6, gt=0.0, le=10.0)
+    max_ambiguity: float = Field(default=0.6, gt=0.0, le=1.0)
+    reference_yaw_rad: float = Field(default=0.0, ge=-math.pi / 2, lt=math.pi / 2)
+    yaw_sign: Literal[1, -1] = 1
+    sensor_yaw_in_tcp_rad: float = Field(default=0.0, ge=-math.pi, le=math.pi)
+
+
+def _frozen(a) -> np.ndarray:
+    out = np.array(a, dtype=np.float64)
+    out.setflags(write=False)
+    return out
+
+
+def _frozen_bool(a) -> np.ndarray:
+    out = np.array(a, dtype=bool)
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class PadShift:
+    """The object's translation on the pad relative to the canonical grasp (one frame).
+
+    shift_sensor_mm: (2,) float64, sensor frame (x along +W, y up), mm; only observable directions.
+    shift_tcp_m: (3,) float64, TCP frame, m (z = 0; PadShiftConfig's mapping).
+    axes_rad: (2,) the contact's principal axes in the sensor frame, rad, major then minor, [-pi/2, pi/2).
+    observable: (2,) bool, per axis: True where the shift along it was measured.
+    shift_along_axes_mm: (2,) float64, the shift's component along each axis, mm (0 where unobservable).
+    width_mm: (2,) float64, the correlation peak's width along each axis, mm (inf: flat).
+    ambiguity: (2,) float64, the highest second maximum along each axis as a share of the peak (0..1).
+    in_hand_yaw_rad: the in-hand yaw (theta = -alpha_t or that + pi) whose half matched better, [-pi, pi).
+    match: 1 - E / P at the peak: the misfit E of the turned-back frame with the canonical field inside the
+        reference's window, relative to the field's energy P there (1: a perfect match; clipped to -1..1).
+    """
+
+    shift_sensor_mm: np.ndarray
+    shift_tcp_m: np.ndarray
+    axes_rad: np.ndarray
+    observable: np.ndarray
+    shift_along_axes_mm: np.ndarray
+    width_mm: np.ndarray
+    ambiguity: np.ndarray
+    in_hand_yaw_rad: float
+    match: float
+
+    @property
+    def any_observable(self) -> bool:
+        return bool(np.any(self.observable))
+
+
+def sensor_to_tcp_m(shift_sensor_mm, yaw_sign: int = 1, sensor_yaw_in_tcp_rad: float = 0.0) -> np.ndarray:
+    """(..., 2) sensor-frame shifts, mm -> (..., 3) TCP-frame shifts, m (z = 0).
+
+    d_tcp = R_z(sensor_yaw_in_tcp_rad) @ diag(1, yaw_sign) @ d_sensor / 1000 (module docstring). New array.
+    """
+    d = np.asarray(shift_sensor_mm, dtype=np.float64)
+    if d.shape[-1:] != (2,):
+        raise FrameShapeError(f"shift has shape {d.shape}; expected (..., 2) (x, y) in mm")
+    if yaw_sign not in (1, -1):
+        raise ConfigError(f"yaw_sign is {yaw_sign!r}; expected +1 or -1")
+    flipped = np.stack([d[..., 0], yaw_sign * d[..., 1]], -1)
+    xy = flipped @ rot2(float(sensor_yaw_in_tcp_rad)).T * 1e-3
+    return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], -1)
+
+
+def round_window(side_px: int, outer_radius_px: float, taper_px: float) -> np.ndarray:
+    """(S, S) float32 window about the grid centre: 1 inside outer - taper, cosine to 0 at outer, 0 beyond."""
+    c = (side_px - 1) / 2.0
+    idx = np.arange(side_px, dtype=np.float64) - c
+    r = np.hypot(idx[None, :], idx[:, None])
+    inner = outer_radius_px - taper_px
+    t = np.clip((r - inner) / max(taper_px, 1e-9), 0.0, 1.0)
+    return (0.5 * (1.0 + np.cos(np.pi * t))).astype(np.float32)
+
+
+def quadratic_fit_3x3(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3, 3) samples around a maximum (rows down, cols right) -> (gradient (2,), Hessian (2, 2)) in (x, y up).
+
+    Central differences of the 3 x 3 block: the least-squares quadratic through it.
+    """
+    gx = 0.5 * (z[1, 2] - z[1, 0])
+    gy = -0.5 * (z[2, 1] - z[0, 1])  # y up: rows grow downwards
+    hxx = z[1, 2] - 2.0 * z[1, 1] + z[1, 0]
+    hyy = z[0, 1] - 2.0 * z[1, 1] + z[2, 1]
+    hxy = -0.25 * (z[2, 2] - z[2, 0] - z[0, 2] + z[0, 0])
+    return np.array([gx, gy]), np.array([[hxx, hxy], [hxy, hyy]])
+
+
+def _bilinear_wrapped(surface: np.ndarray, x: np.ndarray, y_up: np.ndarray) -> np.ndarray:
+    """(n,) float64 samples of a (S, S) circular correlation (index (-y, x) mod S) at shifts (x, y up) px."""
+    S = surface.shape[0]
+    cols = np.mod(x, S).astype(np.float32).reshape(1, -1)
+    rows = np.mod(-y_up, S).astype(np.float32).reshape(1, -1)
+    return cv2.remap(surface, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)[0].astype(np.float64)
+
+
+def second_peak_ratio(profile: np.ndarray, peak: float) -> float:
+    """Highest maximum of a 1-D profile beyond its main lobe, as a share of the peak (0 if none or peak <= 0).
+
+    profile: (2k + 1,) samples at -k..k px from the peak (index k). The main lobe ends where the profile
+    first stops falling on each side.
+    """
+    k = (len(profile) - 1) // 2
+    if peak <= 0:
+        return 1.0
+    best = -np.inf
+    for side in (profile[k:], profile[k::-1]):
+        rising = np.flatnonzero(np.diff(side) >= 0)  # the main lobe ends at the first sample that does not fall
+        if rising.size:
+            best = max(best, float(side[int(rising[0]) + 1:].max()))
+    return float(np.clip(best / peak, 0.0, 1.0)) if np.isfinite(best) else 0.0
+
+
+class PadShiftEstimator:
+    """Translation of the object on the pad relative to canonical normal maps (module docstring).
+
+    references: (n, H, W, 3) float unit normals of canonical frames (in-hand yaw 0, the grasp the
+        demonstrations held), sensor frame (y up). The first is the anchor: the others are registered
+        onto it and averaged, so a shift of 0 means "where the first canonical frame held the object".
+    mm_per_px: pixel pitch of the references (and of the frames estimate() accepts), mm.
+    config: PadShiftConfig (or a dict of its fields, or None for the defaults).
+    Inputs are never modified.
+    """
+
+    def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None):
+        self.config = config if isinstance(config, PadShiftConfig) else PadShiftConfig(**(config or {}))
+        refs = np.asarray(references)
+        if refs.ndim != 4 or refs.shape[-1] != 3 or refs.shape[0] < 1:
+            raise FrameShapeError(f"references have shape {refs.shape}; expected (n, H, W, 3) with n >= 1")
+        if not np.issubdtype(refs.dtype, np.floating) or not np.all(np.isfinite(refs)):
+            raise NonFiniteError("references must be finite float unit normals")
+        mpp = float(mm_per_px)
+        if not math.isfinite(mpp) or mpp <= 0:
+            raise InputError(f"mm_per_px is {mm_per_px!r}; expected a finite pitch > 0 mm")
+        self.mm_per_px = mpp
+        self.reference_hw_px = (int(refs.shape[1]), int(refs.shape[2]))
+        S = self.config.input_px
+        self.grid_mm_per_px = mpp * min(self.reference_hw_px) / S
+        self.max_shift_px = self.config.max_shift_mm / self.grid_mm_per_px
+        outer = (S - 1) / 2.0 - math.ceil(self.max_shift_px) - 1.0
+        taper = self.config.taper_mm / self.grid_mm_per_px
+        if outer - taper < 4.0:
+            raise ConfigError(f"max_shift_mm {self.config.max_shift_mm} + taper_mm {self.config.taper_mm} leave no "
+                              f"window inside the {S * self.grid_mm_per_px:.2f} mm square; expected a smaller "
+                              "max_shift_mm or taper_mm")
+        self._window = round_window(S, outer, taper)
+        # the shifts searched: the disc of max_shift_px, as flat indices of the (unshifted) circular correlation
+        k = np.arange(S)
+        sx = np.where(k > S // 2, k - S, k).astype(np.float64)  # index -> shift (mod S)
+        col_shift, row_shift = np.meshgrid(sx, sx)
+        self._valid_idx = np.flatnonzero(np.hypot(col_shift, row_shift).ravel() <= self.max_shift_px)
+        fields = [self._field(square_normals(np.asarray(r, dtype=np.float32), S)) for r in refs]
+        anchor = fields[0]
+        self._set_reference(anchor)
+        aligned = [anchor]
+        for f in fields[1:]:  # register each onto the anchor, move it there (integer + sub-pixel), average
+            s = self._register(f)
+            m = np.array([[1.0, 0.0, -s[0]], [0.0, 1.0, s[1]]])  # x right, y up: rows move by -y
+            aligned.append(cv2.warpAffine(f, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
+        self._set_reference(np.mean(aligned, axis=0).astype(np.float32))
+
+    # -- preparation -------------------------------------------------------------------------------------------
+    def _field(self, square: np.ndarray) -> np.ndarray:
+        """(S, S, 3) unit normals -> (S, S, 2) float32 in-plane field (mean tilt removed if configured).
+
+        The mean tilt as estimation.refinement.remove_mean_tilt removes it, on the two in-plane channels
+        only (nz does not enter the correlation): a sixth of its cost on every frame.
+        """
+        x, y = square[..., 0].astype(np.float32), square[..., 1].astype(np.float32)
+        if self.config.remove_mean_tilt:
+            m = ((x * x + y * y) > 1e-6).astype(np.float32)
+            count = float(m.sum())
+            if count:  # einsum, not a BLAS dot: it stays on the caller's core (refinement.py's note)
+                x = x - np.float32(np.einsum("ij,ij->", x, m) / count) * m
+                y = y - np.float32(np.einsum("ij,ij->", y, m) / count) * m
+        return np.stack([x, y], -1)
+
+    def _set_reference(self, ref_xy: np.ndarray) -> None:
+        """Precompute the spectra of the windowed reference, of it turned a half turn, and of the window."""
+        w = self._window
+        ref = np.ascontiguousarray(ref_xy, dtype=np.float32)
+        half_turned = np.ascontiguousarray(-ref[::-1, ::-1])  # R(pi) . ref about the grid centre, exactly
+        # 2-channel images are complex ones to OpenCV's DFT: z = nx + i ny_up
+        self._ref_spectra = tuple(cv2.dft(np.ascontiguousarray(r * w[..., None])) for r in (ref, half_turned))
+        self._window_spectrum = cv2.dft(w, flags=cv2.DFT_COMPLEX_OUTPUT)
+        self._ref_energy = float(np.einsum("ij,ijk,ijk->", w.astype(np.float64), ref, ref))
+
+    def _scores(self, f_xy: np.ndarray, turn_rad: float, halves: int = 2) -> tuple[list[np.ndarray], np.ndarray]:
+        """Score surfaces of every circular shift s against the reference and its half turn, and |f|^2.
+
+        f_xy: (S, S, 2) field on the object's grid whose vectors still need turning by turn_rad.
+        score(s) = P - E(s), E(s) = sum_q w(q - s) |R(turn) f(q) - r(q - s)|^2: the misfit inside the
+        reference's window moved with the reference (a contact cut by the window then biases nothing:
+        E(d) = 0 at the true shift d), P = sum w |r|^2. With z = nx + i ny_up, turning the vectors is a
+        factor e^{i turn} and score = 2 Re(e^{i turn} B) - A, B(s) = sum_q z_f(q) conj(z_wr(q - s)),
+        A(s) = sum_q |f(q)|^2 w(q - s): OpenCV DFTs, one forward for f and for |f|^2, one back each.
+        Returns ([(S, S) float32 per half], (S, S) float32 |f|^2); index (-y, x) mod S is s (x, y up).
+        """
+        f = np.ascontiguousarray(f_xy, dtype=np.float32)
+        energy = np.einsum("ijk,ijk->ij", f, f)
+        a = cv2.idft(cv2.mulSpectrums(cv2.dft(energy, flags=cv2.DFT_COMPLEX_OUTPUT), self._window_spectrum, 0,
+                                      conjB=True), flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
+        spectrum = cv2.dft(f)
+        cs, sn = 2.0 * math.cos(turn_rad), 2.0 * math.sin(turn_rad)
+        out = []
+        for ref_spectrum in self._ref_spectra[:halves]:
+            b = cv2.idft(cv2.mulSpectrums(spectrum, ref_spectrum, 0, conjB=True), flags=cv2.DFT_SCALE)
+            out.append(cs * b[..., 0] - sn * b[..., 1] - a)  # 2 Re(e^{i turn} B) - A
+        return out, energy
+
+    def _peak(self, surface: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """(peak value, integer shift (x, y up) px, (3, 3) float64 block around it) over the searched disc."""
+        S = self.config.input_px
+        flat = int(self._valid_idx[int(np.argmax(surface.ravel()[self._valid_idx]))])
+        r, col = divmod(flat, S)
+        block = surface[np.ix_((r + np.arange(-1, 2)) % S, (col + np.arange(-1, 2)) % S)].astype(np.float64)
+        shift = np.array([float(col if col <= S // 2 else col - S), float(-(r if r <= S // 2 else r - S))])
+        return float(surface[r, col]), shift, block
+
+    def _register(self, f_xy: np.ndarray) -> np.ndarray:
+        """(S, S, 2) field -> its shift (x, y up) px from the reference, every direction (sub-pixel)."""
+        (surface,), _ = self._scores(f_xy, 0.0, halves=1)
+        _, shift, block = self._peak(surface)
+        g, h = quadratic_fit_3x3(block)
+        if np.all(np.linalg.eigvalsh(h) < 0):
+            shift = shift + np.clip(-np.linalg.solve(h, g), -1.0, 1.0)
+        return shift
+
+    # -- estimation --------------------------------------------------------------------------------------------
+    def _regridded(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
+        """(S, S, 2) float32 in-plane field of the frame on the grid turned back by -in_hand_yaw_rad about the
+        centre; the vectors themselves are not turned (the correlation turns them, _scores)."""
+        S = self.config.input_px
+        xy = self._field(square_normal_map(normal_map, S))
+        c = (S - 1) / 2.0
+        m = cv2.getRotationMatrix2D((c, c), math.degrees(-float(in_hand_yaw_rad)), 1.0)
+        return cv2.warpAffine(xy, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                              borderValue=(0.0, 0.0, 0.0, 0.0))
+
+    def turned_back(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
+        """(S, S, 2) float32 in-plane field of the frame turned back by -in_hand_yaw_rad about the pad centre
+        (grid and vectors: geometry.vector_field's action), what estimate() registers. New array."""
+        xy = self._regridded(normal_map, in_hand_yaw_rad)
+        cs, sn = np.float32(math.cos(in_hand_yaw_rad)), np.float32(math.sin(in_hand_yaw_rad))
+        x, y = xy[..., 0], xy[..., 1]
+        return np.stack([cs * x + sn * y, cs * y - sn * x], -1)
+
+    def estimate(self, normal_map: NormalMap, alpha_t_rad: float) -> PadShift:
+        """PadShift of one frame, given the yaw estimator's alpha_t for it (rad, sensor frame, [-pi/2, pi/2)).
+
+        Raises InputError (not a NormalMap), NonFiniteError (alpha_t not finite), FrameShapeError (a map
+        of another size or pitch than the references'). The normal map is not modified.
+        """
+        if not isinstance(normal_map, NormalMap):
+            raise InputError(f"normal_map is a {type(normal_map).__name__}; expected a NormalMap")
+        try:
+            a = float(alpha_t_rad)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"alpha_t_rad is {alpha_t_rad!r}; expected an angle in rad") from exc
+        if not math.isfinite(a):
+            raise NonFiniteError(f"alpha_t_rad is {alpha_t_rad!r}; expected a finite angle in rad")
+        if tuple(normal_map.normals.shape[:2]) != self.reference_hw_px or not math.isclose(
+                float(normal_map.mm_per_px), self.mm_per_px, rel_tol=1e-6):
+            raise FrameShapeError(f"normal map is {normal_map.normals.shape[:2]} px at {normal_map.mm_per_px} mm/px; "
+                                  f"expected {self.reference_hw_px} px at {self.mm_per_px} mm/px (the references')")
+        theta = float(wrap_to_half_pi(-(a - self.config.reference_yaw_rad)))
+        field = self._regridded(normal_map, theta)
+        surfaces, energy = self._scores(field, -theta)
+        # the half turn: D_theta matching R(pi) c(-q) shifted by s means yaw theta + pi and, again, d = R(theta) s
+        peaks = [self._peak(sf) for sf in surfaces]
+        half = int(peaks[1][0] > peaks[0][0])
+        value, integer, block = peaks[half]
+        return self._result(value, integer, block, theta, half, energy, surfaces[half])
+
+    def _result(self, peak: float, integer: np.ndarray, block: np.ndarray, theta: float, half: int,
+                energy: np.ndarray, surface: np.ndarray) -> PadShift:
+        """PadShift from the better half's score: integer peak (theta's object frame, px) and its 3 x 3 block."""
+        cfg = self.config
+        g, h = quadratic_fit_3x3(block)
+        # the contact's principal axes, read off the turned-back field (the contact the registration sees):
+        # in theta's object frame; the sensor frame's are those turned by theta (axes are mod pi)
+        n, sxx, syy, sxy = mask_moments(energy > 1e-8)
+        major, _ = axis_of_moments(n, sxx, syy, sxy)
+        major = 0.0 if not math.isfinite(major) else major
+        axes_obj = np.array([major, major + math.pi / 2])
+        u = np.stack([np.cos(axes_obj), np.sin(axes_obj)], -1)  # (2, 2) rows = unit directions
+        curv = -np.einsum("ai,ij,aj->a", u, h, u)
+        p_energy = max(self._ref_energy, 1e-30)  # P: the score of a perfect match
+        width_px = np.where(curv > 1e-9 * p_energy, np.sqrt(p_energy / np.maximum(curv, 1e-300)), np.inf)
+        k = int(math.ceil(2.0 * self.max_shift_px))
+        t = np.arange(-k, k + 1, dtype=np.float64)
+        profiles = _bilinear_wrapped(surface, (integer[0] + np.outer(u[:, 0], t)).ravel(),
+                                     (integer[1] + np.outer(u[:, 1], t)).ravel()).reshape(2, -1)
+        ambiguity = np.array([second_peak_ratio(profile, peak) for profile in profiles])
+        observable = (width_px * self.grid_mm_per_px <= cfg.max_width_mm) & (ambiguity < cfg.max_ambiguity) & (peak > 0)
+        # sub-pixel step along the observable axes only (the quadratic in the axes' basis)
+        gu, hu = u @ g, u @ h @ u.T
+        step = np.zeros(2)
+        det = hu[0, 0] * hu[1, 1] - hu[0, 1] ** 2
+        if observable.all() and hu[0, 0] < 0 and det > 0:  # -hu^-1 gu, the 2 x 2 inverse written out
+            step = -np.array([hu[1, 1] * gu[0] - hu[0, 1] * gu[1], hu[0, 0] * gu[1] - hu[0, 1] * gu[0]]) / det
+        else:
+            for j in np.flatnonzero(observable):
+                if hu[j, j] < 0:
+                    step[j] = -gu[j] / hu[j, j]
+        along_mm = np.where(observable, u @ integer + np.clip(step, -1.0, 1.0), 0.0) * self.grid_mm_per_px
+        shift_sensor_mm = rot2(theta) @ (u.T @ along_mm)
+        axes = wrap_to_half_pi(axes_obj + theta)
+        # the components along the sensor-frame axes (the wrap may reverse an axis: the sign follows it)
+        along_mm = np.where(observable, np.stack([np.cos(axes), np.sin(axes)], -1) @ shift_sensor_mm, 0.0)
+        return PadShift(shift_sensor_mm=_frozen(shift_sensor_mm),
+                        shift_tcp_m=_frozen(sensor_to_tcp_m(shift_sensor_mm, cfg.yaw_sign, cfg.sensor_yaw_in_tcp_rad)),
+                        axes_rad=_frozen(axes), observable=_frozen_bool(observable),
+                        shift_along_axes_mm=_frozen(along_mm), width_mm=_frozen(width_px * self.grid_mm_per_px),
+                        ambiguity=_frozen(ambiguity), in_hand_yaw_rad=float(wrap_to_pi(theta + half * math.pi)),
+                        match=float(np.clip(peak / p_energy, -1.0, 1.0)))
