@@ -62,7 +62,7 @@ import cv2
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from equitac_sdk.configuration import EquitacConfig
+from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
 from equitac_sdk.estimation.preprocess import square_normal_map, square_normals
 from equitac_sdk.estimation.refinement import remove_mean_tilt
@@ -217,7 +217,7 @@ class PadShiftEstimator:
     """
 
     def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None):
-        self.config = config if isinstance(config, PadShiftConfig) else PadShiftConfig(**(config or {}))
+        self.config = coerce_config(config, PadShiftConfig)
         refs = np.asarray(references)
         if refs.ndim != 4 or refs.shape[-1] != 3 or refs.shape[0] < 1:
             raise FrameShapeError(f"references have shape {refs.shape}; expected (n, H, W, 3) with n >= 1")

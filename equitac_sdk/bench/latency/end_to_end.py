@@ -30,6 +30,8 @@ TARGET_REFERENCE_RATIO = 300.0
 STAGES = ("reconstruct", "guard", "estimate", "correct")
 #: issue 19's aim: what the wrappers add per correct() call (settling + the sent-target history), ms p50
 TARGET_VIEW_PER_CALL_MS = 0.3
+#: issue 23's aim: the slip stage (estimation.pad_shift) beside the network, ms p50
+TARGET_PAD_SHIFT_P50_MS = 1.0
 
 
 def register(subparsers):
@@ -156,6 +158,14 @@ def run(args) -> int:
     if ratios:
         print("int8 / fp32 p50 in the same run: " + ", ".join(
             f"{size} end to end {r['end_to_end']:.2f}, estimate stage {r['estimate']:.2f}" for size, r in ratios.items()))
+    pad_shift = time_pad_shift(corrector, frames, args.repeats, folder)
+    yaw_only = results[f"{preset} fp32 {hw[0]}x{hw[1]}"]
+    print_table(f"the slip stage (estimation.pad_shift, issue 23) per frame, in the same run as the yaw-only "
+                f"pipeline (ms); target p50 <= {TARGET_PAD_SHIFT_P50_MS:g}",
+                ["stage", "n", "p50", "p99"],
+                [[f"yaw-only correct() ({preset} fp32 {hw[0]}x{hw[1]})", yaw_only["n"], yaw_only["p50_ms"],
+                  yaw_only["p99_ms"]],
+                 ["pad shift (after the estimate stage)", pad_shift["n"], pad_shift["p50_ms"], pad_shift["p99_ms"]]])
     view = time_base_policy_view(corrector, frames, chunk, args.repeats)
     print_table(f"added by the policy wrappers for the base policy's view (ms); target per correct() call p50 <= "
                 f"{TARGET_VIEW_PER_CALL_MS:g}", ["stage", "runs", "n", "p50", "p99"],
@@ -168,7 +178,9 @@ def run(args) -> int:
     else:
         print("rerun logger: not timed (the [viz] extra, rerun-sdk, is not installed)")
     write_json(args.json, {"bundle": str(folder), "steps": args.steps, "reconstruct_hw_px": list(rec_hw),
-                           "base_policy_view": view, "rerun_logger": logging, "target_view_per_call_ms": TARGET_VIEW_PER_CALL_MS,
+                           "base_policy_view": view, "pad_shift": pad_shift,
+                           "target_pad_shift_p50_ms": TARGET_PAD_SHIFT_P50_MS,
+                           "rerun_logger": logging, "target_view_per_call_ms": TARGET_VIEW_PER_CALL_MS,
                            "targets": {"p50_ms": TARGET_P50_MS, "p99_ms": TARGET_P99_MS,
                                        "large_p50_ms": TARGET_LARGE_P50_MS,
                                        "reference_ratio": TARGET_REFERENCE_RATIO},
@@ -214,6 +226,33 @@ def time_rerun_logger(corrector, frames, chunk, repeats) -> dict | None:
             logger.close()
         out[name] = {"runs": "per correct() call", **latency_stats_ms(times), "dropped": logger.dropped}
     return out
+
+
+def time_pad_shift(corrector, frames, repeats, folder=None) -> dict:
+    """p50 / p99 of PadShiftEstimator.estimate() per frame (ms), on the bundle's frames and its estimator's alpha_t.
+
+    References: the bundle's refinement references when it has them, else its first demo frame reconstructed
+    (a stand-in: the time depends on the grid, not on what the reference shows). The frames are reconstructed
+    and estimated once beforehand: only the added stage is timed.
+    """
+    from equitac_sdk.estimation.pad_shift import PadShiftEstimator
+
+    maps = [corrector.reconstructor.reconstruct(f) for f in frames]
+    alphas = [float(corrector.estimator.estimate(nm).alpha_t_rad) for nm in maps]
+    refs = np.stack([maps[0].normals])
+    if folder is not None and getattr(corrector.provenance, "refinement_file", None) is not None:
+        from equitac_sdk.estimation.refinement import load_references
+
+        refs = load_references(Path(folder) / corrector.provenance.refinement_file)
+    shifter = PadShiftEstimator(refs, maps[0].mm_per_px)
+    times = []
+    for i in range(repeats + 5):
+        k = i % len(maps)
+        t0 = time.perf_counter()
+        shifter.estimate(maps[k], alphas[k])
+        if i >= 5:
+            times.append(time.perf_counter() - t0)
+    return {"runs": "per frame", **latency_stats_ms(times)}
 
 
 def time_base_policy_view(corrector, frames, chunk, repeats) -> dict:

@@ -57,7 +57,7 @@ def run(args) -> int:
             raise ConfigError(f"--frames is {args.frames}; expected a positive frame count")
         update["n_test_frames"] = args.frames
     if update:
-        protocol = type(protocol).model_validate({**protocol.model_dump(), **update})
+        protocol = type(protocol)(**{**protocol.model_dump(), **update})
     report = run_slip_benchmark(protocol, models_dir=args.models_dir, reconstructor_path=args.reconstructor,
                                 progress=Progress(), command=list(sys.argv), mode="quick" if args.quick else "full")
     print_slip_tables(report)

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
-from equitac_sdk.errors import ConfigError
+from equitac_sdk.configuration import EquitacConfig
 from equitac_sdk.estimation.pad_shift import PadShiftConfig
 from equitac_sdk.sim.dataset import DEFAULT_NOISE_STD, SIM_CONTACT_THRESHOLD_RGB_LEVELS
 from equitac_sdk.sim.objects import DEMO_OBJECT, OBJECTS, TABLE_I_OBJECTS, TABLE_II_OBJECTS
@@ -28,7 +28,7 @@ AIM_MEAN_ERROR_MM = 0.15
 UNSEEN_TRAINED_ON = "screw_train"
 
 
-class SlipProtocol(BaseModel):
+class SlipProtocol(EquitacConfig):
     """Every setting of one `bench slip` run.
 
     objects: sim registry names, in table order.
@@ -40,7 +40,7 @@ class SlipProtocol(BaseModel):
     render_hw_px: Taxim's internal render size (None: the calibration's 480 x 640).
     """
 
-    model_config = ConfigDict(frozen=True, extra="forbid")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     objects: tuple[str, ...]
     table_i_objects: tuple[str, ...] = TABLE_I_OBJECTS
@@ -65,9 +65,9 @@ class SlipProtocol(BaseModel):
     def _check(self):
         unknown = [o for o in self.objects if o not in OBJECTS]
         if unknown or not self.objects:
-            raise ConfigError(f"objects {list(self.objects)}: unknown {unknown}; expected some of {sorted(OBJECTS)}")
+            raise ValueError(f"unknown objects {unknown}; expected some of {sorted(OBJECTS)}")
         if len(set(self.objects)) != len(self.objects):
-            raise ConfigError(f"objects {list(self.objects)} repeat a name; expected each once")
+            raise ValueError(f"objects {list(self.objects)} repeat a name; expected each once")
         return self
 
     def trained_on(self, name: str) -> str:

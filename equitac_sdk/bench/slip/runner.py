@@ -38,7 +38,7 @@ class Progress:
             print(f"[slip +{time.perf_counter() - self.t0:7.1f} s] {message}", file=sys.stderr, flush=True)
 
 
-def test_placements(protocol: SlipProtocol, name: str) -> tuple[np.ndarray, np.ndarray]:
+def slip_placements(protocol: SlipProtocol, name: str) -> tuple[np.ndarray, np.ndarray]:
     """(yaws (n,) rad, slips (n, 2) mm) of an object's test frames: default_rng((test_seed, index of name))."""
     from equitac_sdk.sim.objects import OBJECTS
 
@@ -121,7 +121,7 @@ def run_object(protocol: SlipProtocol, name: str, renderer, reconstructor_path, 
     canonical = canonical_set(name, n_frames=protocol.n_canonical_frames, max_offset_mm=protocol.canonical_max_offset_mm,
                               seed=protocol.canonical_seed, noise_std=protocol.noise_std, renderer=renderer,
                               progress=show)
-    yaws, slips = test_placements(protocol, name)
+    yaws, slips = slip_placements(protocol, name)
     test = render_object_set(name, yaws, slips, noise_std=protocol.noise_std, seed=protocol.test_seed,
                              renderer=renderer, progress=show, allow_partial=True)
     rec = make_reconstructor(canonical.background, reconstructor_path, protocol.contact_threshold_rgb_levels)

@@ -1,0 +1,85 @@
+"""`equitac bench slip`: the quick run's JSON validates against its schema and re-prints; the protocol is data.
+
+One in-process quick run (module fixture: the demo object, 4 frames, the shipped bundle's estimator;
+seconds with a warm sim cache) feeds the tests that need it.
+"""
+import contextlib
+import io
+import json
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+pytest.importorskip("taxim")
+
+from equitac_sdk.bench.slip.protocol import FULL_SLIP_PROTOCOL, QUICK_SLIP_PROTOCOL, SlipProtocol  # noqa: E402
+from equitac_sdk.bench.slip.runner import slip_placements as placements  # noqa: E402
+from equitac_sdk.bench.slip.schema import SCHEMA_VERSION, SlipReport  # noqa: E402
+from equitac_sdk.cli import main  # noqa: E402
+from equitac_sdk.errors import ConfigError  # noqa: E402
+from equitac_sdk.sim.objects import TABLE_I_OBJECTS, TABLE_II_OBJECTS  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    d = tmp_path_factory.mktemp("slip")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = main(["bench", "slip", "--quick", "--json", str(d / "r.json")])
+    assert rc == 0
+    text = (d / "r.json").read_text()
+    return {"dir": d, "text": text, "report": SlipReport.model_validate_json(text), "stdout": out.getvalue()}
+
+
+def test_quick_json_is_schema_valid_and_versioned(quick):
+    r = quick["report"]
+    assert r.schema_version == SCHEMA_VERSION and r.mode == "quick" and r.protocol == QUICK_SLIP_PROTOCOL
+    assert list(r.objects) == list(QUICK_SLIP_PROTOCOL.objects)
+    raw = json.loads(quick["text"])
+    assert "environment" in raw and raw["environment"]["cpu_model"]
+    for bad in ({"schema_version": SCHEMA_VERSION + 1}, {"unexpected": 1}):
+        with pytest.raises(ValidationError):
+            SlipReport.model_validate({**raw, **bad})
+
+
+def test_quick_results_are_consistent(quick):
+    for name, o in quick["report"].objects.items():
+        assert o.n_frames == QUICK_SLIP_PROTOCOL.n_test_frames == len(o.frames)
+        assert o.translation.n_directions == 2 * o.n_frames
+        for f in o.frames:
+            for ok, err in zip(f.observable, f.axis_error_mm):
+                assert (err is None) == (not ok)  # an unobservable direction has no estimate, hence no error
+            assert np.hypot(*f.true_shift_mm) <= QUICK_SLIP_PROTOCOL.max_shift_mm + 1e-9
+        errors = [e for f in o.frames for e in f.axis_error_mm if e is not None]
+        if errors:
+            assert o.translation.error_mean_mm == pytest.approx(np.mean(errors))
+        assert o.latency_ms.p50_ms > 0
+    assert "slip, open loop (quick run)" in quick["stdout"]
+
+
+def test_a_saved_run_re_prints_the_same_table(quick):
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["bench", "slip", "--from-json", str(quick["dir"] / "r.json")]) == 0
+    table = [line for line in quick["stdout"].splitlines() if line.startswith("  ")]
+    assert table and all(line in out.getvalue() for line in table)
+
+
+def test_the_full_protocol_covers_table_i_and_the_unseen_screws():
+    assert set(FULL_SLIP_PROTOCOL.objects) == set(TABLE_I_OBJECTS) | set(TABLE_II_OBJECTS)
+    assert FULL_SLIP_PROTOCOL.max_shift_mm == 3.0
+    assert FULL_SLIP_PROTOCOL.trained_on("screw_test_2") == "screw_train"
+    assert FULL_SLIP_PROTOCOL.trained_on("coin") == "coin"
+    with pytest.raises(ConfigError):
+        SlipProtocol(objects=("no_such_object",))
+    with pytest.raises(ConfigError):
+        SlipProtocol(objects=("key", "key"))
+
+
+def test_slip_placements_are_deterministic_and_inside_the_disc():
+    y1, s1 = placements(FULL_SLIP_PROTOCOL, "coin")
+    y2, s2 = placements(FULL_SLIP_PROTOCOL, "coin")
+    assert np.array_equal(y1, y2) and np.array_equal(s1, s2)
+    assert np.all(np.hypot(s1[:, 0], s1[:, 1]) <= 3.0) and np.all(np.abs(y1) <= np.pi)
+    assert not np.array_equal(s1, placements(FULL_SLIP_PROTOCOL, "key")[1])

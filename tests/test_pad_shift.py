@@ -1,0 +1,247 @@
+"""The object's translation on the pad (estimation.pad_shift): runtime only, numpy + OpenCV.
+
+Claims: a known slip of a contact is recovered to a few hundredths of a mm; a line contact that
+slides along itself is reported unobservable along its axis and that component is 0, never guessed;
+the yaw's half turn is told apart; the sensor -> TCP mapping is a rotation and a unit change;
+inputs are never modified; bad inputs raise the SDK's typed errors.
+"""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
+from equitac_sdk.estimation.pad_shift import (PadShiftConfig, PadShiftEstimator, quadratic_fit_3x3, round_window,
+                                              second_peak_ratio, sensor_to_tcp_m)
+from equitac_sdk.geometry.so2 import rot2, wrap_to_half_pi, wrap_to_pi
+from equitac_sdk.tactile import NormalMap
+
+H, W, MPP = 240, 320, 0.059  # the simulated GelSight's processed frame
+#: an asymmetric cluster of bumps (x mm, y mm, height mm, sigma mm) in the object's frame
+BLOBS = ((0.0, 0.0, 0.30, 0.8), (1.5, 0.5, 0.20, 0.5), (-1.0, 1.2, 0.15, 0.4), (0.6, -1.4, 0.25, 0.6))
+
+
+def _sensor_coords(h=H, w=W, mpp=MPP):
+    cols, rows = np.meshgrid(np.arange(w), np.arange(h))
+    return (cols - (w - 1) / 2) * mpp, ((h - 1) / 2 - rows) * mpp  # x right, y up, mm
+
+
+def _normal_map(gx, gy, inside, mpp=MPP):
+    gx, gy = np.where(inside, gx, 0.0), np.where(inside, gy, 0.0)
+    n = np.stack([-gx, -gy, np.ones_like(gx)], -1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    return NormalMap(n.astype(np.float32), np.asarray(inside, bool), mpp)
+
+
+def blob_map(yaw_rad=0.0, shift_mm=(0.0, 0.0), h=H, w=W, mpp=MPP):
+    """The bump cluster turned by yaw about the pad centre, then slid by shift_mm (sensor frame)."""
+    x, y = _sensor_coords(h, w, mpp)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    px, py = x - shift_mm[0], y - shift_mm[1]
+    qx, qy = c * px + s * py, -s * px + c * py  # object coordinates R(-yaw)(p - d)
+    hgt, gqx, gqy = np.zeros_like(x), np.zeros_like(x), np.zeros_like(x)
+    for bx, by, a, sig in BLOBS:
+        g = a * np.exp(-((qx - bx) ** 2 + (qy - by) ** 2) / (2 * sig * sig))
+        hgt += g
+        gqx += -g * (qx - bx) / sig ** 2
+        gqy += -g * (qy - by) / sig ** 2
+    gx, gy = c * gqx - s * gqy, s * gqx + c * gqy  # the gradient back in the sensor frame: R(yaw) grad_q
+    return _normal_map(gx, gy, hgt > 0.01, mpp)
+
+
+def line_map(axis_rad, shift_mm=(0.0, 0.0), radius_mm=1.5, depth_mm=0.4):
+    """A cylinder (a straw, a pen's barrel) across the whole pad along axis_rad, slid by shift_mm."""
+    x, y = _sensor_coords()
+    perp = (-math.sin(axis_rad), math.cos(axis_rad))
+    rho = (x - shift_mm[0]) * perp[0] + (y - shift_mm[1]) * perp[1]
+    half = math.sqrt(radius_mm ** 2 - (radius_mm - depth_mm) ** 2)
+    inside = np.abs(rho) < half
+    dh = -rho / np.sqrt(np.maximum(radius_mm ** 2 - rho ** 2, 1e-9))
+    return _normal_map(dh * perp[0], dh * perp[1], inside)
+
+
+@pytest.fixture(scope="module")
+def blob_estimator():
+    return PadShiftEstimator(blob_map().normals[None], MPP)
+
+
+# -- a known slip is recovered ------------------------------------------------------------------
+@pytest.mark.parametrize("yaw_deg, shift_mm", [(0.0, (1.234, -0.771)), (37.0, (-2.41, 0.35)),
+                                               (-121.0, (0.52, 2.66)), (170.0, (-1.1, -1.9))])
+def test_a_known_slip_and_yaw_are_recovered(blob_estimator, yaw_deg, shift_mm):
+    theta = math.radians(yaw_deg)
+    alpha_t = float(wrap_to_half_pi(-theta))  # what the double-angle network can say: theta mod pi
+    r = blob_estimator.estimate(blob_map(theta, shift_mm), alpha_t)
+    assert r.observable.all()
+    np.testing.assert_allclose(r.shift_sensor_mm, shift_mm, atol=0.03)
+    assert abs(float(wrap_to_pi(r.in_hand_yaw_rad - theta))) < 1e-9  # the half turn told apart
+    u = np.stack([np.cos(r.axes_rad), np.sin(r.axes_rad)], -1)
+    np.testing.assert_allclose(r.shift_along_axes_mm, u @ r.shift_sensor_mm, atol=1e-12)
+    np.testing.assert_allclose(r.shift_tcp_m, [*np.asarray(r.shift_sensor_mm) * 1e-3, 0.0], atol=1e-15)
+    assert r.match > 0.9
+
+
+def test_several_references_are_aligned_on_the_first(blob_estimator):
+    refs = np.stack([blob_map().normals, blob_map(0.0, (0.2, -0.1)).normals, blob_map(0.0, (-0.15, 0.25)).normals])
+    est = PadShiftEstimator(refs, MPP)
+    r = est.estimate(blob_map(0.4, (1.0, 1.5)), -0.4)
+    np.testing.assert_allclose(r.shift_sensor_mm, (1.0, 1.5), atol=0.03)  # 0 = where the first one held it
+
+
+# -- observability: a line contact slipping along itself ----------------------------------------
+@pytest.mark.parametrize("axis_deg, yaw_deg, along_mm, across_mm", [(17.0, 0.0, 1.5, 0.4), (17.0, 29.0, -2.0, -0.7),
+                                                                    (17.0, 69.0, 2.5, 0.0), (-40.0, -46.0, 0.0, 1.0)])
+def test_a_line_contact_slipping_along_its_axis_is_unobservable_and_not_corrected(axis_deg, yaw_deg, along_mm,
+                                                                                  across_mm):
+    est = PadShiftEstimator(line_map(math.radians(axis_deg)).normals[None], MPP)
+    axis = math.radians(axis_deg + yaw_deg)
+    a, p = np.array([math.cos(axis), math.sin(axis)]), np.array([-math.sin(axis), math.cos(axis)])
+    r = est.estimate(line_map(axis, along_mm * a + across_mm * p), -math.radians(yaw_deg))
+    assert abs(float(wrap_to_half_pi(r.axes_rad[0] - axis))) < math.radians(2.0)  # the major axis is the line's
+    assert list(r.observable) == [False, True]
+    assert r.shift_along_axes_mm[0] == 0.0
+    assert abs(float(r.shift_sensor_mm @ a)) < 0.04  # nothing invented along the line
+    assert abs(float(r.shift_sensor_mm @ p) - across_mm) < 0.03  # across it: measured
+    assert r.any_observable
+
+
+def test_a_pure_slip_along_a_line_is_reported_as_no_shift_at_all():
+    est = PadShiftEstimator(line_map(0.0).normals[None], MPP)
+    r = est.estimate(line_map(0.0, (2.0, 0.0)), 0.0)
+    assert not r.observable[0]
+    assert np.linalg.norm(r.shift_sensor_mm) < 0.03 and np.linalg.norm(r.shift_tcp_m) < 3e-5
+
+
+def test_a_flat_frame_has_no_observable_direction(blob_estimator):
+    flat = np.zeros((H, W, 3), np.float32)
+    flat[..., 2] = 1.0
+    r = blob_estimator.estimate(NormalMap(flat, np.zeros((H, W), bool), MPP), 0.0)
+    assert not r.observable.any() and np.all(r.shift_sensor_mm == 0.0)
+
+
+# -- units and frames (pure math) ---------------------------------------------------------------
+finite_mm = st.floats(-10.0, 10.0, allow_nan=False)
+
+
+@settings(max_examples=60)
+@given(x=finite_mm, y=finite_mm, sign=st.sampled_from([1, -1]), turn=st.floats(-math.pi, math.pi))
+def test_sensor_to_tcp_is_a_rotation_in_metres(x, y, sign, turn):
+    d = np.array([x, y])
+    t = sensor_to_tcp_m(d, sign, turn)
+    assert t.shape == (3,) and t[2] == 0.0
+    assert math.isclose(float(np.linalg.norm(t)), float(np.linalg.norm(d)) * 1e-3, rel_tol=1e-9, abs_tol=1e-15)
+    np.testing.assert_allclose(t[:2], rot2(turn) @ sensor_to_tcp_m(d, sign, 0.0)[:2], atol=1e-15)
+    np.testing.assert_allclose(sensor_to_tcp_m(d, sign, 0.0)[:2], [x * 1e-3, sign * y * 1e-3], atol=1e-18)
+
+
+@settings(max_examples=40)
+@given(a=st.tuples(finite_mm, finite_mm), b=st.tuples(finite_mm, finite_mm), sign=st.sampled_from([1, -1]),
+       turn=st.floats(-math.pi, math.pi))
+def test_sensor_to_tcp_composes_slips_linearly(a, b, sign, turn):
+    both = sensor_to_tcp_m(np.add(a, b), sign, turn)
+    np.testing.assert_allclose(both, sensor_to_tcp_m(a, sign, turn) + sensor_to_tcp_m(b, sign, turn), atol=1e-15)
+    batch = sensor_to_tcp_m(np.array([a, b]), sign, turn)
+    np.testing.assert_allclose(batch[1], sensor_to_tcp_m(b, sign, turn), atol=1e-18)
+
+
+@settings(max_examples=8)
+@given(yaw=st.floats(-math.pi, math.pi), r_mm=st.floats(0.0, 2.5), phi=st.floats(-math.pi, math.pi))
+def test_the_slip_is_the_canonical_shift_turned_by_the_yaw(yaw, r_mm, phi):
+    """d = R(theta) s: a slip s in the object's own axes shows as R(theta) s on the pad, at any yaw."""
+    est = _small_estimator()
+    s = r_mm * np.array([math.cos(phi), math.sin(phi)])
+    d = rot2(yaw) @ s
+    r = est.estimate(blob_map(yaw, d, 120, 160, 2 * MPP), float(wrap_to_half_pi(-yaw)))
+    np.testing.assert_allclose(r.shift_sensor_mm, d, atol=0.06)
+    np.testing.assert_allclose(rot2(-r.in_hand_yaw_rad) @ r.shift_sensor_mm, s, atol=0.06)
+
+
+_SMALL: list = []
+
+
+def _small_estimator():
+    if not _SMALL:
+        _SMALL.append(PadShiftEstimator(blob_map(0.0, (0.0, 0.0), 120, 160, 2 * MPP).normals[None], 2 * MPP,
+                                        PadShiftConfig(input_px=60, max_shift_mm=3.0)))
+    return _SMALL[0]
+
+
+@settings(max_examples=40)
+@given(c=st.floats(-50, 50), gx=st.floats(-5, 5), gy=st.floats(-5, 5), hxx=st.floats(-5, 5), hyy=st.floats(-5, 5),
+       hxy=st.floats(-5, 5))
+def test_the_3x3_fit_returns_a_quadratics_gradient_and_hessian(c, gx, gy, hxx, hyy, hxy):
+    x, y = np.meshgrid([-1.0, 0.0, 1.0], [1.0, 0.0, -1.0])  # rows go down: y up
+    z = c + gx * x + gy * y + 0.5 * (hxx * x * x + 2 * hxy * x * y + hyy * y * y)
+    g, h = quadratic_fit_3x3(z)
+    np.testing.assert_allclose(g, [gx, gy], atol=1e-9)
+    np.testing.assert_allclose(h, [[hxx, hxy], [hxy, hyy]], atol=1e-9)
+
+
+def test_second_peak_ratio_sees_a_period_and_not_a_single_peak():
+    t = np.arange(-30, 31, dtype=np.float64)
+    assert second_peak_ratio(np.cos(2 * np.pi * t / 7.0) * (1 - np.abs(t) / 200), 1.0) > 0.9
+    assert second_peak_ratio(np.exp(-t * t / 20.0), 1.0) == 0.0
+    w = round_window(64, 20.0, 4.0)
+    assert w.shape == (64, 64) and w.max() == 1.0 and w[0, 0] == 0.0 and np.allclose(w, w[::-1, ::-1])
+
+
+# -- contract: inputs untouched, typed errors, frozen results -----------------------------------
+def test_inputs_are_not_modified_and_results_are_read_only(blob_estimator):
+    nm = blob_map(0.3, (1.0, -0.5))
+    before = nm.normals.copy(), nm.contact_mask.copy()
+    refs = blob_map().normals[None].copy()
+    refs_before = refs.copy()
+    PadShiftEstimator(refs, MPP)
+    r = blob_estimator.estimate(nm, -0.3)
+    assert np.array_equal(nm.normals, before[0]) and np.array_equal(nm.contact_mask, before[1])
+    assert np.array_equal(refs, refs_before)
+    for a in (r.shift_sensor_mm, r.shift_tcp_m, r.axes_rad, r.observable, r.shift_along_axes_mm, r.width_mm):
+        with pytest.raises(ValueError):
+            a[0] = 1
+
+
+def test_bad_inputs_raise_typed_errors(blob_estimator):
+    good = blob_map().normals
+    with pytest.raises(FrameShapeError):
+        PadShiftEstimator(good, MPP)  # (H, W, 3), not (n, H, W, 3)
+    with pytest.raises(NonFiniteError):
+        PadShiftEstimator(np.full((1, H, W, 3), np.nan, np.float32), MPP)
+    with pytest.raises(InputError):
+        PadShiftEstimator(good[None], 0.0)
+    with pytest.raises(ConfigError):
+        PadShiftEstimator(good[None], MPP, PadShiftConfig(max_shift_mm=6.5))  # no window left inside the square
+    with pytest.raises(ConfigError):
+        PadShiftConfig(max_width_mm=float("nan"))
+    with pytest.raises(ConfigError):
+        PadShiftConfig(yaw_sign=0)
+    with pytest.raises(InputError):
+        blob_estimator.estimate(good, 0.0)  # an array, not a NormalMap
+    with pytest.raises(NonFiniteError):
+        blob_estimator.estimate(blob_map(), float("inf"))
+    with pytest.raises(FrameShapeError):
+        blob_estimator.estimate(blob_map(0.0, (0.0, 0.0), 120, 160, 2 * MPP), 0.0)  # another size and pitch
+    with pytest.raises(FrameShapeError):
+        sensor_to_tcp_m(np.zeros(3))
+    with pytest.raises(ConfigError):
+        sensor_to_tcp_m(np.zeros(2), yaw_sign=2)
+
+
+# -- a rendered frame (Taxim, the shipped reconstructor) ----------------------------------------
+def test_a_known_slip_of_a_rendered_frame_is_recovered():
+    pytest.importorskip("taxim")
+    from equitac_sdk.bench.angles.data import make_reconstructor
+    from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, canonical_set, render_object_set
+    from equitac_sdk.sim.renderer import TaximRenderer
+
+    renderer = TaximRenderer(render_hw_px=(240, 320))
+    canonical = canonical_set("key", n_frames=2, renderer=renderer, progress=False)
+    yaws, shifts = np.array([0.6, -2.2]), np.array([[1.7, -2.1], [-2.6, 0.9]])
+    test = render_object_set("key", yaws, shifts, renderer=renderer, progress=False, allow_partial=True)
+    rec = make_reconstructor(canonical.background, None, SIM_CONTACT_THRESHOLD_RGB_LEVELS)
+    est = PadShiftEstimator(np.stack([rec.reconstruct(f).normals for f in canonical.frames]), canonical.mm_per_px)
+    for i in range(2):
+        r = est.estimate(rec.reconstruct(test.frames[i]), float(wrap_to_half_pi(-yaws[i])))
+        assert r.observable.all()
+        np.testing.assert_allclose(r.shift_sensor_mm, shifts[i], atol=0.08)
+        assert abs(float(wrap_to_pi(r.in_hand_yaw_rad - yaws[i]))) < 1e-9
