@@ -64,10 +64,10 @@ from pydantic import ConfigDict, Field
 
 from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
-from equitac_sdk.estimation.preprocess import square_normal_map, square_normals
+from equitac_sdk.estimation.preprocess import center_square
 from equitac_sdk.estimation.refinement import remove_mean_tilt
 from equitac_sdk.geometry.contact_axes import axis_of_moments, mask_moments
-from equitac_sdk.geometry.so2 import rot2, wrap_to_half_pi, wrap_to_pi
+from equitac_sdk.geometry.so2 import rot2
 from equitac_sdk.tactile import NormalMap
 
 
@@ -97,6 +97,18 @@ class PadShiftConfig(EquitacConfig):
     reference_yaw_rad: float = Field(default=0.0, ge=-math.pi / 2, lt=math.pi / 2)
     yaw_sign: Literal[1, -1] = 1
     sensor_yaw_in_tcp_rad: float = Field(default=0.0, ge=-math.pi, le=math.pi)
+
+
+def _wrap_half_turn(angle_rad: float) -> float:
+    """A float angle wrapped to [-pi/2, pi/2) (geometry.so2.wrap_to_half_pi for one Python float)."""
+    a = (angle_rad + math.pi / 2) % math.pi - math.pi / 2
+    return a if a < math.pi / 2 else a - math.pi
+
+
+def _wrap_turn(angle_rad: float) -> float:
+    """A float angle wrapped to [-pi, pi) (geometry.so2.wrap_to_pi for one Python float)."""
+    a = (angle_rad + math.pi) % (2 * math.pi) - math.pi
+    return a if a < math.pi else a - 2 * math.pi
 
 
 def _frozen(a) -> np.ndarray:
@@ -205,6 +217,18 @@ def second_peak_ratio(profile: np.ndarray, peak: float) -> float:
     return float(np.clip(best / peak, 0.0, 1.0)) if np.isfinite(best) else 0.0
 
 
+def _area_square(normals: np.ndarray, side_px: int) -> np.ndarray:
+    """(H, W, 3) normals -> (S, S, 3) float32: their centred square area-resized to S (preprocess's steps 1-2).
+
+    Not renormalised (step 3): only (nx, ny_up) enter the registration, frames and references alike, and
+    one resize of the whole square is faster here than square_normal_map's box path on a large contact.
+    """
+    sq = center_square(np.asarray(normals, dtype=np.float32))
+    if sq.shape[0] == side_px:
+        return np.array(sq)
+    return cv2.resize(sq, (side_px, side_px), interpolation=cv2.INTER_AREA)
+
+
 class PadShiftEstimator:
     """Translation of the object on the pad relative to canonical normal maps (module docstring).
 
@@ -243,7 +267,7 @@ class PadShiftEstimator:
         sx = np.where(k > S // 2, k - S, k).astype(np.float64)  # index -> shift (mod S)
         col_shift, row_shift = np.meshgrid(sx, sx)
         self._valid_idx = np.flatnonzero(np.hypot(col_shift, row_shift).ravel() <= self.max_shift_px)
-        fields = [self._field(square_normals(np.asarray(r, dtype=np.float32), S)) for r in refs]
+        fields = [self._field(_area_square(r, S)) for r in refs]
         anchor = fields[0]
         self._set_reference(anchor)
         aligned = [anchor]
@@ -260,7 +284,7 @@ class PadShiftEstimator:
         The mean tilt as estimation.refinement.remove_mean_tilt removes it, on the two in-plane channels
         only (nz does not enter the correlation): a sixth of its cost on every frame.
         """
-        x, y = square[..., 0].astype(np.float32), square[..., 1].astype(np.float32)
+        x, y = square[..., 0], square[..., 1]
         if self.config.remove_mean_tilt:
             m = ((x * x + y * y) > 1e-6).astype(np.float32)
             count = float(m.sum())
@@ -325,7 +349,7 @@ class PadShiftEstimator:
         """(S, S, 2) float32 in-plane field of the frame on the grid turned back by -in_hand_yaw_rad about the
         centre; the vectors themselves are not turned (the correlation turns them, _scores)."""
         S = self.config.input_px
-        xy = self._field(square_normal_map(normal_map, S))
+        xy = self._field(_area_square(normal_map.normals, S))
         c = (S - 1) / 2.0
         m = cv2.getRotationMatrix2D((c, c), math.degrees(-float(in_hand_yaw_rad)), 1.0)
         return cv2.warpAffine(xy, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
@@ -357,7 +381,7 @@ class PadShiftEstimator:
                 float(normal_map.mm_per_px), self.mm_per_px, rel_tol=1e-6):
             raise FrameShapeError(f"normal map is {normal_map.normals.shape[:2]} px at {normal_map.mm_per_px} mm/px; "
                                   f"expected {self.reference_hw_px} px at {self.mm_per_px} mm/px (the references')")
-        theta = float(wrap_to_half_pi(-(a - self.config.reference_yaw_rad)))
+        theta = _wrap_half_turn(-(a - self.config.reference_yaw_rad))
         field = self._regridded(normal_map, theta)
         surfaces, energy = self._scores(field, -theta)
         # the half turn: D_theta matching R(pi) c(-q) shifted by s means yaw theta + pi and, again, d = R(theta) s
@@ -397,14 +421,20 @@ class PadShiftEstimator:
             for j in np.flatnonzero(observable):
                 if hu[j, j] < 0:
                     step[j] = -gu[j] / hu[j, j]
-        along_mm = np.where(observable, u @ integer + np.clip(step, -1.0, 1.0), 0.0) * self.grid_mm_per_px
-        shift_sensor_mm = rot2(theta) @ (u.T @ along_mm)
-        axes = wrap_to_half_pi(axes_obj + theta)
+        along_obj = np.where(observable, u @ integer + np.clip(step, -1.0, 1.0), 0.0) * self.grid_mm_per_px
+        sx, sy = u.T @ along_obj  # the object frame, mm; then turned by theta into the sensor frame
+        c, s = math.cos(theta), math.sin(theta)
+        shift_sensor_mm = np.array([c * sx - s * sy, s * sx + c * sy])
+        axes = np.array([_wrap_half_turn(a + theta) for a in axes_obj])
         # the components along the sensor-frame axes (the wrap may reverse an axis: the sign follows it)
-        along_mm = np.where(observable, np.stack([np.cos(axes), np.sin(axes)], -1) @ shift_sensor_mm, 0.0)
+        along_mm = np.where(observable, np.cos(axes) * shift_sensor_mm[0] + np.sin(axes) * shift_sensor_mm[1], 0.0)
+        ct, st = math.cos(cfg.sensor_yaw_in_tcp_rad), math.sin(cfg.sensor_yaw_in_tcp_rad)
+        fy = cfg.yaw_sign * shift_sensor_mm[1]  # sensor_to_tcp_m, written out
+        shift_tcp_m = np.array([(ct * shift_sensor_mm[0] - st * fy) * 1e-3, (st * shift_sensor_mm[0] + ct * fy) * 1e-3,
+                                0.0])
         return PadShift(shift_sensor_mm=_frozen(shift_sensor_mm),
-                        shift_tcp_m=_frozen(sensor_to_tcp_m(shift_sensor_mm, cfg.yaw_sign, cfg.sensor_yaw_in_tcp_rad)),
+                        shift_tcp_m=_frozen(shift_tcp_m),
                         axes_rad=_frozen(axes), observable=_frozen_bool(observable),
                         shift_along_axes_mm=_frozen(along_mm), width_mm=_frozen(width_px * self.grid_mm_per_px),
-                        ambiguity=_frozen(ambiguity), in_hand_yaw_rad=float(wrap_to_pi(theta + half * math.pi)),
+                        ambiguity=_frozen(ambiguity), in_hand_yaw_rad=_wrap_turn(theta + half * math.pi),
                         match=float(np.clip(peak / p_energy, -1.0, 1.0)))
