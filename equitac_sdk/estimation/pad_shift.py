@@ -288,9 +288,9 @@ class PadShiftEstimator:
         if self.config.remove_mean_tilt:
             m = ((x * x + y * y) > 1e-6).astype(np.float32)
             count = float(m.sum())
-            if count:  # einsum, not a BLAS dot: it stays on the caller's core (refinement.py's note)
-                x = x - np.float32(np.einsum("ij,ij->", x, m) / count) * m
-                y = y - np.float32(np.einsum("ij,ij->", y, m) / count) * m
+            if count:  # ndarray.sum, not a BLAS dot: it stays on the caller's core (refinement.py's note)
+                x = x - np.float32(float((x * m).sum()) / count) * m
+                y = y - np.float32(float((y * m).sum()) / count) * m
         return np.stack([x, y], -1)
 
     def _set_reference(self, ref_xy: np.ndarray) -> None:
@@ -315,7 +315,8 @@ class PadShiftEstimator:
         Returns ([(S, S) float32 per half], (S, S) float32 |f|^2); index (-y, x) mod S is s (x, y up).
         """
         f = np.ascontiguousarray(f_xy, dtype=np.float32)
-        energy = np.einsum("ijk,ijk->ij", f, f)
+        x, y = f[..., 0], f[..., 1]
+        energy = x * x + y * y  # (einsum is 4x slower on this small a field)
         a = cv2.idft(cv2.mulSpectrums(cv2.dft(energy, flags=cv2.DFT_COMPLEX_OUTPUT), self._window_spectrum, 0,
                                       conjB=True), flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
         spectrum = cv2.dft(f)
