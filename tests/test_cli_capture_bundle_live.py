@@ -210,3 +210,33 @@ def test_doctor_prints_frame_sizes_h_x_w_like_every_other_command(recordings, tm
     assert f"one stored frame {hw[0]}x{hw[1]} px (H x W) through correct()" in text, text
     assert f"camera {str(video)!r}: one frame 240x320 px (H x W) read" in text, text
     assert rc == 0, text
+
+
+def test_bundle_with_grip_presses_accepts_a_lighter_grasp_that_the_canonical_press_alone_refuses(tmp_path, capsys):
+    from equitac_sdk.bundle import load_bundle
+    from equitac_sdk.sim.dataset import grip_press_set, render_object_set
+
+    canon = key_canonical_frames(tmp_path / "canon")  # the shipped key frames, pressed 0.8 mm
+    grips = tmp_path / "grips"
+    grips.mkdir()
+    for k, rgb in enumerate(grip_press_set("key", [0.5, 0.6, 0.7, 0.8], progress=False).frames):  # lightest first
+        cv2.imwrite(str(grips / f"grip_{k}.png"), np.ascontiguousarray(rgb[..., ::-1]))
+    args = ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
+            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
+            "--canonical", str(canon)]
+    assert main(args + ["--out", str(tmp_path / "plain")]) == 0
+    assert main(args + ["--grip-presses", str(grips), "--out", str(tmp_path / "grip")]) == 0
+    assert "and 4 grip presses" in capsys.readouterr().out
+    sig = read_manifest(tmp_path / "grip")[1].object_signature
+    assert sig is not None and len(sig.grip_means) == 4 and sig.version == 2
+    # a lighter grasp at another yaw and place, never captured: 0.6 mm, 35 deg, 0.4 mm off centre
+    light = render_object_set("key", np.radians([35.0]), np.array([[0.3, -0.25]]), press_depth_mm=0.6, seed=5,
+                              progress=False).frames[0]
+    plain, grip = load_bundle(tmp_path / "plain"), load_bundle(tmp_path / "grip")
+    assert plain.guard.check(plain.reconstructor.reconstruct(light)).status == "unknown_object"
+    assert grip.guard.check(grip.reconstructor.reconstruct(light)) is None
+    # another object is still refused with grip presses
+    coin = render_object_set("coin", np.zeros(1), np.zeros((1, 2)), seed=5, progress=False).frames[0]
+    assert grip.guard.check(grip.reconstructor.reconstruct(coin)).status == "unknown_object"
+    assert main(args[:args.index("--canonical")] + ["--grip-presses", str(grips), "--out", str(tmp_path / "c")]) == 1
+    assert "expected --canonical DIR too" in capsys.readouterr().err

@@ -190,3 +190,49 @@ def test_a_background_from_another_sensor_is_reported_at_set_up():
         rec.set_background(bg)  # this sensor's own background: no warning
     assert rec.background_check.matches and BackgroundCheckGuard(rec).check(rec.reconstruct(bg)) is None
     np.testing.assert_array_equal(bg, mini_background())  # not modified
+
+
+def test_grip_presses_extend_the_signature_over_the_grip_range_and_still_refuse_another_object():
+    # a lighter press of the stick: a narrower, shorter contact (ridge width and length grow with the press)
+    presses = [height_map_normals(ridge(width=w, length=l)) for w, l in ((2.5, 22.0), (4.0, 30.0), (5.5, 36.0))]
+    canonical_only = fit_signature([presses[1]], trained_on="stick")
+    with_grips = fit_signature([presses[1]], trained_on="stick", grip_maps=[presses[0], presses[2]])
+    between = height_map_normals(ridge(angle_rad=0.7, width=3.2, length=26.0, shift=(1, -2)))  # never captured
+    assert UnknownObjectGuard(canonical_only).check(between) is not None
+    assert UnknownObjectGuard(with_grips).check(between) is None
+    assert UnknownObjectGuard(with_grips).check(height_map_normals(dome())).status == "unknown_object"
+    assert with_grips.version == 2 and len(with_grips.grip_means) == 2
+    back = ObjectSignature.model_validate_json(with_grips.model_dump_json())
+    assert back == with_grips
+
+
+def test_signatures_of_version_1_still_load_and_malformed_grip_presses_are_refused():
+    from equitac_sdk.bundle import DEFAULT_BUNDLE, read_manifest
+
+    shipped = read_manifest(DEFAULT_BUNDLE)[1].object_signature
+    assert shipped is not None and shipped.version in (1, 2)
+    v1 = fit_signature([height_map_normals(ridge())]).model_dump()
+    v1["version"] = 1
+    assert ObjectSignature.model_validate(v1).grip_means == ()
+    grip = fit_signature([height_map_normals(ridge())], grip_maps=[height_map_normals(ridge(width=3.0))]).model_dump()
+    for bad, match in (({"version": 1}, "version 2"), ({"version": 3}, "reads"),
+                       ({"grip_spreads": ()}, "one of each"), ({"grip_means": ((0.0,),)}, "means and")):
+        with pytest.raises(ValueError, match=match):
+            ObjectSignature.model_validate({**grip, **bad})
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 5), st.integers(1, 6), st.integers(0, 2 ** 31 - 1))
+def test_the_grip_path_runs_through_every_press_in_order_and_stays_between_neighbours(presses, steps, seed):
+    from equitac_sdk.guards.unknown_object import grip_path
+
+    rng = np.random.default_rng(seed)
+    means, spreads = rng.normal(size=(presses, 4)), rng.uniform(0.1, 1.0, size=(presses, 4))
+    mu, sigma = grip_path(means, spreads, steps=steps)
+    assert mu.shape == sigma.shape == ((presses - 1) * steps + 1, 4)
+    np.testing.assert_allclose(mu[::steps], means)  # each press is a vertex, lightest first
+    np.testing.assert_allclose(sigma[::steps], spreads)
+    lo = np.minimum(means[:-1], means[1:]).repeat(steps, 0) if presses > 1 else means
+    hi = np.maximum(means[:-1], means[1:]).repeat(steps, 0) if presses > 1 else means
+    inner = mu[:-1] if presses > 1 else mu
+    assert np.all(inner >= lo - 1e-12) and np.all(inner <= hi + 1e-12)

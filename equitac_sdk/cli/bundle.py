@@ -48,6 +48,10 @@ def register(subparsers):
     p.add_argument("--canonical", default=None, metavar="DIR",
                    help="the canonical frames the estimator was trained on (PNG): the unknown-object signature "
                         "(default: none, and the bundle has no unknown-object guard)")
+    p.add_argument("--grip-presses", default=None, metavar="DIR",
+                   help="frames of the object at the canonical yaw pressed from the lightest to the firmest grip "
+                        "the task uses, in name order (PNG): the signature then holds over that grip range "
+                        "(needs --canonical; default: none, the signature covers the canonical press only)")
     p.add_argument("--out", required=True, help="bundle folder to write")
     p.add_argument("--name", default=None, help="bundle name (default: the estimator's training object)")
     p.add_argument("--reconstruct-hw", type=int, nargs=2, default=None, metavar=("H", "W"),
@@ -153,6 +157,9 @@ def run(args) -> int:
             missing = missing_extras_message("bundle --int8", ("train",))
             if missing:
                 raise MissingDependencyError(missing)
+        if args.grip_presses and not args.canonical:
+            raise ConfigError("--grip-presses extends the signature of the canonical frames; expected --canonical "
+                              "DIR too")
         if args.refine and not args.canonical:
             raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
         background = read_png_rgb(args.background)
@@ -170,10 +177,19 @@ def run(args) -> int:
             check_canonical_frames([p.name for p in frames], np.stack([m.normals for m in maps]),
                                    [m.contact_fraction for m in maps],
                                    ["the reconstructor's contact mask"] * len(maps), where=str(args.canonical))
-            signature = fit_signature(maps, trained_on=obj, threshold=args.signature_threshold)
+            grip_maps = []
+            if args.grip_presses:
+                grip_files = canonical_pngs(args.grip_presses)
+                grip_maps = [rec.reconstruct(read_png_rgb(p)) for p in grip_files]
+                check_canonical_frames([p.name for p in grip_files], np.stack([m.normals for m in grip_maps]),
+                                       [m.contact_fraction for m in grip_maps],
+                                       ["the reconstructor's contact mask"] * len(grip_maps),
+                                       where=str(args.grip_presses))
+            signature = fit_signature(maps, trained_on=obj, threshold=args.signature_threshold, grip_maps=grip_maps)
             records = tuple(CanonicalFrameRecord(name=p.name, sha256=file_record(p).sha256) for p in frames)
-            print(f"object signature of {obj!r} from {len(maps)} canonical frames x {signature.rotations} turns "
-                  f"(threshold {signature.threshold})")
+            grip_note = f" and {len(grip_maps)} grip presses" if grip_maps else ""
+            print(f"object signature of {obj!r} from {len(maps)} canonical frames{grip_note} x {signature.rotations} "
+                  f"turns (threshold {signature.threshold})")
         else:
             print("warning: no --canonical frames: the bundle has no unknown-object guard and will correct for any "
                   "object (give --canonical DIR, the frames the estimator was trained on)", file=sys.stderr)

@@ -51,6 +51,9 @@ def register(subparsers):
     p.add_argument("--preset", default=_config_default("preset"), help="estimator preset (fast, reference)")
     p.add_argument("--frames", type=int, default=5, help="canonical training frames")
     p.add_argument("--eval-frames", type=int, default=100, help="random-yaw frames for the accuracy check")
+    p.add_argument("--grip-depths", type=float, nargs="+", default=None, metavar="MM",
+                   help="also fit the unknown-object signature on grip presses rendered at these depths (mm, "
+                        "lightest first; bundle --grip-presses; default: none, the canonical press only)")
     p.add_argument("--demo-frames", type=int, default=12, help="frames stored with the bundle for the demo")
     p.add_argument("--frame-hw", type=int, nargs=2, default=(240, 320), metavar=("H", "W"),
                    help="size of the simulated sensor's frames, px")
@@ -106,7 +109,7 @@ def _run(args) -> int:
     from equitac_sdk.estimation import OnnxYawEstimator
     from equitac_sdk.guards import fit_signature
     from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
-    from equitac_sdk.sim.dataset import canonical_set, random_yaw_set
+    from equitac_sdk.sim.dataset import canonical_set, grip_press_set, random_yaw_set
     from equitac_sdk.training.canonical_frames import array_sha256, check_canonical_frames
     from equitac_sdk.training.estimator_config import EstimatorTrainConfig
     from equitac_sdk.training.export_estimator import export_estimator_onnx
@@ -134,6 +137,11 @@ def _run(args) -> int:
         print(f"error: sim frames are {train.frames.shape[1:3]} px, expected {frame_hw}", file=sys.stderr)
         return 1
     train_maps = [reconstructor.reconstruct(f) for f in train.frames]
+    grip_maps = []
+    if args.grip_depths:
+        grip_frames = grip_press_set(name, args.grip_depths, seed=args.seed).frames
+        grip_maps = [reconstructor.reconstruct(f) for f in grip_frames]
+        print(f"[make-bundle] {len(grip_maps)} grip presses at {list(args.grip_depths)} mm for the signature")
     fields = np.stack([m.normals for m in train_maps])
     frame_names = [f"{name}_canonical_{i:02d}" for i in range(len(fields))]
     for note in check_canonical_frames(frame_names, fields, [m.contact_fraction for m in train_maps],
@@ -194,7 +202,7 @@ def _run(args) -> int:
             reconstruct_hw_px=rec_hw,
             contact_mask=contact,
             corrector=CorrectorConfig(),
-            object_signature=fit_signature(train_maps, trained_on=name),
+            object_signature=fit_signature(train_maps, trained_on=name, grip_maps=grip_maps),
             canonical_frames=tuple(records),
             training={
                 "object": name, "preset": args.preset, "seed": args.seed, "canonical_frames": args.frames,

@@ -14,6 +14,20 @@ the floors are how much one object's contact varies between presses (depth,
 placement, illumination at other yaws) that a few canonical frames cannot show.
 Score > threshold: unknown object. Floors and threshold were set with
 `equitac bench unknown-object` (docs/gelsight_mini.md has the figures).
+
+Grip presses (optional, signature version 2): the contact's shape moves with
+the grip force (a lighter press has a smaller, flatter contact), so a signature
+fitted at one force refuses the same object pressed 0.2-0.3 mm lighter or
+deeper. Frames of the object at the canonical yaw pressed from the lightest to
+the firmest grip the task uses (in that order) each become one prototype
+(mean and spread over their turns); a frame then scores against the nearest
+point of the path through consecutive prototypes (min over the path of the
+max-feature score, spreads interpolated along it) or against the canonical
+prototype, whichever is lower. Deeper presses cannot be predicted from a
+lighter one (the object outside the contact is unseen) and a height-integration
+model of the gel did not reproduce the features (docs/gelsight_mini.md), hence
+presses rather than augmentation. The price, measured: similar contacts (two
+cylinders of 3.4 and 4 mm) match each other at some force more often.
 """
 from __future__ import annotations
 
@@ -27,7 +41,11 @@ from equitac_sdk.geometry.vector_field import rotate_scalar_image, rotate_vector
 from equitac_sdk.guards.contact_features import FEATURE_NAMES, contact_features
 from equitac_sdk.guards.verdict import GuardVerdict
 
-SIGNATURE_VERSION = 1
+SIGNATURE_VERSION = 2
+#: versions this SDK reads: 1 (no grip presses) and 2.
+READABLE_SIGNATURE_VERSIONS = (1, 2)
+#: points per segment of the grip-press path at which a frame is scored (the ends included once)
+PATH_STEPS = 8
 #: floor_k of each feature (its unit): the press-to-press spread of one object.
 FEATURE_FLOORS = {
     "log_area_mm2": 0.12, "log_length_mm": 0.08, "elongation": 0.04, "compactness": 0.12, "solidity": 0.04,
@@ -51,6 +69,10 @@ class ObjectSignature(BaseModel):
     canonical_maps: int = Field(default=0, ge=0, description="Canonical normal maps the signature was fitted on.")
     rotations: int = Field(default=DEFAULT_ROTATIONS, ge=1, description="Turns per map over 360 deg.")
     trained_on: str = Field(default="unnamed", description="Object name, for messages.")
+    grip_means: tuple[tuple[float, ...], ...] = Field(
+        default=(), description="Per grip press, lightest first: mu_k over its turns (version 2; empty: none).")
+    grip_spreads: tuple[tuple[float, ...], ...] = Field(
+        default=(), description="Per grip press: sigma_k over its turns, in grip_means' order.")
 
     @model_validator(mode="after")
     def _check(self):
@@ -58,25 +80,63 @@ class ObjectSignature(BaseModel):
         if tuple(self.feature_names) != FEATURE_NAMES:
             raise ValueError(f"signature features {self.feature_names} differ from this SDK's {FEATURE_NAMES}; "
                              "re-make the bundle's signature with this SDK")
-        if self.version != SIGNATURE_VERSION:
-            raise ValueError(f"signature version {self.version}; this SDK reads {SIGNATURE_VERSION}")
+        if self.version not in READABLE_SIGNATURE_VERSIONS:
+            raise ValueError(f"signature version {self.version}; this SDK reads {READABLE_SIGNATURE_VERSIONS}")
         if not (len(self.mean) == len(self.spread) == len(self.floor) == n):
             raise ValueError(f"mean / spread / floor need {n} values each")
-        if not all(math.isfinite(v) for v in (*self.mean, *self.spread, *self.floor)):
+        if len(self.grip_means) != len(self.grip_spreads):
+            raise ValueError(f"{len(self.grip_means)} grip_means but {len(self.grip_spreads)} grip_spreads; "
+                             "expected one of each per grip press")
+        if self.grip_means and self.version < 2:
+            raise ValueError("grip presses need signature version 2")
+        if any(len(row) != n for row in (*self.grip_means, *self.grip_spreads)):
+            raise ValueError(f"every grip press needs {n} means and {n} spreads")
+        values = (*self.mean, *self.spread, *self.floor, *(v for row in (*self.grip_means, *self.grip_spreads)
+                                                             for v in row))
+        if not all(math.isfinite(v) for v in values):
             raise ValueError("signature values must be finite")
         return self
 
     def scores(self, features) -> np.ndarray:
-        """(n_features,) |f - mu| / sqrt(sigma^2 + floor^2) of a contact_features() vector."""
+        """(n_features,) |f - mu| / sqrt(sigma^2 + floor^2) of a contact_features() vector, canonical press."""
         f = np.asarray(features, dtype=np.float64)
         scale = np.sqrt(np.square(self.spread) + np.square(self.floor))
         return np.abs(f - np.asarray(self.mean)) / scale
 
+    def feature_scores(self, features) -> np.ndarray:
+        """(n_features,) per-feature scores at the prototype (canonical or on the grip path) nearest the frame.
+
+        Nearest = lowest max-feature score; without grip presses, scores().
+        """
+        z = self.scores(features)
+        if not self.grip_means:
+            return z
+        mu, sigma = grip_path(np.asarray(self.grip_means), np.asarray(self.grip_spreads))
+        zp = np.abs(np.asarray(features, dtype=np.float64) - mu) / np.sqrt(np.square(sigma) + np.square(self.floor))
+        k = int(np.argmin(zp.max(axis=1)))
+        return zp[k] if zp[k].max() < z.max() else z
+
     def score(self, normal_map) -> tuple[float, str]:
         """(max score, name of the feature that gives it) of one NormalMap with contact."""
-        z = self.scores(contact_features(normal_map.normals, normal_map.contact_mask, normal_map.mm_per_px))
+        z = self.feature_scores(contact_features(normal_map.normals, normal_map.contact_mask,
+                                                 normal_map.mm_per_px))
         k = int(np.argmax(z))
         return float(z[k]), self.feature_names[k]
+
+
+def grip_path(means: np.ndarray, spreads: np.ndarray, steps: int = PATH_STEPS) -> tuple[np.ndarray, np.ndarray]:
+    """(mu, sigma), each (m, n_features): points on the polyline through consecutive presses' prototypes.
+
+    Linear between neighbours (a press between two captured forces lies between their features, to first
+    order); one press gives itself. means, spreads: (presses, n_features).
+    """
+    means, spreads = np.atleast_2d(means), np.atleast_2d(spreads)
+    if len(means) == 1:
+        return means.copy(), spreads.copy()
+    t = np.arange(steps, dtype=np.float64)[:, None] / steps
+    mu = [(1 - t) * a + t * b for a, b in zip(means[:-1], means[1:])] + [means[-1:]]
+    sg = [(1 - t) * a + t * b for a, b in zip(spreads[:-1], spreads[1:])] + [spreads[-1:]]
+    return np.concatenate(mu), np.concatenate(sg)
 
 
 def rotated_maps(normals, mask, angles_rad):
@@ -89,10 +149,24 @@ def rotated_maps(normals, mask, angles_rad):
     return out
 
 
+def _turned_features(nm, angles, what: str, i: int) -> np.ndarray:
+    """(turns with contact, n_features) contact features of one NormalMap turned by each angle."""
+    if not nm.contact_mask.any():
+        raise InputError(f"{what} normal map {i} has no contact; expected a press of the object")
+    rows = [contact_features(n, m, nm.mm_per_px) for n, m in rotated_maps(nm.normals, nm.contact_mask, angles)
+            if m.any()]
+    return np.stack(rows)
+
+
 def fit_signature(normal_maps, *, rotations: int = DEFAULT_ROTATIONS, threshold: float = DEFAULT_THRESHOLD,
-                  floors=None, trained_on: str = "unnamed") -> ObjectSignature:
-    """Fit an ObjectSignature to canonical NormalMaps (each with contact), turned `rotations` times."""
+                  floors=None, trained_on: str = "unnamed", grip_maps=None) -> ObjectSignature:
+    """Fit an ObjectSignature to canonical NormalMaps (each with contact), turned `rotations` times.
+
+    grip_maps: NormalMaps of the object at the canonical yaw pressed from the lightest to the firmest grip,
+    in that order (module docstring); None or empty: the signature covers the canonical press only.
+    """
     maps = list(normal_maps)
+    grips = list(grip_maps or ())
     if not maps:
         raise InputError("fit_signature needs at least one canonical normal map")
     if rotations < 1:
@@ -101,17 +175,13 @@ def fit_signature(normal_maps, *, rotations: int = DEFAULT_ROTATIONS, threshold:
     if set(floors) != set(FEATURE_NAMES):
         raise ConfigError(f"floors name {sorted(floors)}; expected exactly {list(FEATURE_NAMES)}")
     angles = 2.0 * np.pi * np.arange(rotations) / rotations
-    rows = []
-    for i, nm in enumerate(maps):
-        if not nm.contact_mask.any():
-            raise InputError(f"canonical normal map {i} has no contact; expected a press of the object")
-        for n, m in rotated_maps(nm.normals, nm.contact_mask, angles):
-            if m.any():
-                rows.append(contact_features(n, m, nm.mm_per_px))
-    f = np.stack(rows)
+    f = np.concatenate([_turned_features(nm, angles, "canonical", i) for i, nm in enumerate(maps)])
+    presses = [_turned_features(nm, angles, "grip-press", i) for i, nm in enumerate(grips)]
     return ObjectSignature(mean=tuple(float(v) for v in f.mean(0)), spread=tuple(float(v) for v in f.std(0)),
                            floor=tuple(float(floors[k]) for k in FEATURE_NAMES), threshold=float(threshold),
-                           canonical_maps=len(maps), rotations=int(rotations), trained_on=trained_on)
+                           canonical_maps=len(maps), rotations=int(rotations), trained_on=trained_on,
+                           grip_means=tuple(tuple(float(v) for v in p.mean(0)) for p in presses),
+                           grip_spreads=tuple(tuple(float(v) for v in p.std(0)) for p in presses))
 
 
 class UnknownObjectGuard:

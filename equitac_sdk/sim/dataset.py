@@ -175,6 +175,26 @@ def canonical_set(name, n_frames: int = 5, max_offset_mm: float = DEFAULT_MAX_OF
     return render_object_set(name, np.zeros(int(n_frames)), offsets, seed=seed, **kwargs)
 
 
+def grip_press_set(name, depths_mm, seed: int = 0, **kwargs) -> TactileSet:
+    """Frames at the canonical yaw (0) and centred, one per press depth (mm), in the order given.
+
+    What a user captures as grip presses (guards.unknown_object): the object pressed from the lightest to the
+    firmest grip the task uses. Depths the object cannot be pressed to (its floor would touch the gel) raise
+    InputError, as render_object_set does. kwargs go to render_object_set (noise_std, renderer, cache, ...).
+    """
+    depths = [float(d) for d in depths_mm]
+    if not depths:
+        raise InputError("grip_press_set needs at least one press depth (mm)")
+    sets = [render_object_set(name, np.zeros(1), np.zeros((1, 2)), press_depth_mm=d, seed=seed, **kwargs)
+            for d in depths]
+    first = sets[0]
+    meta = {**first.meta, "press_depths_mm": depths}
+    return TactileSet(frames=np.concatenate([t.frames for t in sets]), yaws_rad=np.zeros(len(depths)),
+                      offsets_mm=np.zeros((len(depths), 2)), normals=np.concatenate([t.normals for t in sets]),
+                      contact_masks=np.concatenate([t.contact_masks for t in sets]), background=first.background,
+                      mm_per_px=first.mm_per_px, meta=meta)
+
+
 def random_yaw_set(name, n: int = 100, seed: int = 1, max_offset_mm: float = DEFAULT_MAX_OFFSET_MM,
                    **kwargs) -> TactileSet:
     """Test frames at n yaws uniform in [-pi/2, pi/2), each re-rendered, with contact jitter.

@@ -15,6 +15,11 @@ offsets --offsets-mm (mm, random directions), scored by its own signature
 force varies from grasp to grasp; the aim is <= 1 % false refusal over 0.5-1.2 mm
 with >= 99 % refusal of other objects.
 
+Grip presses (--grip-depths, opt-in): each signature is also fitted on the object
+at yaw 0 pressed at those depths, lightest first (sim.dataset.grip_press_set;
+depths the object cannot take are left out), as a user captures grip presses
+for `equitac bundle --grip-presses`; run the sweep with and without to compare.
+
 Real data: the GelSight Mini stick frames (tests/data/gelsight_mini) through
 the imported gs_sdk calibration: a signature fitted on two of them scores the
 third and all three turned by 24 angles (false refusals), and the default
@@ -44,6 +49,9 @@ def register(subparsers):
     p.add_argument("--offsets-mm", type=float, nargs="+", default=(0.0, 1.0), metavar="MM",
                    help="contact offsets of the sweep (mm, random directions; default 0 1)")
     p.add_argument("--sweep-yaws", type=int, default=4, help="random yaws per depth and offset (default 4)")
+    p.add_argument("--grip-depths", type=float, nargs="+", default=None, metavar="MM",
+                   help="also fit each signature on grip presses at these depths (mm, lightest first), e.g. "
+                        "0.5 0.6 0.7 0.8 0.9 1.0 1.1 1.2 (default: none, the canonical press only)")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
@@ -78,6 +86,22 @@ def sweep_maps(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
             continue
         out[float(d)] = [reconstructor.reconstruct(f) for f in frames]
     return out
+
+
+def grip_maps(name, depths, reconstructor) -> tuple[list, list[float]]:
+    """([NormalMap], depths kept): the object at yaw 0 at each grip depth it can be pressed to, lightest first."""
+    from equitac_sdk.errors import InputError
+    from equitac_sdk.sim.dataset import grip_press_set
+
+    maps, kept = [], []
+    for d in sorted(float(v) for v in depths):
+        try:
+            frames = grip_press_set(name, [d], progress=False).frames
+        except InputError:
+            continue
+        maps.append(reconstructor.reconstruct(frames[0]))
+        kept.append(d)
+    return maps, kept
 
 
 def sweep_rows(sigs, sweeps) -> dict:
@@ -145,7 +169,10 @@ def run(args) -> int:
                   flush=True)
             data[n] = sim_maps(n, args.canonical_frames, args.test_frames, rec)
         extra = {} if args.threshold is None else {"threshold": args.threshold}
-        sigs = {n: fit_signature(data[n][0], trained_on=n, **extra) for n in names}
+        grips = {n: grip_maps(n, args.grip_depths, rec) if args.grip_depths else ([], []) for n in names}
+        sigs = {n: fit_signature(data[n][0], trained_on=n, grip_maps=grips[n][0], **extra) for n in names}
+        if args.grip_depths:
+            print(f"signatures with grip presses at {sorted(args.grip_depths)} mm (those each object can take)")
         matrix = {a: {b: refusal_rate(sigs[a], data[b][1])[0] for b in names} for a in names}
         rows = [[a] + [100.0 * matrix[a][b] for b in names] for a in names]
         print_table(f"refused % (rows: signature of, columns: frames of; {args.test_frames} random yaws each; "
@@ -175,7 +202,8 @@ def run(args) -> int:
                   f"{100 * np.max(all_own):.1f} %; other objects refused mean "
                   f"{100 * np.mean(list(sweep['others_refused'].values()) or [float('nan')]):.1f} %")
         payload = {"protocol": {"objects": names, "test_frames": args.test_frames,
-                                "canonical_frames": args.canonical_frames, "threshold": sigs[names[0]].threshold},
+                                "canonical_frames": args.canonical_frames, "threshold": sigs[names[0]].threshold,
+                                "grip_depths_mm": {n: grips[n][1] for n in names}},
                    "refusal_matrix": matrix}
         if args.depths:
             payload["depth_sweep"] = {"depths_mm": list(args.depths), "offsets_mm": list(args.offsets_mm),
