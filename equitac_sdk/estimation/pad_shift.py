@@ -316,7 +316,7 @@ class PadShiftEstimator:
         """
         f = np.ascontiguousarray(f_xy, dtype=np.float32)
         x, y = f[..., 0], f[..., 1]
-        energy = x * x + y * y  # (einsum is 4x slower on this small a field)
+        energy = np.asarray(x * x + y * y, dtype=np.float32)  # (einsum is 4x slower on this small a field)
         a = cv2.idft(cv2.mulSpectrums(cv2.dft(energy, flags=cv2.DFT_COMPLEX_OUTPUT), self._window_spectrum, 0,
                                       conjB=True), flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
         spectrum = cv2.dft(f)

@@ -11,6 +11,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from equitac_sdk.bench.angles.schema import LatencyStats  # one call on one frame, one thread (ms)
 from equitac_sdk.bench.slip.protocol import SlipProtocol
 
 SCHEMA_VERSION: Literal[1] = 1
@@ -47,19 +48,6 @@ class YawStats(BaseModel):
                                                               "registration is within 90 deg of the truth")
 
 
-class LatencyStats(BaseModel):
-    """Wall time of PadShiftEstimator.estimate() on one frame, one thread (ms), timed during the run."""
-
-    model_config = _STRICT
-
-    n: int = Field(gt=0)
-    p50_ms: float = Field(ge=0)
-    p90_ms: float = Field(ge=0)
-    p99_ms: float = Field(ge=0)
-    mean_ms: float = Field(ge=0)
-    max_ms: float = Field(ge=0)
-
-
 class FrameRecord(BaseModel):
     """One test frame: the truth and what the pipeline reported."""
 
@@ -92,7 +80,7 @@ class ObjectSlipResult(BaseModel):
     translation: TranslationStats = Field(description="with the estimator's yaw: the pipeline")
     translation_true_yaw: TranslationStats = Field(description="with the rendered yaw: the registration alone")
     yaw: YawStats
-    latency_ms: LatencyStats
+    latency_ms: LatencyStats = Field(description="PadShiftEstimator.estimate() per frame, timed during the run")
     frames: list[FrameRecord]
 
 
