@@ -83,3 +83,22 @@ def test_slip_placements_are_deterministic_and_inside_the_disc():
     assert np.array_equal(y1, y2) and np.array_equal(s1, s2)
     assert np.all(np.hypot(s1[:, 0], s1[:, 1]) <= 3.0) and np.all(np.abs(y1) <= np.pi)
     assert not np.array_equal(s1, placements(FULL_SLIP_PROTOCOL, "key")[1])
+
+
+def test_the_slip_page_runs_as_written():
+    """docs/slip.md's first Python block, executed as written: the printed slip is the rendered one."""
+    import math
+    import re
+    from pathlib import Path
+
+    page = (Path(__file__).resolve().parents[1] / "docs" / "slip.md").read_text()
+    block = re.search(r"```python\n(.*?)```", page, re.S).group(1)
+    out = io.StringIO()
+    scope: dict = {}
+    with contextlib.redirect_stdout(out):
+        exec(compile(block, "docs/slip.md", "exec"), scope)
+    slip = scope["slip"]
+    assert slip.observable.all()
+    np.testing.assert_allclose(slip.shift_sensor_mm, (1.2, -0.8), atol=0.05)
+    assert abs(math.remainder(slip.in_hand_yaw_rad - 2.6, 2 * math.pi)) < 0.05
+    assert "[" in out.getvalue()
