@@ -89,3 +89,25 @@ def test_bad_settings_are_refused():
     s = TaximSimTactileSensor(CFG)
     with pytest.raises(NonFiniteError):
         s.set_in_hand_yaw(float("nan"))
+
+
+def test_the_grip_force_is_a_press_depth_a_lighter_press_touches_less_of_the_gel(sensor):
+    from equitac_sdk.errors import InputError
+
+    assert sensor.press_depth_mm == sensor.spec.press_depth_mm  # the object's reference press by default
+    diff = {}
+    try:
+        for depth in (0.5, 1.0):
+            sensor.set_press_depth(depth)
+            assert sensor.press_depth_mm == depth
+            frame = sensor.render_clean(yaw_rad=0.0, contact=True)
+            diff[depth] = np.count_nonzero(np.abs(frame.astype(int) - sensor.renderer.background().astype(int))
+                                           .max(axis=-1) > 12)
+        assert diff[0.5] < 0.8 * diff[1.0], diff
+        for bad in (0.0, -1.0, float("nan"), 99.0, "0.5", True):
+            with pytest.raises(InputError):
+                sensor.set_press_depth(bad)
+    finally:
+        sensor.set_press_depth(sensor.spec.press_depth_mm)
+    with pytest.raises(ValueError):
+        TaximSimSensorConfig(object_name="key", press_depth_mm=-0.5)

@@ -22,6 +22,8 @@ class TaximSimSensorConfig(SensorConfig):
         than a 60 Hz period). 0 renders every requested yaw exactly.
     initial_yaw_rad: in-hand yaw of the object (CCW about sensor +z) at start.
     offset_mm: (x, y) of the object centre in the sensor frame, mm.
+    press_depth_mm: how far the object is pressed into the gel, mm (the grip
+        force; None: the object's reference press, its spec's press_depth_mm).
     noise_std: Gaussian sensor noise (0..255 levels), a different noise field on
         every frame (from a bank drawn once), as a real camera's; must be > 0
         unless max_identical_frames = 0.
@@ -36,5 +38,6 @@ class TaximSimSensorConfig(SensorConfig):
     yaw_grid_rad: float = Field(default=math.radians(2.0), ge=0.0)
     initial_yaw_rad: float = Field(default=0.0, allow_inf_nan=False)
     offset_mm: tuple[float, float] = (0.0, 0.0)
+    press_depth_mm: float | None = Field(default=None, gt=0.0, allow_inf_nan=False)
     noise_std: float = Field(default=1.5, ge=0.0)
     seed: int = 0

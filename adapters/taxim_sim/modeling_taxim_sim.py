@@ -50,6 +50,8 @@ class TaximSimTactileSensor(TactileSensor):
         self._state_lock = threading.Lock()
         self._yaw = float(cfg.initial_yaw_rad)
         self._contact = True
+        self._press_mm = self.spec.check_press_depth(
+            self.spec.press_depth_mm if cfg.press_depth_mm is None else cfg.press_depth_mm)
         self._cache: dict = {}
         self._background: np.ndarray | None = None
         self._rng = np.random.default_rng(cfg.seed)
@@ -79,6 +81,21 @@ class TaximSimTactileSensor(TactileSensor):
         with self._state_lock:
             self._yaw += float(delta_rad)
             return self._yaw
+
+    @property
+    def press_depth_mm(self) -> float:
+        """How far the object is pressed into the gel now, mm (the grip force)."""
+        with self._state_lock:
+            return self._press_mm
+
+    def set_press_depth(self, press_depth_mm: float) -> None:
+        """Press the object this far into the gel (mm): a lighter or firmer grip.
+
+        InputError for a depth the object cannot take (not finite, <= 0, or its floor would touch the gel).
+        """
+        depth = self.spec.check_press_depth(press_depth_mm)
+        with self._state_lock:
+            self._press_mm = depth
 
     def set_contact(self, contact: bool) -> None:
         """False: nothing touches the gel (frames are the background)."""
@@ -121,15 +138,16 @@ class TaximSimTactileSensor(TactileSensor):
         with self._state_lock:
             yaw = self._yaw if yaw_rad is None else float(yaw_rad)
             touching = self._contact if contact is None else bool(contact)
+            press = self._press_mm
         r = self.renderer
         if not touching:
             if self._background is None:
                 self._background = r.background()
             return self._background
-        key = self._grid_yaw(yaw)
+        key = (self._grid_yaw(yaw), press)
         img = self._cache.get(key)
         if img is None:
-            img, _ = r.render_object(self.spec, yaw_rad=key, offset_mm=self.config.offset_mm)
+            img, _ = r.render_object(self.spec, yaw_rad=key[0], offset_mm=self.config.offset_mm, press_depth_mm=press)
             self._cache[key] = img
         return img
 

@@ -138,6 +138,8 @@ class ObjectSpec(EquitacConfig):
 
     def check_press_depth(self, press_depth_mm: float) -> float:
         """Validate a press depth for this object; returns it as float (raises InputError)."""
+        if isinstance(press_depth_mm, bool) or not isinstance(press_depth_mm, (int, float, np.integer, np.floating)):
+            raise InputError(f"press_depth_mm is a {type(press_depth_mm).__name__}; expected a depth in mm (a number)")
         p = float(press_depth_mm)
         if not math.isfinite(p) or p <= 0.0:
             raise InputError(f"press_depth_mm is {press_depth_mm}; expected a finite depth > 0 mm")
