@@ -1,0 +1,249 @@
+"""Translation mode (issue 23, item 3, in part): correct the chunk for the object's slip on the pad too.
+
+Off by default (`SlipCorrectionConfig.enabled = False`: the wrapper then returns the yaw corrector's
+chunk unchanged). It wraps a TactileCorrector without touching the yaw contract: every call runs the
+corrector's correct() first (yaw, status, hold / decay as before), then, on a frame the corrector
+applied, estimation.pad_shift's slip d (TCP frame, m, observable directions only) and a bounded
+proportional step of the commanded shift `delta` towards it. The chunk sent is
+
+    T_i @ Rot_z(alpha) @ Trans(-delta)
+
+the exact inverse of the object's in-hand pose (R(theta), d) once alpha = -theta and delta = d: the
+object back where the demonstrations held it, in the world. Any rigid motion of the object in the
+pad plane is a turn about the pad centre (the TCP) followed by a translation, so a turn about an
+off-centre contact pivot is included: its r x theta shows up in d.
+
+Contract of the commanded shift (the yaw's, written for a vector, m):
+* it moves by at most max_shift_step_m per call and max_shift_rate_m_s times the time since it last
+  moved (a decay: since the previous call), Euclidean norm, whatever the statuses; |delta| <= max_shift_m;
+* only observable directions move it: the component of (d - delta) along an unobservable axis is held,
+  never guessed (a straw sliding along itself);
+* a call whose yaw frame is refused, or whose slip is not measured (no observable direction, a poor
+  match), holds delta; after the corrector's hold_s without a trusted slip, on_hold_expired applies
+  ("hold" keeps it, "decay" moves it to 0 within the clamps, "reset" drops it, the corrector's setting).
+Thread-safe: a call holds the corrector's lock (reentrant) throughout.
+"""
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import ConfigDict, Field
+
+from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.configuration import EquitacConfig, coerce_config
+from equitac_sdk.correction.corrector import CorrectionResult, TactileCorrector
+from equitac_sdk.correction.frame_memo import memoize_stages
+from equitac_sdk.errors import ConfigError
+from equitac_sdk.estimation.pad_shift import PadShift
+from equitac_sdk.tactile import TactileFrame
+
+
+class SlipCorrectionConfig(EquitacConfig):
+    """Settings of SlipCorrector (units in the names). enabled=False: the yaw corrector's chunk, unchanged."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+
+    enabled: bool = Field(default=False, description="False: no translation is applied (delta stays 0).")
+    k_p: float = Field(default=0.5, gt=0.0, lt=1.0, description="Proportional gain of the shift step, in (0, 1).")
+    max_shift_step_m: float = Field(default=0.001, gt=0.0, le=0.01,
+                                    description="Largest change of the commanded shift per call, m (norm).")
+    max_shift_rate_m_s: float = Field(default=0.01, gt=0.0, le=0.1,
+                                      description="Largest rate of change of the commanded shift, m/s (norm).")
+    max_shift_m: float = Field(default=0.004, gt=0.0, le=0.02,
+                               description="Largest commanded shift, m (norm): a slip beyond it is clipped.")
+    min_match: float = Field(default=0.3, ge=-1.0, le=1.0,
+                             description="A registration match (PadShift.match) below this is not applied.")
+
+
+class SlipStatus(str, enum.Enum):
+    """What the call did with the commanded shift."""
+
+    DISABLED = "disabled"            # the mode is off: delta 0
+    APPLIED = "applied"              # a measured slip moved delta (observable directions only)
+    YAW_REFUSED = "yaw_refused"      # the corrector refused the frame: delta held (or decayed after hold_s)
+    UNOBSERVABLE = "unobservable"    # no direction of the slip observable: delta held
+    LOW_MATCH = "low_match"          # the registration does not match the canonical grasp: delta held
+
+
+@dataclass(frozen=True)
+class SlipState:
+    """The commanded shift and its timers (corrector clock, s). shift_m: (2,) TCP frame x, y, m."""
+
+    shift_m: tuple[float, float] = (0.0, 0.0)
+    last_update_s: float | None = None
+    last_trusted_s: float | None = None
+    last_call_s: float | None = None
+
+
+@dataclass(frozen=True)
+class SlipCorrectionResult:
+    """One call: the chunk to send and why.
+
+    chunk: T_i @ Rot_z(alpha) @ Trans(-shift_m), (m, 4, 4) world, m.
+    yaw: the corrector's CorrectionResult (its chunk is the yaw-only one).
+    status: SlipStatus. shift_m: (2,) commanded shift now, TCP frame, m. step_m: its change by this call.
+    pad_shift: the slip measured on this frame (None: not measured). limited: a clamp cut the step.
+    """
+
+    chunk: ActionChunk
+    yaw: CorrectionResult
+    status: SlipStatus
+    shift_m: np.ndarray
+    step_m: np.ndarray
+    pad_shift: PadShift | None
+    limited: bool
+    message: str
+
+
+def clamp_shift_step(step_m: np.ndarray, max_step_m: float, max_rate_m_s: float,
+                     dt_s: float | None) -> tuple[np.ndarray, bool]:
+    """A (2,) shift step bounded in norm by max_step_m and max_rate_m_s * dt_s (dt None: the per-call bound only)."""
+    bound = float(max_step_m)
+    if dt_s is not None:
+        bound = min(bound, float(max_rate_m_s) * max(float(dt_s), 0.0))
+    norm = float(np.hypot(step_m[0], step_m[1]))
+    if norm <= bound:
+        return np.array(step_m, dtype=np.float64), False
+    return np.asarray(step_m, dtype=np.float64) * (bound / norm), True
+
+
+def observable_projection_tcp(pad_shift: PadShift, yaw_sign: int, sensor_yaw_in_tcp_rad: float) -> np.ndarray:
+    """(2, 2) projector onto the observable directions of a PadShift, expressed in the TCP frame."""
+    axes = np.stack([np.cos(pad_shift.axes_rad), np.sin(pad_shift.axes_rad)], -1)[np.asarray(pad_shift.observable)]
+    c, s = math.cos(sensor_yaw_in_tcp_rad), math.sin(sensor_yaw_in_tcp_rad)
+    m = np.array([[c, -s], [s, c]]) @ np.diag([1.0, float(yaw_sign)])  # sensor -> TCP (pad_shift.sensor_to_tcp_m)
+    u = axes @ m.T
+    return u.T @ u
+
+
+def translated_in_tcp(chunk: ActionChunk, shift_m: np.ndarray) -> ActionChunk:
+    """chunk @ Trans(-shift_m): every pose moved by -shift_m along its own TCP x, y (m). A new chunk."""
+    if shift_m[0] == 0.0 and shift_m[1] == 0.0:
+        return chunk
+    T = np.array(chunk.T_world_tcp, dtype=np.float64)
+    T[:, :3, 3] -= T[:, :3, :2] @ np.asarray(shift_m, dtype=np.float64)
+    return chunk.with_poses(T)
+
+
+class SlipCorrector:
+    """A TactileCorrector plus the translation mode (module docstring).
+
+    corrector: the yaw corrector (its stages get the frame memo, so the normal map it reconstructed is
+        handed to the slip stage without a second reconstruction).
+    shifter: an estimation.pad_shift.PadShiftEstimator on the bundle's canonical normal maps (or any object
+        with estimate(normal_map, alpha_t_rad) -> PadShift); its yaw_sign must be the corrector's.
+    config: SlipCorrectionConfig (a dict of its fields, or None: the defaults, off).
+    """
+
+    def __init__(self, corrector: TactileCorrector, shifter: Any, config: SlipCorrectionConfig | dict | None = None):
+        if not isinstance(corrector, TactileCorrector):
+            raise ConfigError(f"corrector is a {type(corrector).__name__}; expected a TactileCorrector")
+        if not callable(getattr(shifter, "estimate", None)):
+            raise ConfigError(f"shifter {type(shifter).__name__} lacks estimate(normal_map, alpha_t_rad)")
+        self.config = coerce_config(config, SlipCorrectionConfig)
+        shifter_cfg = getattr(shifter, "config", None)
+        self._yaw_sign = int(getattr(shifter_cfg, "yaw_sign", corrector.config.yaw_sign))
+        self._sensor_turn = float(getattr(shifter_cfg, "sensor_yaw_in_tcp_rad", 0.0))
+        if self._yaw_sign != corrector.config.yaw_sign:
+            raise ConfigError(f"the shifter's yaw_sign {self._yaw_sign} differs from the corrector's "
+                              f"{corrector.config.yaw_sign}; expected one sensor mount")
+        self.corrector = memoize_stages(corrector)
+        self.shifter = shifter
+        self._state = SlipState()
+
+    @property
+    def lock(self):
+        return self.corrector.lock
+
+    @property
+    def state(self) -> SlipState:
+        return self._state
+
+    @property
+    def shift_m(self) -> np.ndarray:
+        """(2,) the commanded shift now, TCP frame x, y, m (a copy)."""
+        return np.array(self._state.shift_m)
+
+    def reset(self) -> None:
+        """New grasp: the corrector's reset() and the shift back to 0."""
+        with self.lock:
+            self.corrector.reset()
+            self._state = SlipState()
+
+    def correct(self, chunk: ActionChunk, tactile_frame: TactileFrame | np.ndarray | None) -> SlipCorrectionResult:
+        """The corrector's correct(), then the shift step; the result's chunk is always the one to send."""
+        with self.lock:
+            yaw = self.corrector.correct(chunk, tactile_frame)
+            return self._shift(chunk, tactile_frame, yaw)
+
+    def _shift(self, chunk, tactile_frame, yaw: CorrectionResult) -> SlipCorrectionResult:
+        cfg, state = self.config, self._state
+        now = float(yaw.computed_at_s if yaw.computed_at_s is not None else time.monotonic())
+        old = np.array(state.shift_m)
+        if not cfg.enabled:
+            return self._finish(yaw, SlipStatus.DISABLED, old, old, None, False, "translation mode off",
+                                state.last_update_s, state.last_trusted_s, now)
+        pad_shift = None
+        why = f"the yaw frame was refused ({yaw.status.value})"
+        status = SlipStatus.YAW_REFUSED
+        if yaw.applied and yaw.alpha_t_rad is not None and yaw.estimate is not None:
+            image = tactile_frame.image if isinstance(tactile_frame, TactileFrame) else tactile_frame
+            normal_map = self.corrector.reconstructor.reconstruct(image)  # the memo: the map correct() used
+            pad_shift = self.shifter.estimate(normal_map, float(yaw.estimate.alpha_t_rad))
+            if not isinstance(pad_shift, PadShift):
+                raise ConfigError(f"shifter returned a {type(pad_shift).__name__}; expected a PadShift")
+            if not pad_shift.any_observable:
+                status, why = SlipStatus.UNOBSERVABLE, "no direction of the slip observable"
+            elif pad_shift.match < cfg.min_match:
+                status, why = SlipStatus.LOW_MATCH, f"match {pad_shift.match:.2f} < min_match {cfg.min_match:.2f}"
+            else:
+                target = np.asarray(pad_shift.shift_tcp_m[:2], dtype=np.float64)
+                norm = float(np.hypot(*target))
+                if norm > cfg.max_shift_m:
+                    target = target * (cfg.max_shift_m / norm)
+                proj = observable_projection_tcp(pad_shift, self._yaw_sign, self._sensor_turn)
+                raw = cfg.k_p * (proj @ (target - old))  # unobservable components of the error: held
+                dt = None if state.last_update_s is None else now - state.last_update_s
+                step, limited = clamp_shift_step(raw, cfg.max_shift_step_m, cfg.max_shift_rate_m_s, dt)
+                new = old + step
+                norm = float(np.hypot(*new))
+                if norm > cfg.max_shift_m:  # never beyond the absolute bound (the step only shrinks)
+                    new, limited = new * (cfg.max_shift_m / norm), True
+                return self._finish(yaw, SlipStatus.APPLIED, old, new, pad_shift, limited,
+                                    "slip applied" + (" (bounded)" if limited else ""), now, now, now)
+        new, note, changed = self._fallback(old, now)
+        return self._finish(yaw, status, old, new, pad_shift, False, f"{why}; {note}",
+                            now if changed else state.last_update_s, state.last_trusted_s, now)
+
+    def _fallback(self, old: np.ndarray, now: float) -> tuple[np.ndarray, str, bool]:
+        """(shift after an unapplied call, a note, whether it changed): hold, then the corrector's on_hold_expired."""
+        cfg, ycfg, state = self.config, self.corrector.config, self._state
+        if not old.any():
+            return old, "no shift applied", False
+        held_for = math.inf if state.last_trusted_s is None else now - state.last_trusted_s
+        if held_for <= ycfg.hold_s or ycfg.on_hold_expired == "hold":
+            return old, f"shift held at {old * 1e3} mm", False
+        if ycfg.on_hold_expired == "reset":
+            return np.zeros(2), "shift reset to 0 (on_hold_expired='reset')", True
+        since = state.last_call_s if state.last_call_s is not None else state.last_update_s
+        dt = None if since is None else now - since
+        step, _ = clamp_shift_step(-old, cfg.max_shift_step_m, cfg.max_shift_rate_m_s, dt)
+        new = old + step
+        new = np.where(np.abs(new) < 1e-12, 0.0, new)
+        return new, "shift decaying", bool(np.any(new != old))
+
+    def _finish(self, yaw, status, old, new, pad_shift, limited, message, last_update, last_trusted,
+                now) -> SlipCorrectionResult:
+        self._state = SlipState((float(new[0]), float(new[1])), last_update, last_trusted, now)
+        shift = np.array(new, dtype=np.float64)
+        shift.setflags(write=False)
+        step = np.array(new - old, dtype=np.float64)
+        step.setflags(write=False)
+        return SlipCorrectionResult(chunk=translated_in_tcp(yaw.chunk, shift), yaw=yaw, status=status, shift_m=shift,
+                                    step_m=step, pad_shift=pad_shift, limited=bool(limited), message=message)
+

@@ -1,0 +1,216 @@
+"""The translation mode (correction.slip): off by default, the object put back where the demonstrations held it,
+only observable directions moved, and the commanded shift within its clamps whatever the statuses (a property
+over sequences of calls, as the yaw's contract is tested)."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from equitac_sdk import ActionChunk, CorrectorConfig, TactileCorrector, TactileFrame
+from equitac_sdk.correction.protocols import YawEstimate
+from equitac_sdk.correction.slip import (SlipCorrectionConfig, SlipCorrector, SlipStatus, clamp_shift_step,
+                                         translated_in_tcp)
+from equitac_sdk.errors import ConfigError
+from equitac_sdk.estimation.pad_shift import PadShift, sensor_to_tcp_m
+from equitac_sdk.geometry import se3
+from equitac_sdk.tactile import NormalMap
+
+H, W = 24, 32
+
+
+class Clock:
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+class Reconstructor:
+    """Contact on a quarter of the pad, every frame."""
+
+    def reconstruct(self, image):
+        n = np.zeros((H, W, 3), np.float32)
+        n[..., 2] = 1.0
+        mask = np.zeros((H, W), bool)
+        mask[6:18, 8:24] = True
+        return NormalMap(n, mask, 0.06)
+
+
+class Estimator:
+    def __init__(self):
+        self.alpha_t = 0.3
+        self.confidence = 0.9
+
+    def estimate(self, normal_map):
+        a = self.alpha_t
+        return YawEstimate(double_angle=np.array([math.cos(-2 * a), math.sin(-2 * a)]) * self.confidence,
+                           alpha_t_rad=a, confidence=self.confidence)
+
+
+def pad_shift(d_mm=(2.0, -1.0), observable=(True, True), axes_rad=(0.0, math.pi / 2), match=0.9):
+    obs = np.array(observable, bool)
+    axes = np.array(axes_rad, np.float64)
+    u = np.stack([np.cos(axes), np.sin(axes)], -1)
+    along = np.where(obs, u @ np.asarray(d_mm, np.float64), 0.0)
+    d = u.T @ along
+    return PadShift(shift_sensor_mm=d, shift_tcp_m=sensor_to_tcp_m(d), axes_rad=axes, observable=obs,
+                    shift_along_axes_mm=along, width_mm=np.array([0.2, 0.2]), ambiguity=np.zeros(2),
+                    in_hand_yaw_rad=-0.3, match=match)
+
+
+class Shifter:
+    def __init__(self):
+        self.next = pad_shift()
+
+    def estimate(self, normal_map, alpha_t_rad):
+        return self.next
+
+
+def chunk(m=4):
+    T = se3.homogeneous(np.repeat(se3.rot_z(0.4)[None], m, 0), np.stack([np.linspace(0.4, 0.5, m), np.zeros(m),
+                                                                        np.full(m, 0.2)], -1))
+    return ActionChunk.from_matrices(T)
+
+
+IMAGE = np.zeros((H, W, 3), np.uint8)
+
+
+def make(enabled=True, **cfg):
+    clock = Clock()
+    corrector = TactileCorrector(Reconstructor(), Estimator(), CorrectorConfig(max_frame_age_s=10.0), clock=clock)
+    slip = SlipCorrector(corrector, Shifter(), SlipCorrectionConfig(enabled=enabled, **cfg))
+    return slip, clock
+
+
+def frame(clock):
+    return TactileFrame(IMAGE, clock.t)
+
+
+def test_off_by_default_the_chunk_is_the_yaw_correctors():
+    assert SlipCorrectionConfig().enabled is False
+    slip, clock = make(enabled=False)
+    for _ in range(5):
+        clock.t += 0.05
+        r = slip.correct(chunk(), frame(clock))
+        assert r.status == SlipStatus.DISABLED and not r.shift_m.any()
+        assert r.chunk.equals(r.yaw.chunk)
+
+
+def test_the_object_is_put_back_where_the_demonstrations_held_it():
+    """T_i @ Rot_z(alpha) @ Trans(-d) undoes the in-hand pose (R(theta), d): T_cmd @ T_tcp_obj = T_i."""
+    theta, d = 0.3, np.array([0.002, -0.001])
+    base = chunk()
+    cmd = translated_in_tcp(base.turned_about_tcp_z(-theta), d)
+    T_tcp_obj = se3.homogeneous(se3.rot_z(theta), np.array([d[0], d[1], 0.0]))
+    np.testing.assert_allclose(cmd.T_world_tcp @ T_tcp_obj, base.T_world_tcp, atol=1e-12)
+
+
+def test_a_measured_slip_is_approached_within_the_clamps_and_reached():
+    slip, clock = make(max_shift_step_m=0.0005)
+    target = np.array([0.002, -0.001])
+    shifts = []
+    for _ in range(40):
+        clock.t += 0.1
+        r = slip.correct(chunk(), frame(clock))
+        assert r.status == SlipStatus.APPLIED
+        assert np.hypot(*r.step_m) <= 0.0005 + 1e-12
+        shifts.append(r.shift_m)
+    np.testing.assert_allclose(shifts[-1], target, atol=1e-6)
+    expected = translated_in_tcp(r.yaw.chunk, r.shift_m)
+    np.testing.assert_allclose(r.chunk.T_world_tcp, expected.T_world_tcp, atol=1e-15)
+
+
+def test_an_unobservable_direction_never_moves_the_shift():
+    """A straw sliding along its axis (sensor x here): the x component of the commanded shift stays 0."""
+    slip, clock = make()
+    slip.shifter.next = pad_shift((3.0, -1.0), observable=(False, True))
+    for _ in range(30):
+        clock.t += 0.1
+        r = slip.correct(chunk(), frame(clock))
+        assert abs(r.shift_m[0]) < 1e-15  # (cos(pi / 2) is 6e-17, not 0)
+    assert r.shift_m[1] == pytest.approx(-0.001, abs=1e-6)
+    slip.shifter.next = pad_shift(observable=(False, False))
+    clock.t += 0.1
+    r = slip.correct(chunk(), frame(clock))
+    assert r.status == SlipStatus.UNOBSERVABLE and not r.step_m.any()
+
+
+def test_a_refused_frame_holds_then_decays_the_shift():
+    slip, clock = make()
+    for _ in range(20):
+        clock.t += 0.1
+        slip.correct(chunk(), frame(clock))
+    held = slip.shift_m
+    clock.t += 0.1
+    r = slip.correct(chunk(), None)
+    assert r.status == SlipStatus.YAW_REFUSED and np.array_equal(r.shift_m, held)
+    for _ in range(40):  # past hold_s (0.5 s): the corrector's on_hold_expired, "decay"
+        clock.t += 0.1
+        r = slip.correct(chunk(), None)
+    assert not r.shift_m.any()
+
+
+def test_config_and_wiring_errors_are_typed():
+    with pytest.raises(ConfigError):
+        SlipCorrectionConfig(max_shift_step_m=0.0)
+    with pytest.raises(ConfigError):
+        SlipCorrector(object(), Shifter())
+    corrector = TactileCorrector(Reconstructor(), Estimator())
+    with pytest.raises(ConfigError):
+        SlipCorrector(corrector, object())
+
+
+@settings(max_examples=10)
+@given(st.lists(st.tuples(st.floats(0.0, 0.3), st.sampled_from(["good", "none", "stale", "low", "unobs", "one"]),
+                          st.floats(-5.0, 5.0), st.floats(-5.0, 5.0)), min_size=1, max_size=40))
+def test_the_commanded_shift_never_moves_more_than_its_clamps_whatever_the_statuses(calls):
+    step_m, rate = 0.001, 0.01
+    slip, clock = make(max_shift_step_m=step_m, max_shift_rate_m_s=rate, max_shift_m=0.004)
+    last_change = last_call = None
+    prev = slip.shift_m
+    for dt, kind, dx, dy in calls:
+        clock.t += dt
+        slip.shifter.next = pad_shift((dx, dy), observable=(kind != "one", True) if kind != "unobs" else (False, False),
+                                      match=0.1 if kind == "low" else 0.9)
+        f = None if kind == "none" else TactileFrame(IMAGE, clock.t - (20.0 if kind == "stale" else 0.0))
+        r = slip.correct(chunk(), f)
+        move = float(np.hypot(*(r.shift_m - prev)))
+        assert move <= step_m + 1e-12
+        if move > 0:
+            since = last_change if r.status == SlipStatus.APPLIED else last_call
+            if since is not None:
+                assert move <= rate * (clock.t - since) + 1e-12
+            last_change = clock.t
+        assert np.hypot(*r.shift_m) <= 0.004 + 1e-12
+        np.testing.assert_allclose(r.chunk.T_world_tcp, translated_in_tcp(r.yaw.chunk, r.shift_m).T_world_tcp)
+        prev, last_call = r.shift_m, clock.t
+
+
+def test_clamp_shift_step_bounds_the_norm():
+    s, limited = clamp_shift_step(np.array([3.0, 4.0]), 1.0, 10.0, None)
+    assert limited and np.hypot(*s) == pytest.approx(1.0)
+    s, limited = clamp_shift_step(np.array([3.0, 4.0]), 10.0, 1.0, 0.5)
+    assert limited and np.hypot(*s) == pytest.approx(0.5)
+    s, limited = clamp_shift_step(np.array([0.1, 0.0]), 1.0, 1.0, 1.0)
+    assert not limited and s[0] == 0.1
+
+
+def test_the_shipped_bundle_with_the_translation_mode_reaches_a_rendered_slip():
+    pytest.importorskip("taxim")
+    from equitac_sdk.estimation.pad_shift import PadShiftEstimator
+    from equitac_sdk.sim.dataset import canonical_set, render_object_set
+
+    clock = Clock()
+    corrector = TactileCorrector.from_bundle(clock=clock)
+    canonical = canonical_set("key", progress=False)
+    shifter = PadShiftEstimator(np.stack([corrector.reconstructor.reconstruct(f).normals for f in canonical.frames]),
+                                canonical.mm_per_px)
+    slip = SlipCorrector(corrector, shifter, {"enabled": True})
+    image = render_object_set("key", [0.4], [[1.5, 0.7]], allow_partial=True, progress=False).frames[0]
+    for _ in range(30):
+        clock.t += 0.1
+        r = slip.correct(chunk(), TactileFrame(image, clock.t))
+    assert r.status == SlipStatus.APPLIED and r.yaw.applied
+    np.testing.assert_allclose(r.shift_m, [0.0015, 0.0007], atol=5e-5)  # sensor x, y = TCP x, y (yaw_sign +1)
