@@ -23,7 +23,14 @@ tracked here independently of the corrector's own bookkeeping. Chunks and
 frames include complex, object and string arrays; chunk_calls fuzzes indices,
 format names and quaternion orders of every type, and yaw angles.
 
-Classes: frames, chunks, chunk_calls, configs, bundles, sequences, threads. The profile
+SlipCorrector (the translation mode, correction.slip) keeps its own contract over call
+sequences (class slip, stages replaced by minimal deterministic doubles): the commanded
+shift moves by at most max_shift_step_m per call and max_shift_rate_m_s times the time
+since it last moved (a decay: since the previous call), |shift| <= max_shift_m, an
+unobservable component never changes on an APPLIED call, holds / decay / reset as the
+corrector's on_hold_expired says, the chunk is translated_in_tcp(yaw.chunk, shift).
+
+Classes: frames, chunks, chunk_calls, configs, bundles, sequences, threads, slip. The profile
 comes from EQUITAC_FUZZ_PROFILE: "ci" (default, a few hundred cases, part of
 `make test`) or "fuzz" (`make fuzz`, >= 20,000 cases); the counts per class
 are printed at the end (pytest -s) and written to $EQUITAC_FUZZ_JSON if set.
@@ -52,16 +59,20 @@ from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle
 from equitac_sdk.chunk import POSE_FORMATS
 from equitac_sdk.correction.corrector import Fallback
 from equitac_sdk.correction.joint_space import JointSpaceConfig
+from equitac_sdk.correction.protocols import YawEstimate
+from equitac_sdk.correction.slip import SlipCorrectionConfig, SlipCorrector, SlipStatus, translated_in_tcp
 from equitac_sdk.errors import (ArgumentTypeError, ChunkError, ChunkIndexError, ChunkIndexTypeError, ClockError,
                                 EquitacError, FormatTypeError, InputError, NonFiniteError, UnknownFormatError)
+from equitac_sdk.estimation.pad_shift import PadShift, PadShiftConfig, sensor_to_tcp_m
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
+from equitac_sdk.tactile import NormalMap
 from fault_fixtures import BACKGROUND, DEMO_FRAMES, Clock, FaultyClock, base_chunk, chunk_yaw_offset_rad
 
 PROFILE = os.environ.get("EQUITAC_FUZZ_PROFILE", "ci")
 EXAMPLES = {  # cases per class
-    "ci": dict(frames=60, chunks=150, chunk_calls=150, configs=150, bundles=25, sequences=40, threads=4),
+    "ci": dict(frames=60, chunks=150, chunk_calls=150, configs=150, bundles=25, sequences=40, threads=4, slip=150),
     "fuzz": dict(frames=6000, chunks=6000, chunk_calls=3000, configs=6000, bundles=800, sequences=2500,
-                 threads=300),
+                 threads=300, slip=2000),
 }[PROFILE]
 CASES: Counter = Counter()                 # generated cases per class
 COUNTS: dict = defaultdict(Counter)       # outcomes per class (per call for sequences and threads)
@@ -422,7 +433,7 @@ def test_chunk_calls(m, op, data):
 NASTY = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30), st.booleans(),
                   st.none(), st.text(max_size=5), st.lists(st.floats(-1, 1), max_size=2),
                   st.sampled_from(["no", "true", "1", "decay", "hold", "reset"]))
-CONFIG_MODELS = [CorrectorConfig, RunnerConfig, ContactMaskConfig, JointSpaceConfig]
+CONFIG_MODELS = [CorrectorConfig, RunnerConfig, ContactMaskConfig, JointSpaceConfig, SlipCorrectionConfig]
 
 
 @fuzz_settings("configs")
@@ -687,3 +698,214 @@ def test_threads(n_threads, calls, seed):
             assert r.alpha_t_rad == pytest.approx(EXPECTED[i], abs=1e-6)
         alpha = r.alpha_rad
         COUNTS["threads"][r.status.value] += 1
+
+
+# -- slip: the translation mode (correction.slip) over sequences of calls -----------------------------------
+# Test doubles for the three stages (they stand in for no hardware): minimal and deterministic. The pixels
+# select the contact (the frame memo compares pixels); the estimate is fixed; the shifter hands back the
+# PadShift the sequence chose for this call.
+SLIP_CONTACT = np.zeros((24, 32, 3), np.uint8)       # contact on the pad's middle quarter
+SLIP_NO_CONTACT = np.full((24, 32, 3), 255, np.uint8)  # no contact: the yaw refuses (NO_CONTACT)
+
+
+class SlipReconstructor:
+    def reconstruct(self, image):
+        h, w = image.shape[:2]
+        n = np.zeros((h, w, 3), np.float32)
+        n[..., 2] = 1.0
+        mask = np.zeros((h, w), bool)
+        if image[0, 0, 0] == 0:
+            mask[h // 4:3 * h // 4, w // 4:3 * w // 4] = True
+        return NormalMap(n, mask, 0.06)
+
+
+class SlipEstimator:
+    def estimate(self, normal_map):
+        return YawEstimate(double_angle=np.array([math.cos(-0.6), math.sin(-0.6)]) * 0.9, alpha_t_rad=0.3,
+                           confidence=0.9)
+
+
+class SlipShifter:
+    def __init__(self, config: PadShiftConfig):
+        self.config = config  # yaw_sign and sensor_yaw_in_tcp_rad: the mapping SlipCorrector reads
+        self.next: PadShift | None = None
+
+    def estimate(self, normal_map, alpha_t_rad):
+        return self.next
+
+
+def slip_pad_shift(d_mm, major_rad: float, observable, match: float, cfg: PadShiftConfig) -> PadShift:
+    """A PadShift as pad_shift reports one: principal axes major, major + pi/2; only observable components."""
+    axes = np.array([major_rad, (major_rad + math.pi) % math.pi - math.pi / 2])  # minor in [-pi/2, pi/2)
+    obs = np.array(observable, bool)
+    u = np.stack([np.cos(axes), np.sin(axes)], -1)
+    along = np.where(obs, u @ np.asarray(d_mm, np.float64), 0.0)
+    d = u.T @ along
+    return PadShift(shift_sensor_mm=d, shift_tcp_m=sensor_to_tcp_m(d, cfg.yaw_sign, cfg.sensor_yaw_in_tcp_rad),
+                    axes_rad=axes, observable=obs, shift_along_axes_mm=along, width_mm=np.where(obs, 0.2, np.inf),
+                    ambiguity=np.zeros(2), in_hand_yaw_rad=-0.3, match=float(match))
+
+
+def slip_outcome(r) -> tuple[SlipStatus, bool]:
+    """(SlipStatus, whether a clamp cut the step) of a SlipCorrectionResult (slip_status / shift_limited once the
+    result is a CorrectionResult, whose status and limited are the yaw's)."""
+    return getattr(r, "slip_status", r.status), bool(getattr(r, "shift_limited", r.limited))
+
+
+def slip_states(slip) -> tuple:
+    """(the yaw's CorrectorState, the SlipState): what a refused call leaves as it was."""
+    yaw = getattr(slip, "corrector", slip)  # the wrapped corrector, or SlipCorrector as a TactileCorrector
+    return yaw.state, getattr(slip, "slip_state", None) or slip.state
+
+
+def axes_in_tcp(pad_shift: PadShift, cfg: PadShiftConfig) -> np.ndarray:
+    """(2, 2) the pad_shift's axes as unit vectors in the TCP frame (rows), independently of slip.py."""
+    u = np.stack([np.cos(pad_shift.axes_rad), np.sin(pad_shift.axes_rad)], -1)
+    return sensor_to_tcp_m(u * 1e3, cfg.yaw_sign, cfg.sensor_yaw_in_tcp_rad)[:, :2]
+
+
+SLIP_KINDS = ["good", "good", "good", "one", "one", "unobservable", "low_match", "none", "stale", "no_contact",
+              "future", "clock_back", "reset"]
+SLIP_DT = st.one_of(st.just(0.0), st.floats(0.0, 0.05), st.floats(0.05, 1.0), st.floats(1.0, 1e4))
+SLIP_MM = st.one_of(st.floats(-5.0, 5.0), st.floats(-50.0, 50.0), st.floats(-1e12, 1e12),  # beyond max_shift_m
+                    st.sampled_from([0.0, 1e-300, -1e-9, 1e200]))
+SLIP_OPS = st.tuples(st.sampled_from(SLIP_KINDS), SLIP_DT, SLIP_MM, SLIP_MM,
+                     st.floats(-math.pi / 2, math.pi / 2, exclude_max=True),  # the contact's major axis, sensor
+                     st.floats(0.0, 1.0),                                     # where the match lies
+                     st.booleans())                                           # "one": which axis is observable
+SLIP_CONFIGS = st.builds(  # anywhere within the validated bounds, often where the clamps bind (a disc one step
+    SlipCorrectionConfig, enabled=st.sampled_from([True] * 9 + [False]),  # reaches, a gain near 1, the top rate)
+    k_p=st.one_of(st.floats(0.0, 1.0, exclude_min=True, exclude_max=True), st.floats(0.8, 1.0, exclude_max=True)),
+    max_shift_step_m=st.one_of(st.floats(0.0, 0.01, exclude_min=True), st.just(0.01)),
+    max_shift_rate_m_s=st.one_of(st.floats(0.0, 0.1, exclude_min=True), st.just(0.1)),
+    max_shift_m=st.one_of(st.floats(0.0, 0.02, exclude_min=True), st.floats(1e-5, 2e-3)),
+    min_match=st.floats(-1.0, 1.0))
+
+
+@fuzz_settings("slip")
+@given(ops=st.lists(SLIP_OPS, min_size=1, max_size=30), slip_cfg=SLIP_CONFIGS,
+       policy=st.sampled_from(["hold", "decay", "reset"]), hold_s=st.one_of(st.just(0.0), st.floats(0.0, 2.0)),
+       yaw_enabled=st.sampled_from([True] * 9 + [False]), yaw_sign=st.sampled_from([1, -1]),
+       sensor_turn=st.floats(-math.pi, math.pi), m=st.integers(1, 6), chunk_yaw=st.floats(-math.pi, math.pi))
+def test_slip(ops, slip_cfg, policy, hold_s, yaw_enabled, yaw_sign, sensor_turn, m, chunk_yaw):
+    """SlipCorrector's contract (slip.py's docstring), tracked here independently of its bookkeeping."""
+    CASES["slip"] += 1
+    counts = COUNTS["slip"]
+    clock = Clock()
+    ycfg = CorrectorConfig(enabled=yaw_enabled, hold_s=hold_s, on_hold_expired=policy, max_frame_age_s=0.5,
+                           yaw_sign=yaw_sign)
+    pcfg = PadShiftConfig(yaw_sign=yaw_sign, sensor_yaw_in_tcp_rad=sensor_turn)
+    shifter = SlipShifter(pcfg)
+    slip = SlipCorrector(TactileCorrector(SlipReconstructor(), SlipEstimator(), ycfg, clock=clock), shifter, slip_cfg)
+    cfg = slip_cfg
+    base = base_chunk(m, chunk_yaw)
+    T0, g0 = base.T_world_tcp.copy(), base.gripper.copy()
+    shift = np.zeros(2)                    # the commanded shift, as the contract says it must be now
+    t_prev = t_moved = t_trusted = None    # previous call, last change of the shift, last applied slip (clock s)
+    for kind, dt, dx, dy, major, where, which in ops:
+        clock.t += dt
+        if kind == "reset":
+            slip.reset()  # a new grasp: the shift back to 0, a new time line
+            assert not slip.shift_m.any() and slip_states(slip)[1].last_call_s is None
+            shift, t_prev, t_moved, t_trusted = np.zeros(2), None, None, None
+            counts["reset"] += 1
+            continue
+        observable = {"unobservable": (False, False), "one": (which, not which)}.get(kind, (True, True))
+        lo = max(cfg.min_match, -1.0)
+        match = (-1.0 + where * (lo + 1.0) * (1 - 1e-9) if kind == "low_match"  # below min_match (if it can be)
+                 else lo + where * (1.0 - lo))
+        shifter.next = ps = slip_pad_shift((dx, dy), major, observable, match, pcfg)
+        ps_before = [np.array(a, copy=True) for a in (ps.shift_sensor_mm, ps.shift_tcp_m, ps.axes_rad, ps.observable)]
+        image = SLIP_NO_CONTACT if kind == "no_contact" else SLIP_CONTACT
+        image_before = image.copy()
+        now = clock.t
+        expected_error: type | None = None
+        if kind == "none":
+            frame = None
+        elif kind == "stale":
+            frame = TactileFrame(image, now - 0.5 - max(dt, 1e-3))
+        elif kind == "future":
+            frame = TactileFrame(image, now + 0.01 + dt)  # in the future: refused (a disabled yaw reads no frame)
+            expected_error = InputError if yaw_enabled else None
+        else:
+            frame = TactileFrame(image, now)
+        if kind == "clock_back" and t_prev is not None:  # a reading before the latest call: refused, nothing changes
+            clock.t, expected_error = t_prev - 1e-6 - dt, ClockError
+        states_before = slip_states(slip)
+        try:
+            r = slip.correct(base, frame)
+        except EquitacError as exc:
+            assert expected_error is not None and isinstance(exc, expected_error), (kind, exc)
+            assert slip_states(slip) == states_before
+            counts[f"typed {type(exc).__name__}"] += 1
+            clock.t = now
+            continue
+        except Exception as exc:
+            untyped("slip", exc)
+        finally:
+            np.testing.assert_array_equal(base.T_world_tcp, T0)  # nothing passed in is modified
+            np.testing.assert_array_equal(base.gripper, g0)
+            np.testing.assert_array_equal(image, image_before)
+            for a, b in zip((ps.shift_sensor_mm, ps.shift_tcp_m, ps.axes_rad, ps.observable), ps_before):
+                np.testing.assert_array_equal(a, b)
+        status, limited = slip_outcome(r)
+        assert expected_error is None, (kind, status)
+        assert r.yaw.computed_at_s == now
+        yaw_applied = yaw_enabled and kind in ("good", "one", "unobservable", "low_match", "clock_back")
+        assert r.yaw.applied == yaw_applied, (kind, r.yaw.status)
+        if not cfg.enabled:
+            expected = SlipStatus.DISABLED
+        elif not yaw_applied:
+            expected = SlipStatus.YAW_REFUSED
+        elif not any(observable):
+            expected = SlipStatus.UNOBSERVABLE
+        elif match < cfg.min_match:
+            expected = SlipStatus.LOW_MATCH
+        else:
+            expected = SlipStatus.APPLIED
+        assert status is expected, (kind, status, expected)
+        new, old = r.shift_m, shift
+        assert new.shape == (2,) and not new.flags.writeable and np.all(np.isfinite(new))
+        np.testing.assert_array_equal(slip.shift_m, new)
+        np.testing.assert_array_equal(r.step_m, new - old)
+        move = float(np.hypot(*(new - old)))
+        assert float(np.hypot(*new)) <= cfg.max_shift_m + 1e-12, (kind, new)  # |shift| <= max_shift_m, always
+        if expected is SlipStatus.APPLIED:
+            assert r.pad_shift is ps
+            assert move <= cfg.max_shift_step_m + 1e-12, (move, cfg.max_shift_step_m)
+            if move > 0 and t_moved is not None:  # no faster than max_shift_rate_m_s since it last moved
+                assert move <= cfg.max_shift_rate_m_s * (now - t_moved) + 1e-12, (move, now - t_moved)
+            axes = axes_in_tcp(ps, pcfg)
+            for i in np.flatnonzero(~ps.observable):  # an unobservable component is held, never guessed
+                assert abs(float(axes[i] @ (new - old))) <= 1e-14, (kind, axes[i], new - old)
+            if not limited:  # an unclamped step is the proportional one towards the (clipped) slip
+                target = np.asarray(ps.shift_tcp_m[:2], np.float64)
+                target = target * min(1.0, cfg.max_shift_m / max(float(np.hypot(*target)), 1e-300))
+                obs = axes[ps.observable]
+                np.testing.assert_allclose(new - old, cfg.k_p * (obs.T @ (obs @ (target - old))), rtol=1e-9,
+                                           atol=1e-15)
+        else:
+            held_for = math.inf if t_trusted is None else now - t_trusted
+            if not old.any() or held_for <= hold_s or policy == "hold" or expected is SlipStatus.DISABLED:
+                np.testing.assert_array_equal(new, old)  # held (a refused yaw, no slip measured, within hold_s)
+            elif policy == "reset":
+                assert not new.any()  # the one documented drop (on_hold_expired='reset', the caller's choice)
+            else:  # decay: towards 0 along itself, within the clamps, no faster than since the previous call
+                bound = cfg.max_shift_step_m if t_prev is None else min(cfg.max_shift_step_m,
+                                                                        cfg.max_shift_rate_m_s * (now - t_prev))
+                assert move <= bound + 1e-12, (move, bound)
+                norm_old, norm_new = float(np.hypot(*old)), float(np.hypot(*new))
+                assert norm_new == pytest.approx(max(norm_old - bound, 0.0), abs=2e-12)
+                np.testing.assert_allclose(new, old * (norm_new / norm_old), atol=2e-12)
+        # the chunk sent: the yaw's chunk translated by the commanded shift, always
+        expected_chunk = translated_in_tcp(r.yaw.chunk, new)
+        np.testing.assert_array_equal(r.chunk.T_world_tcp, expected_chunk.T_world_tcp)
+        np.testing.assert_array_equal(r.chunk.gripper, base.gripper)
+        if not new.any():
+            assert r.chunk is r.yaw.chunk
+        if move > 0:
+            t_moved = now
+        if expected is SlipStatus.APPLIED:
+            t_trusted = now
+        shift, t_prev = np.array(new), now
+        counts[status.value] += 1

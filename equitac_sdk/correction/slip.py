@@ -112,6 +112,21 @@ def clamp_shift_step(step_m: np.ndarray, max_step_m: float, max_rate_m_s: float,
     return np.asarray(step_m, dtype=np.float64) * (bound / norm), True
 
 
+def step_fraction_within(old_m: np.ndarray, step_m: np.ndarray, radius_m: float) -> float:
+    """The largest s in [0, 1] with |old_m + s step_m| <= radius_m ((2,) m; |old_m| <= radius_m, rounding aside).
+
+    The absolute bound shortens the step along itself, so a component the step does not have (an
+    unobservable direction) stays as it was; scaling old + step back onto the disc would move it.
+    """
+    a = float(step_m[0] * step_m[0] + step_m[1] * step_m[1])
+    if a == 0.0:
+        return 0.0
+    b = float(old_m[0] * step_m[0] + old_m[1] * step_m[1])
+    c = min(float(old_m[0] * old_m[0] + old_m[1] * old_m[1]) - float(radius_m) ** 2, 0.0)  # old on the disc
+    s = (-b + math.sqrt(b * b - a * c)) / a  # the root of a s^2 + 2 b s + c = 0 that is >= 0
+    return min(max(s, 0.0), 1.0)
+
+
 def observable_projection_tcp(pad_shift: PadShift, yaw_sign: int, sensor_yaw_in_tcp_rad: float) -> np.ndarray:
     """(2, 2) projector onto the observable directions of a PadShift, expressed in the TCP frame."""
     axes = np.stack([np.cos(pad_shift.axes_rad), np.sin(pad_shift.axes_rad)], -1)[np.asarray(pad_shift.observable)]
@@ -212,8 +227,8 @@ class SlipCorrector:
                 step, limited = clamp_shift_step(raw, cfg.max_shift_step_m, cfg.max_shift_rate_m_s, dt)
                 new = old + step
                 norm = float(np.hypot(*new))
-                if norm > cfg.max_shift_m:  # never beyond the absolute bound (the step only shrinks)
-                    new, limited = new * (cfg.max_shift_m / norm), True
+                if norm > cfg.max_shift_m:  # never beyond the absolute bound (the step only shrinks, along itself)
+                    new, limited = old + step * step_fraction_within(old, step, cfg.max_shift_m), True
                 return self._finish(yaw, SlipStatus.APPLIED, old, new, pad_shift, limited,
                                     "slip applied" + (" (bounded)" if limited else ""), now, now, now)
         new, note, changed = self._fallback(old, now)
