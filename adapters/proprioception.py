@@ -25,7 +25,12 @@ have without EquiTac. Which a (the modes):
 States: a TCP pose (action_space "tcp_pose", any pose format) or joint
 positions (action_space "joint_positions": the joints the robot would have
 without the correction, by Pinocchio FK -> remove the turn -> IK seeded at the
-measured joints; needs the wrapper's kinematics). With a = 0 (nothing corrected
+measured joints; needs the wrapper's kinematics). The translation mode
+(correction.slip.SlipCorrector) also sends T_world_tcp @ Rot_z(a) @ Trans(-delta): its
+commanded shift delta (TCP x, y, m) is taken out as well, T_measured @ Trans(delta) @
+Rot_z(-a) (remove_shift_and_turn; the commanded shift: a wrist follows a few mm of
+translation within a step, so there is no reached/commanded distinction worth keeping for
+it). With a = 0 and no shift (nothing corrected
 yet, corrector disabled) the batch object itself is returned: the base policy
 sees exactly what it would see unwrapped. The input batch and its arrays /
 tensors are never modified.
@@ -54,6 +59,17 @@ def remove_correction(T_world_tcp, alpha_rad):
     alpha_rad: scalar or (...,) rad. Position is unchanged. New array.
     """
     return apply_yaw_in_tcp_frame(T_world_tcp, -np.asarray(alpha_rad, dtype=np.float64))
+
+
+def remove_shift_and_turn(T_world_tcp, alpha_rad, shift_m):
+    """(..., 4, 4) measured T_world_tcp sent as T_i @ Rot_z(alpha) @ Trans(-shift) -> T_i (m, rad). New array.
+
+    shift_m: (2,) TCP x, y (m), the SlipCorrector's commanded shift.
+    """
+    T = np.array(T_world_tcp, dtype=np.float64)
+    d = np.asarray(shift_m, dtype=np.float64)
+    T[..., :3, 3] += T[..., :3, :2] @ d  # T @ Trans(+shift)
+    return remove_correction(T, alpha_rad)
 
 
 def reached_alpha_rad(R_measured, R_sent, alpha_sent, default: float) -> float:
@@ -124,12 +140,17 @@ class StatePresenter:
     def active(self) -> bool:
         return self.layout is not None and self.mode != "as_measured"
 
-    def present(self, batch, alphas_rad, histories=None):
-        """batch (dict with state (B, S) or (S,)), one commanded alpha per element, and (mode
-        "correction_reached") one CorrectionHistory per element -> the batch the base policy gets."""
+    def present(self, batch, alphas_rad, histories=None, shifts_m=None):
+        """batch (dict with state (B, S) or (S,)), one commanded alpha per element, (mode
+        "correction_reached") one CorrectionHistory per element, and (translation mode) one commanded shift
+        (2,) m or None per element -> the batch the base policy gets."""
         alphas = np.asarray(alphas_rad, dtype=np.float64).reshape(-1)
+        shifts = [None] * len(alphas) if shifts_m is None else list(shifts_m)
+        if len(shifts) != len(alphas):
+            raise InputError(f"{len(shifts)} shifts for a batch of {len(alphas)}; expected one per batch element")
+        shifted = [s is not None and bool(np.any(np.asarray(s) != 0.0)) for s in shifts]
         layout = self.layout
-        if layout is None or self.mode == "as_measured" or not np.any(alphas != 0.0):
+        if layout is None or self.mode == "as_measured" or not (np.any(alphas != 0.0) or any(shifted)):
             return batch
         if not isinstance(batch, dict) or self.state_key not in batch:
             raise InputError(f"the batch has no {self.state_key!r} entry; expected the robot state there "
@@ -146,13 +167,13 @@ class StatePresenter:
         sl = layout.config.corrected_slice
         rows, values = [], []
         for b, alpha in enumerate(alphas):
-            if alpha == 0.0:
+            if alpha == 0.0 and not shifted[b]:
                 continue
             step = layout.to_chunk(s2[b:b + 1])
             T = step.T_world_tcp
             if self.mode == "correction_reached" and histories is not None:
                 alpha = histories[b].reached(T[0, :3, :3], alpha)
-            unturned = remove_correction(T, alpha)
+            unturned = remove_shift_and_turn(T, alpha, shifts[b]) if shifted[b] else remove_correction(T, alpha)
             rows.append(b)
             if layout.config.action_space == "joint_positions":
                 values.append(self._joints_without(unturned[0], s2[b, sl])[None])

@@ -94,7 +94,7 @@ def test_off_by_default_the_chunk_is_the_yaw_correctors():
     for _ in range(5):
         clock.t += 0.05
         r = slip.correct(chunk(), frame(clock))
-        assert r.status == SlipStatus.DISABLED and not r.shift_m.any()
+        assert r.slip_status == SlipStatus.DISABLED and not r.shift_m.any()
         assert r.chunk.equals(r.yaw.chunk)
 
 
@@ -114,7 +114,7 @@ def test_a_measured_slip_is_approached_within_the_clamps_and_reached():
     for _ in range(40):
         clock.t += 0.1
         r = slip.correct(chunk(), frame(clock))
-        assert r.status == SlipStatus.APPLIED
+        assert r.slip_status == SlipStatus.APPLIED
         assert np.hypot(*r.step_m) <= 0.0005 + 1e-12
         shifts.append(r.shift_m)
     np.testing.assert_allclose(shifts[-1], target, atol=1e-6)
@@ -134,7 +134,7 @@ def test_an_unobservable_direction_never_moves_the_shift():
     slip.shifter.next = pad_shift(observable=(False, False))
     clock.t += 0.1
     r = slip.correct(chunk(), frame(clock))
-    assert r.status == SlipStatus.UNOBSERVABLE and not r.step_m.any()
+    assert r.slip_status == SlipStatus.UNOBSERVABLE and not r.step_m.any()
 
 
 def test_a_refused_frame_holds_then_decays_the_shift():
@@ -145,7 +145,7 @@ def test_a_refused_frame_holds_then_decays_the_shift():
     held = slip.shift_m
     clock.t += 0.1
     r = slip.correct(chunk(), None)
-    assert r.status == SlipStatus.YAW_REFUSED and np.array_equal(r.shift_m, held)
+    assert r.slip_status == SlipStatus.YAW_REFUSED and np.array_equal(r.shift_m, held)
     for _ in range(40):  # past hold_s (0.5 s): the corrector's on_hold_expired, "decay"
         clock.t += 0.1
         r = slip.correct(chunk(), None)
@@ -179,7 +179,7 @@ def test_the_commanded_shift_never_moves_more_than_its_clamps_whatever_the_statu
         move = float(np.hypot(*(r.shift_m - prev)))
         assert move <= step_m + 1e-12
         if move > 0:
-            since = last_change if r.status == SlipStatus.APPLIED else last_call
+            since = last_change if r.slip_status == SlipStatus.APPLIED else last_call
             if since is not None:
                 assert move <= rate * (clock.t - since) + 1e-12
             last_change = clock.t
@@ -212,5 +212,19 @@ def test_the_shipped_bundle_with_the_translation_mode_reaches_a_rendered_slip():
     for _ in range(30):
         clock.t += 0.1
         r = slip.correct(chunk(), TactileFrame(image, clock.t))
-    assert r.status == SlipStatus.APPLIED and r.yaw.applied
+    assert r.slip_status == SlipStatus.APPLIED and r.applied
     np.testing.assert_allclose(r.shift_m, [0.0015, 0.0007], atol=5e-5)  # sensor x, y = TCP x, y (yaw_sign +1)
+
+
+def test_it_is_a_tactile_corrector_and_commit_false_changes_nothing():
+    slip, clock = make()
+    assert isinstance(slip, TactileCorrector)
+    clock.t += 0.1
+    probe = slip.correct(chunk(), frame(clock), commit=False)
+    assert probe.slip_status == SlipStatus.APPLIED and probe.step_m.any()
+    assert not slip.shift_m.any() and slip.alpha_rad == 0.0  # nothing adopted
+    slip.commit(probe)
+    np.testing.assert_array_equal(slip.shift_m, probe.shift_m)
+    assert slip.alpha_rad == probe.alpha_rad
+    slip.reset()
+    assert not slip.shift_m.any() and slip.alpha_rad == 0.0

@@ -242,7 +242,8 @@ class EquitacLeRobotPolicy:
             self.__dict__["_warn_on_state"] = False
             self._warn_turned_pose(f"the batch has {self.adapter_config.state_key!r} and the policy declares no "
                                    "input features to infer it from")
-        shown = self.presenter.present(batch, [c.alpha_rad for c in self.correctors], self.histories)
+        shown = self.presenter.present(batch, [c.alpha_rad for c in self.correctors], self.histories,
+                                       [getattr(c, "shift_m", None) for c in self.correctors])
         cfg = self.adapter_config
         if cfg.tactile_view != "canonical":
             return shown

@@ -81,6 +81,10 @@ def register(subparsers):
     p.add_argument("--input", default=_config_default("input_kind"), choices=["normals", "rgb"],
                    help="what the network sees: normal maps, or raw tactile RGB of the .png frames (ablation)")
     p.add_argument("--no-augment", action="store_true", help="ablation: no rotation augmentation")
+    p.add_argument("--max-shift-px", type=int, default=_config_default("max_shift_px"), metavar="PX",
+                   help="translation augmentation: each sample shifted by up to this many network-input px (the "
+                        "fast preset's 96 px span the frame's centred square: 0.148 mm a px on a 240 x 320 "
+                        "GelSight frame); raise it when the object slides on the pad in use")
     p.add_argument("--seed", type=int, default=_config_default("seed"),
                    help="seed of the network's initialisation and of the batches (same seed, same weights)")
     p.add_argument("--epochs", type=int, default=_config_default("epochs"), help="training epochs")
@@ -121,7 +125,7 @@ def _config(args):
 
     try:
         return EstimatorTrainConfig(preset=args.preset, variant=args.variant, input_kind=args.input,
-                                    augment=not args.no_augment, epochs=args.epochs,
+                                    augment=not args.no_augment, max_shift_px=args.max_shift_px, epochs=args.epochs,
                                     steps_per_epoch=args.steps_per_epoch, batch_size=args.batch_size, lr=args.lr,
                                     seed=args.seed, threads=args.threads, training_object=args.object)
     except ValidationError as exc:

@@ -21,6 +21,9 @@ Contract of the commanded shift (the yaw's, written for a vector, m):
 * a call whose yaw frame is refused, or whose slip is not measured (no observable direction, a poor
   match), holds delta; after the corrector's hold_s without a trusted slip, on_hold_expired applies
   ("hold" keeps it, "decay" moves it to 0 within the clamps, "reset" drops it, the corrector's setting).
+SlipCorrector is a TactileCorrector (built from one's parts), so every adapter that takes a corrector
+takes it: its results are CorrectionResults whose chunk carries the shift, and `shift_m` is what the
+LeRobot adapter's proprioception takes out of the pose it shows the base policy beside alpha.
 Thread-safe: a call holds the corrector's lock (reentrant) throughout.
 """
 from __future__ import annotations
@@ -28,7 +31,8 @@ from __future__ import annotations
 import enum
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from typing import Any
 
 import numpy as np
@@ -81,23 +85,24 @@ class SlipState:
 
 
 @dataclass(frozen=True)
-class SlipCorrectionResult:
-    """One call: the chunk to send and why.
+class SlipCorrectionResult(CorrectionResult):
+    """A CorrectionResult (status, alpha, ... are the yaw's) whose chunk also carries the shift.
 
-    chunk: T_i @ Rot_z(alpha) @ Trans(-shift_m), (m, 4, 4) world, m.
-    yaw: the corrector's CorrectionResult (its chunk is the yaw-only one).
-    status: SlipStatus. shift_m: (2,) commanded shift now, TCP frame, m. step_m: its change by this call.
-    pad_shift: the slip measured on this frame (None: not measured). limited: a clamp cut the step.
+    chunk: T_i @ Rot_z(alpha) @ Trans(-shift_m), (m, 4, 4) world, m: the chunk to send.
+    yaw: the yaw stage's own CorrectionResult (its chunk is the yaw-only one, T_i @ Rot_z(alpha)).
+    slip_status: SlipStatus (status is the yaw's). shift_m: (2,) commanded shift now, TCP frame, m.
+    step_m: its change by this call. pad_shift: the slip measured on this frame (None: not measured). shift_limited: a clamp cut
+    the step. slip_message: why. slip_state: the SlipState after this call (what commit() adopts).
     """
 
-    chunk: ActionChunk
-    yaw: CorrectionResult
-    status: SlipStatus
-    shift_m: np.ndarray
-    step_m: np.ndarray
-    pad_shift: PadShift | None
-    limited: bool
-    message: str
+    yaw: CorrectionResult | None = None
+    slip_status: SlipStatus = SlipStatus.DISABLED
+    shift_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    step_m: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    pad_shift: PadShift | None = None
+    shift_limited: bool = False
+    slip_message: str = ""
+    slip_state: SlipState | None = None
 
 
 def clamp_shift_step(step_m: np.ndarray, max_step_m: float, max_rate_m_s: float,
@@ -145,14 +150,18 @@ def translated_in_tcp(chunk: ActionChunk, shift_m: np.ndarray) -> ActionChunk:
     return chunk.with_poses(T)
 
 
-class SlipCorrector:
-    """A TactileCorrector plus the translation mode (module docstring).
+class SlipCorrector(TactileCorrector):
+    """A TactileCorrector with the translation mode (module docstring): a drop-in wherever one is taken.
 
-    corrector: the yaw corrector (its stages get the frame memo, so the normal map it reconstructed is
-        handed to the slip stage without a second reconstruction).
+    corrector: the yaw corrector whose parts it is built from (stages, config, residual policy, clock,
+        provenance, guard, state); that object itself is left as it is: use this one in its place.
+        The stages get the frame memo, so the normal map the yaw stage reconstructed is handed to the
+        slip stage without a second reconstruction.
     shifter: an estimation.pad_shift.PadShiftEstimator on the bundle's canonical normal maps (or any object
         with estimate(normal_map, alpha_t_rad) -> PadShift); its yaw_sign must be the corrector's.
     config: SlipCorrectionConfig (a dict of its fields, or None: the defaults, off).
+    correct() returns a SlipCorrectionResult; commit=False leaves both the yaw's and the shift's state as
+    they are (commit(result) adopts both); reset() zeroes the shift too.
     """
 
     def __init__(self, corrector: TactileCorrector, shifter: Any, config: SlipCorrectionConfig | dict | None = None):
@@ -160,55 +169,81 @@ class SlipCorrector:
             raise ConfigError(f"corrector is a {type(corrector).__name__}; expected a TactileCorrector")
         if not callable(getattr(shifter, "estimate", None)):
             raise ConfigError(f"shifter {type(shifter).__name__} lacks estimate(normal_map, alpha_t_rad)")
-        self.config = coerce_config(config, SlipCorrectionConfig)
+        slip_config = coerce_config(config, SlipCorrectionConfig)
         shifter_cfg = getattr(shifter, "config", None)
-        self._yaw_sign = int(getattr(shifter_cfg, "yaw_sign", corrector.config.yaw_sign))
-        self._sensor_turn = float(getattr(shifter_cfg, "sensor_yaw_in_tcp_rad", 0.0))
-        if self._yaw_sign != corrector.config.yaw_sign:
-            raise ConfigError(f"the shifter's yaw_sign {self._yaw_sign} differs from the corrector's "
+        yaw_sign = int(getattr(shifter_cfg, "yaw_sign", corrector.config.yaw_sign))
+        if yaw_sign != corrector.config.yaw_sign:
+            raise ConfigError(f"the shifter's yaw_sign {yaw_sign} differs from the corrector's "
                               f"{corrector.config.yaw_sign}; expected one sensor mount")
-        self.corrector = memoize_stages(corrector)
+        super().__init__(corrector.reconstructor, corrector.estimator, corrector.config, corrector.residual_policy,
+                         corrector._clock, corrector.provenance, corrector.guard)
+        self._state = corrector.state
+        self.slip_config = slip_config
+        self._yaw_sign = yaw_sign
+        self._sensor_turn = float(getattr(shifter_cfg, "sensor_yaw_in_tcp_rad", 0.0))
         self.shifter = shifter
-        self._state = SlipState()
+        self._slip = SlipState()
+        memoize_stages(self)
+
+    @classmethod
+    def from_bundle(cls, path=None, clock=None, precision: str | None = None, *, shifter: Any = None,
+                    slip_config: SlipCorrectionConfig | dict | None = None, **overrides) -> "SlipCorrector":
+        """TactileCorrector.from_bundle(path, clock, precision, **overrides) with the translation mode.
+
+        shifter: the PadShiftEstimator on the bundle's canonical normal maps (required: a bundle does not
+        store them yet).
+        """
+        if shifter is None:
+            raise ConfigError("SlipCorrector.from_bundle needs shifter=PadShiftEstimator(canonical normal maps, "
+                              "mm_per_px); expected the maps of the frames the bundle was trained on")
+        return cls(TactileCorrector.from_bundle(path, clock=clock, precision=precision, **overrides), shifter,
+                   slip_config)
 
     @property
-    def lock(self):
-        return self.corrector.lock
-
-    @property
-    def state(self) -> SlipState:
-        return self._state
+    def slip_state(self) -> SlipState:
+        return self._slip
 
     @property
     def shift_m(self) -> np.ndarray:
         """(2,) the commanded shift now, TCP frame x, y, m (a copy)."""
-        return np.array(self._state.shift_m)
+        return np.array(self._slip.shift_m)
 
-    def reset(self) -> None:
-        """New grasp: the corrector's reset() and the shift back to 0."""
+    def reset(self, alpha_rad: float = 0.0) -> None:
+        """New grasp: TactileCorrector.reset(alpha_rad) and the shift back to 0."""
         with self.lock:
-            self.corrector.reset()
-            self._state = SlipState()
+            super().reset(alpha_rad)
+            self._slip = SlipState()
 
-    def correct(self, chunk: ActionChunk, tactile_frame: TactileFrame | np.ndarray | None) -> SlipCorrectionResult:
-        """The corrector's correct(), then the shift step; the result's chunk is always the one to send."""
+    def commit(self, result: CorrectionResult) -> None:
+        """Adopt the yaw's and the shift's state of a result computed with correct(..., commit=False)."""
         with self.lock:
-            yaw = self.corrector.correct(chunk, tactile_frame)
-            return self._shift(chunk, tactile_frame, yaw)
+            super().commit(result)
+            if isinstance(result, SlipCorrectionResult) and result.slip_state is not None:
+                self._slip = result.slip_state
 
-    def _shift(self, chunk, tactile_frame, yaw: CorrectionResult) -> SlipCorrectionResult:
-        cfg, state = self.config, self._state
+    def correct(self, chunk: ActionChunk, tactile_frame: TactileFrame | np.ndarray | None, *,
+                commit: bool = True) -> SlipCorrectionResult:
+        """TactileCorrector.correct(), then the shift step; the result's chunk is always the one to send."""
+        with self.lock:
+            yaw = super().correct(chunk, tactile_frame, commit=commit)
+            result = self._shift_step(tactile_frame, yaw)
+            if commit:
+                self._slip = result.slip_state if result.slip_state is not None else self._slip
+            return result
+
+    def _shift_step(self, tactile_frame, yaw: CorrectionResult) -> SlipCorrectionResult:
+        cfg, state = self.slip_config, self._slip
         now = float(yaw.computed_at_s if yaw.computed_at_s is not None else time.monotonic())
         old = np.array(state.shift_m)
         if not cfg.enabled:
-            return self._finish(yaw, SlipStatus.DISABLED, old, old, None, False, "translation mode off",
+            return self._shift_result(yaw, SlipStatus.DISABLED, old, old, None, False, "translation mode off",
                                 state.last_update_s, state.last_trusted_s, now)
         pad_shift = None
         why = f"the yaw frame was refused ({yaw.status.value})"
         status = SlipStatus.YAW_REFUSED
         if yaw.applied and yaw.alpha_t_rad is not None and yaw.estimate is not None:
             image = tactile_frame.image if isinstance(tactile_frame, TactileFrame) else tactile_frame
-            normal_map = self.corrector.reconstructor.reconstruct(image)  # the memo: the map correct() used
+            normal_map = self.reconstructor.reconstruct(image)  # the memo: the map the yaw stage used
             pad_shift = self.shifter.estimate(normal_map, float(yaw.estimate.alpha_t_rad))
             if not isinstance(pad_shift, PadShift):
                 raise ConfigError(f"shifter returned a {type(pad_shift).__name__}; expected a PadShift")
@@ -229,15 +264,15 @@ class SlipCorrector:
                 norm = float(np.hypot(*new))
                 if norm > cfg.max_shift_m:  # never beyond the absolute bound (the step only shrinks, along itself)
                     new, limited = old + step * step_fraction_within(old, step, cfg.max_shift_m), True
-                return self._finish(yaw, SlipStatus.APPLIED, old, new, pad_shift, limited,
+                return self._shift_result(yaw, SlipStatus.APPLIED, old, new, pad_shift, limited,
                                     "slip applied" + (" (bounded)" if limited else ""), now, now, now)
-        new, note, changed = self._fallback(old, now)
-        return self._finish(yaw, status, old, new, pad_shift, False, f"{why}; {note}",
+        new, note, changed = self._shift_fallback(old, now)
+        return self._shift_result(yaw, status, old, new, pad_shift, False, f"{why}; {note}",
                             now if changed else state.last_update_s, state.last_trusted_s, now)
 
-    def _fallback(self, old: np.ndarray, now: float) -> tuple[np.ndarray, str, bool]:
+    def _shift_fallback(self, old: np.ndarray, now: float) -> tuple[np.ndarray, str, bool]:
         """(shift after an unapplied call, a note, whether it changed): hold, then the corrector's on_hold_expired."""
-        cfg, ycfg, state = self.config, self.corrector.config, self._state
+        cfg, ycfg, state = self.slip_config, self.config, self._slip
         if not old.any():
             return old, "no shift applied", False
         held_for = math.inf if state.last_trusted_s is None else now - state.last_trusted_s
@@ -252,13 +287,15 @@ class SlipCorrector:
         new = np.where(np.abs(new) < 1e-12, 0.0, new)
         return new, "shift decaying", bool(np.any(new != old))
 
-    def _finish(self, yaw, status, old, new, pad_shift, limited, message, last_update, last_trusted,
-                now) -> SlipCorrectionResult:
-        self._state = SlipState((float(new[0]), float(new[1])), last_update, last_trusted, now)
+    def _shift_result(self, yaw: CorrectionResult, status, old, new, pad_shift, limited, message, last_update,
+                last_trusted, now) -> SlipCorrectionResult:
+        slip_state = SlipState((float(new[0]), float(new[1])), last_update, last_trusted, now)
         shift = np.array(new, dtype=np.float64)
         shift.setflags(write=False)
         step = np.array(new - old, dtype=np.float64)
         step.setflags(write=False)
-        return SlipCorrectionResult(chunk=translated_in_tcp(yaw.chunk, shift), yaw=yaw, status=status, shift_m=shift,
-                                    step_m=step, pad_shift=pad_shift, limited=bool(limited), message=message)
-
+        fields = {f.name: getattr(yaw, f.name) for f in dataclass_fields(CorrectionResult)}
+        fields["chunk"] = translated_in_tcp(yaw.chunk, shift)
+        return SlipCorrectionResult(**fields, yaw=yaw, slip_status=status, shift_m=shift,
+                                    step_m=step, pad_shift=pad_shift, shift_limited=bool(limited),
+                                    slip_message=message, slip_state=slip_state)

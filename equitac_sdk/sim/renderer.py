@@ -258,6 +258,21 @@ class TaximRenderer:
         img, _ = self._frame_fn()(far)
         return self._to_uint8(np.asarray(img), 0.0, None)
 
+    def dome_drop_mm(self, offset_mm) -> float:
+        """How far the undeformed gel lies below its dome's apex at offset_mm (sensor x, y, mm from the pad
+        centre; nearest render pixel, clipped to the pad), mm >= 0. A grip that holds its force presses an
+        object slid to offset_mm this much deeper past the apex plane (closed-loop slip, tactile_cache)."""
+        self._frame_fn()
+        assert self._gel_map is not None
+        x, y = (float(v) for v in offset_mm)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise NonFiniteError(f"offset_mm is {offset_mm!r}; expected finite mm")
+        h, w = self._gel_map.shape
+        mm = self.render_grid.mm_per_px
+        col = int(np.clip(round(0.5 * (w - 1) + x / mm), 0, w - 1))
+        row = int(np.clip(round(0.5 * (h - 1) - y / mm), 0, h - 1))
+        return float(max(0.0, float(self._gel_map.max()) - float(self._gel_map[row, col])))
+
     def pressed_height_map_mm(self, height_map_mm, press_depth_mm) -> np.ndarray:
         """Taxim's placement of the object: (Hr, Wr) float64 mm from the dome apex plane,
         positive away from the camera; < gel map where the object enters the gel."""

@@ -23,7 +23,8 @@ import numpy as np
 from equitac_sdk.bench.closed_loop.protocol import ClosedLoopProtocol
 from equitac_sdk.bench.closed_loop.schema import (SCHEMA_VERSION, CellResult, ClosedLoopReport, EpisodeRecord,
                                                   MachineInfo, SampleEfficiencyPoint, TrainingRecord)
-from equitac_sdk.bench.closed_loop.runner import ABLATION_OPTIONS, EQUITAC_OPTIONS, make_runner
+from equitac_sdk.bench.closed_loop.runner import (ABLATION_OPTIONS, EQUITAC_OPTIONS, SLIP_OPTIONS, held_object_names,
+                                                  make_runner)
 from equitac_sdk.bench.report import load_average
 from equitac_sdk.bench.stats import wilson_interval
 
@@ -55,6 +56,9 @@ def episode_record(task, condition, method, index, outcome, every: int) -> Episo
     drift = np.degrees(np.abs(outcome.base_drift_rad)) if len(outcome.base_drift_rad) else np.zeros(1)
     err = outcome.task_error
     settle = outcome.settle or {}
+    shift_mm = np.hypot(*outcome.shift_m.T) * 1e3 if len(outcome.shift_m) else np.zeros(0)
+    shift_err_mm = (np.hypot(*(outcome.shift_m - outcome.commanded_shift_m).T) * 1e3
+                    if len(outcome.shift_m) else np.zeros(0))
     return EpisodeRecord(
         task=task, condition=condition, method=method, episode=index, seed=outcome.seed, success=outcome.success,
         failure_reason=outcome.failure_reason, steps=outcome.steps, sim_time_s=outcome.sim_time_s,
@@ -69,7 +73,12 @@ def episode_record(task, condition, method, index, outcome, every: int) -> Episo
         trace_task_error=[float(v) for v in err[sl]],
         trace_held_yaw_error_rad=[float(v) for v in outcome.held_yaw_error_rad[sl]],
         trace_base_drift_rad=[float(v) for v in outcome.base_drift_rad[sl]],
-        trace_settling=[bool(v) for v in outcome.settling[sl]])
+        trace_settling=[bool(v) for v in outcome.settling[sl]],
+        max_abs_in_hand_shift_mm=float(shift_mm.max()) if len(shift_mm) else 0.0,
+        late_abs_held_shift_error_mm=float(shift_err_mm[len(shift_err_mm) // 2:].mean()) if len(shift_err_mm) else 0.0,
+        slip_statuses=outcome.slip_statuses,
+        trace_shift_m=[[float(a), float(b)] for a, b in outcome.shift_m[sl]],
+        trace_commanded_shift_m=[[float(a), float(b)] for a, b in outcome.commanded_shift_m[sl]])
 
 
 def cell_result(task, condition, method, records, paper) -> CellResult:
@@ -254,6 +263,8 @@ class ClosedLoopBenchmark:
             return make_runner(env, fm, r)
         if method == "fm_tactile":
             return make_runner(env, fmt, r)
+        if method == "equitac_slip":
+            return make_runner(env, base, r, bundle, adapter_options=EQUITAC_OPTIONS, slip=SLIP_OPTIONS)
         if method == "equitac_rgb":
             return make_runner(env, base, r, bundle_rgb, adapter_options=EQUITAC_OPTIONS)
         if method in ABLATION_OPTIONS:
@@ -398,11 +409,6 @@ def ReorientingExpert(task: str, disturbance=None, lag_s: float = 0.25, error_de
 
     return _reorienting_expert_class()(task, DEFAULT_HORIZON, OperatorNoise(), disturbance or Disturbance(),
                                        lag_s, error_deg)
-
-
-def held_object_names(env) -> list[str]:
-    """The sim objects the task's gripper may hold (the estimator is trained on canonical frames of each)."""
-    return list(env.unwrapped.task.held_objects)
 
 
 def env_note(env) -> str:

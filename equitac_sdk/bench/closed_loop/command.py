@@ -27,6 +27,9 @@ def register(subparsers):
                    help="seed of episode 0 of every cell (default: the protocol's, 1000): a check on other seeds")
     p.add_argument("--methods", nargs="+", metavar="METHOD",
                    help="Table III rows (default fm fm_tactile equitac)")
+    p.add_argument("--conditions", nargs="+", metavar="CONDITION",
+                   help="Table III columns: no_var var_init pert (the paper's, the default) and slip slip_turn (the "
+                        "in-hand slip of issue 23; --quick runs pert slip)")
     p.add_argument("--no-extras", action="store_true",
                    help="Table III only: no Table IV, ablations or sample-efficiency study")
     p.add_argument("--out-dir", default="closed_loop_out", metavar="DIR",
@@ -77,7 +80,8 @@ def run(args) -> int:
     from equitac_sdk.bench.closed_loop.benchmark import Progress, report_from_partial, run_closed_loop_benchmark
 
     protocol = (QUICK_PROTOCOL if args.quick else FULL_PROTOCOL).with_selection(
-        args.tasks, args.episodes, args.episode_seed, args.methods, extras=not args.no_extras)
+        args.tasks, args.episodes, args.episode_seed, args.methods, extras=not args.no_extras,
+        conditions=args.conditions)
     if args.from_partial:
         report = report_from_partial(protocol, args.from_partial, list(sys.argv))
         if not args.no_plots:

@@ -114,6 +114,8 @@ def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed:
             "--lr", repr(cfg.lr), "--threads", "1", "--holdout-frames", "0", "--write-even-if-inaccurate"]
     if input_kind == "rgb":
         argv += ["--input", "rgb"]
+    if cfg.max_shift_px is not None:
+        argv += ["--max-shift-px", str(cfg.max_shift_px)]
     command = "equitac " + " ".join(shlex.quote(a) for a in argv)
     progress(f"  {command}")
     t0 = time.perf_counter()

@@ -32,7 +32,8 @@ PAPER_SAMPLE_EFFICIENCY = {"equitac_10_demos": 0.90, "fm_tactile_best_up_to_60_d
 def paper_table_iii(method: str, task: str, condition: str) -> float | None:
     """The paper's success rate of a Table III cell, None where it has none."""
     row = PAPER_TABLE_III.get(method, {}).get(task)
-    return None if row is None else row[_CONDITION_INDEX[condition]]
+    index = _CONDITION_INDEX.get(condition)  # the slip conditions are not the paper's
+    return None if row is None or index is None else row[index]
 
 
 def paper_table_iv(method: str, task: str, condition: str) -> float | None:

@@ -26,8 +26,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from equitac_sdk.errors import ConfigError
 
 Task = Literal["draw", "flower", "straw", "pour"]
-Condition = Literal["no_var", "var_init", "pert"]
-Method = Literal["fm", "fm_tactile", "equitac", "equitac_rgb", "equitac_as_measured", "equitac_no_settle",
+Condition = Literal["no_var", "var_init", "pert", "slip", "slip_turn"]
+Method = Literal["fm", "fm_tactile", "equitac", "equitac_slip", "equitac_rgb", "equitac_as_measured", "equitac_no_settle",
                  "equitac_commanded", "equitac_raw_tactile"]
 #: EquiTac's ablations: each changes one of the wrapper's base-policy-view settings (LeRobotAdapterConfig)
 ABLATIONS: tuple[Method, ...] = ("equitac_no_settle", "equitac_commanded", "equitac_as_measured",
@@ -35,12 +35,22 @@ ABLATIONS: tuple[Method, ...] = ("equitac_no_settle", "equitac_commanded", "equi
 
 TASKS: tuple[Task, ...] = ("draw", "flower", "straw", "pour")
 CONDITIONS: tuple[Condition, ...] = ("no_var", "var_init", "pert")
-CONDITION_LABELS = {"no_var": "No Var.", "var_init": "Var. Init.", "pert": "Pert."}
+#: issue 23's in-hand slip conditions (not in the paper): a slide of 2-6 mm along the pad, alone or with a poke
+SLIP_CONDITIONS: tuple[Condition, ...] = ("slip", "slip_turn")
+#: the estimator's translation augmentation in a run with slips (network-input px of the fast preset: 41 px =
+#: 6 mm, the largest slide): trained on canonical grasps only, it would read a slid stem 5-10 deg off
+SLIP_MAX_SHIFT_PX = 41
+#: ... and twice the epochs (the shifted samples are harder): on the stem, mean |yaw error| 1.8 / 2.1 / 3.2 / 4.3 deg
+#: at slides of 0 / 2 / 4 / 6 mm, against 1.0 / 3.1 / 4.8 / 6.9 deg trained as for the paper's rows (40 frames each)
+SLIP_EPOCHS = 16
+CONDITION_LABELS = {"no_var": "No Var.", "var_init": "Var. Init.", "pert": "Pert.", "slip": "Slip",
+                    "slip_turn": "Slip + turn"}
 TASK_LABELS = {"draw": "Draw", "flower": "Flower", "straw": "Straw", "pour": "Pour"}
 METHOD_LABELS = {
     "fm": "FM (scene state)",
     "fm_tactile": "FM w/T",
     "equitac": "EquiTac",
+    "equitac_slip": "EquiTac (slip + yaw)",
     "equitac_rgb": "EquiTac (RGB input)",
     "equitac_as_measured": "EquiTac, proprio. as measured",
     "equitac_no_settle": "EquiTac, no settling",
@@ -109,6 +119,9 @@ class EstimatorTraining(BaseModel):
     batch_size: int = Field(default=16, ge=1, description="samples per batch (the documented runs' 16)")
     lr: float = Field(default=3e-3, gt=0, description="Adam learning rate (the documented runs' 3e-3)")
     reconstruct_hw_px: tuple[int, int] = Field(default=(240, 320), description="normal reconstruction size (H, W) px")
+    max_shift_px: int | None = Field(
+        default=None, ge=0, description="train-estimator --max-shift-px (None: its default, 3 px = 0.44 mm); a run "
+                                        "with a slip condition uses SLIP_MAX_SHIFT_PX for every EquiTac row")
 
 
 class SampleEfficiency(BaseModel):
@@ -179,13 +192,23 @@ class ClosedLoopProtocol(BaseModel):
         return self
 
     def with_selection(self, tasks=None, episodes=None, episode_seed=None, methods=None,
-                       extras: bool = True) -> "ClosedLoopProtocol":
+                       extras: bool = True, conditions=None) -> "ClosedLoopProtocol":
         """The same protocol on a subset (CLI --tasks / --episodes / --episode-seed / --methods / --no-extras).
 
         episode_seed: other seeds (a check on seeds the protocol was not tuned on); methods: Table III
-        rows; extras False: no Table IV, ablations or sample efficiency.
+        rows; extras False: no Table IV, ablations or sample efficiency; conditions: Table III columns
+        (the paper's three and issue 23's slip and slip_turn).
         """
         update: dict[str, Any] = {}
+        if conditions:
+            known_conditions = (*CONDITIONS, *SLIP_CONDITIONS)
+            bad = [c for c in conditions if c not in known_conditions]
+            if bad:
+                raise ConfigError(f"unknown conditions {bad}; expected some of {list(known_conditions)}")
+            update["conditions"] = tuple(dict.fromkeys(conditions))
+            if any(c in SLIP_CONDITIONS for c in conditions) and self.estimator.max_shift_px is None:
+                update["estimator"] = self.estimator.model_copy(
+                    update={"max_shift_px": SLIP_MAX_SHIFT_PX, "epochs": max(self.estimator.epochs, SLIP_EPOCHS)})
         if tasks:
             bad = [t for t in tasks if t not in TASKS]
             if bad:
@@ -200,7 +223,7 @@ class ClosedLoopProtocol(BaseModel):
         if episode_seed is not None:
             update["episode_seed"] = int(episode_seed)
         if methods:
-            known = ("fm", "fm_tactile", "equitac", "equitac_rgb", *ABLATIONS)
+            known = ("fm", "fm_tactile", "equitac", "equitac_slip", "equitac_rgb", *ABLATIONS)
             bad = [m for m in methods if m not in known]
             if bad:
                 raise ConfigError(f"unknown methods {bad}; expected some of {list(known)}")
@@ -213,9 +236,10 @@ class ClosedLoopProtocol(BaseModel):
 FULL_PROTOCOL = ClosedLoopProtocol(mode="full")
 
 QUICK_PROTOCOL = ClosedLoopProtocol(
-    mode="quick", tasks=("flower",), conditions=("pert",), episodes=2,
+    mode="quick", tasks=("flower",), conditions=("pert", "slip"), episodes=2,
+    methods=("fm", "fm_tactile", "equitac", "equitac_slip"),
     policy=PolicyTraining(hidden_dim=64, n_layers=2, training_steps=150, batch_size=128, tactile_feature_dim=4),
-    estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3),
+    estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3, max_shift_px=41),
     table_iv_conditions=("pert",), ablation_conditions=("pert",), ablations=("equitac_no_settle",),
     sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2, lag_curve_s=(0.5,), lag_curve_demos=2),
     demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2},

@@ -80,6 +80,12 @@ class EpisodeOutcome:
     settling: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     #: the settler's summary: holds, settled_s, ended_at_bound (zeros for a bare policy)
     settle: dict = field(default_factory=dict)
+    #: (n, 2) the object's in-hand slide along TCP x, y (m, sim state; zeros where the env has no slides)
+    shift_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: (n, 2) the shift the corrector commanded (m; zeros without the translation mode)
+    commanded_shift_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: the translation mode's SlipStatus -> count over the per-step corrections (empty without it)
+    slip_statuses: dict = field(default_factory=dict)
 
 
 def _to_numpy_2d(actions) -> np.ndarray:
@@ -158,8 +164,9 @@ class ClosedLoopRunner:
         layout = self.policy.layout if self.wrapped else None
         settler = self.policy.settlers[0] if self.wrapped and hasattr(self.policy, "settlers") else None
         times, yaws, alphas, errors, frames = [], [], [], [], []
-        held_err, drift, holds = [], [], []
+        held_err, drift, holds, shifts, commanded = [], [], [], [], []
         statuses: Counter = Counter()
+        slip_statuses: Counter = Counter()
         base: Any = None  # the base chunk being executed (H, D)
         executed, step = 0, 0
         terminated = truncated = False
@@ -180,6 +187,9 @@ class ClosedLoopRunner:
                 if layout is not None:
                     rest, reports = layout.correct(base[executed:], corrector, self.frames.frame)
                     statuses[reports[0].status] += 1
+                    slip_status = getattr(reports[0].correction, "slip_status", None)
+                    if slip_status is not None:  # the translation mode's own status, beside the yaw's
+                        slip_statuses[slip_status.value] += 1
                     if self.logger is not None and reports[0].correction is not None:
                         self.logger.log_result(reports[0].correction, frame=self.frames.frame,
                                                normal_map=self._tap.take() if self._tap else None,
@@ -207,6 +217,8 @@ class ClosedLoopRunner:
             paused_after = settler.paused_s if settler is not None else 0.0
             held_err.append(float(info.get("held_yaw_rad", np.nan)) - demo_yaw(times[-1] - paused_after))
             holds.append(held_now)
+            shifts.append(np.asarray(info.get("in_hand_shift_m", (0.0, 0.0)), np.float64))
+            commanded.append(getattr(corrector, "shift_m", None) if corrector is not None else None)
             if self.render_every_steps and step % self.render_every_steps == 1:
                 frames.append(self.env.render())
         success = bool(info.get("success", False))
@@ -216,7 +228,9 @@ class ClosedLoopRunner:
                               time.perf_counter() - t_wall, np.array(times), np.array(yaws), np.array(alphas),
                               np.array(errors), dict(statuses), initial_yaw, frames,
                               held_yaw_error_rad=wrap_to_pi(np.array(held_err)), base_drift_rad=wrap_to_pi(np.array(drift)),
-                              settling=np.array(holds, dtype=bool), settle=settle)
+                              settling=np.array(holds, dtype=bool), settle=settle,
+                              shift_m=np.array(shifts).reshape(-1, 2), slip_statuses=dict(slip_statuses),
+                              commanded_shift_m=np.array([np.zeros(2) if c is None else c for c in commanded]).reshape(-1, 2))
 
 
 
@@ -230,6 +244,9 @@ def _base_yaw_rad(action, R_canonical_world_T: np.ndarray) -> float:
 #: from the pose): the base policy's tactile image turned back by the estimate (FM w/T reads it)
 EQUITAC_OPTIONS: dict = {"tactile_view": "canonical",
                          "tactile_view_key": "observation.images.tactile"}  # policies.TACTILE_IMAGE
+#: EquiTac (slip + yaw): the translation mode's settings (correction.slip.SlipCorrectionConfig) and the slip
+#: estimator's (estimation.pad_shift.PadShiftConfig) for the closed loop's slips of up to 6 mm
+SLIP_OPTIONS: dict = {"correction": {"enabled": True}, "pad_shift": {}}
 #: method -> (proprioception mode or None for the default, adapter options replacing EQUITAC_OPTIONS' keys)
 ABLATION_OPTIONS: dict = {
     "equitac": (None, {}),
@@ -258,12 +275,40 @@ def adapter_config(proprioception: str | None = None, **options):
                                         action_dim=9), **fields)
 
 
+def slip_corrector(corrector, bundle, env, options: dict):
+    """The bundle's corrector with the translation mode: a PadShiftEstimator on the canonical normal maps the
+    bundle's estimator was trained on (bench.closed_loop.estimator writes them beside the bundle)."""
+    from pathlib import Path
+
+    from equitac_sdk.correction.slip import SlipCorrector
+    from equitac_sdk.estimation.pad_shift import PadShiftConfig, PadShiftEstimator
+
+    names = held_object_names(env)
+    if len(names) != 1:
+        raise ConfigError(f"the translation mode registers against one object's canonical grasp; this task holds "
+                          f"{names}; expected one held object")
+    paths = sorted((Path(bundle.folder).parent / "frames_normals").glob("canonical_*.npy"))
+    if not paths:
+        raise ConfigError(f"no canonical normal maps beside {bundle.folder}; expected frames_normals/canonical_*.npy "
+                          "(bench.closed_loop.estimator.bundle_from_frames writes them)")
+    pitch = corrector.reconstructor.reconstruct(env.unwrapped.tactile[names[0]].clean_frame(0.0)).mm_per_px
+    cfg = PadShiftConfig(**{"yaw_sign": corrector.config.yaw_sign, **options.get("pad_shift", {})})
+    shifter = PadShiftEstimator(np.stack([np.load(p) for p in paths]), pitch, cfg)
+    return SlipCorrector(corrector, shifter, options.get("correction", {}))
+
+
+def held_object_names(env) -> list[str]:
+    """The tactile objects a closed-loop env's task may hold."""
+    return list(env.unwrapped.task.held_objects)
+
+
 def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
                 proprioception: str | None = None, render_every_steps: int = 0, adapter_options: dict | None = None,
-                logger=None, **corrector_overrides):
+                logger=None, slip: dict | None = None, **corrector_overrides):
     """A ClosedLoopRunner for a bare policy (bundle None) or EquiTac = base wrapped with the bundle's corrector.
 
     adapter_options: LeRobotAdapterConfig fields on top of adapter_config's (e.g. {"settle": {"enabled": False}}).
+    slip: SLIP_OPTIONS-like dict: the corrector gets the translation mode (EquiTac (slip + yaw)).
     logger: an equitac_sdk.viz.RerunLogger for the episode (scene, and EquiTac's corrections), or None.
     """
     from equitac_sdk.adapters.lerobot.modeling_lerobot import EquitacLeRobotPolicy
@@ -280,6 +325,8 @@ def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
                                 render_every_steps=render_every_steps, logger=logger)
     clock, frames = SimClock(), LatestFrame()
     corrector = load_corrector(bundle, clock, **corrector_overrides)
+    if slip is not None:
+        corrector = slip_corrector(corrector, bundle, env, slip)
     policy = EquitacLeRobotPolicy(base_policy, corrector, adapter_config(proprioception, **(adapter_options or {})),
                                   frame_source=frames, logger=logger)
     return ClosedLoopRunner(env, policy, batch_fn, clock=clock, frames=frames, replan_every_steps=replan_every_steps,

@@ -62,6 +62,18 @@ class EpisodeRecord(BaseModel):
     trace_held_yaw_error_rad: list[float] = Field(description="held object's world yaw error (rad, true metric)")
     trace_base_drift_rad: list[float] = Field(description="base policy's commanded orientation drift (rad)")
     trace_settling: list[bool] = Field(description="True while the base chunk's progress was held")
+    max_abs_in_hand_shift_mm: float = Field(
+        default=0.0, ge=0, description="largest |in-hand slide| of the object on the pad (sim state, mm)")
+    late_abs_held_shift_error_mm: float = Field(
+        default=0.0, ge=0, description="mean |in-hand slide - the corrector's commanded shift| over the second half "
+                                       "of the episode (mm): how far from where the demonstrations held it the object "
+                                       "sat in the world while the task was done (0 commanded for every method but "
+                                       "EquiTac (slip + yaw))")
+    slip_statuses: dict[str, int] = Field(default_factory=dict, description="the translation mode's status -> count "
+                                          "over the per-step corrections (empty without it)")
+    trace_shift_m: list[list[float]] = Field(default_factory=list, description="in-hand slide (TCP x, y, m)")
+    trace_commanded_shift_m: list[list[float]] = Field(default_factory=list,
+                                                       description="the commanded shift (TCP x, y, m; 0 without it)")
 
 
 class CellResult(BaseModel):

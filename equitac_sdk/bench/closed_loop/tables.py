@@ -42,6 +42,26 @@ def true_metric_lines(report: ClosedLoopReport, cells) -> list[str]:
     return out
 
 
+def shift_metric_lines(report: ClosedLoopReport, cells) -> list[str]:
+    """Per cell where the object slid: how far (sim state) and how far from the demonstrations' grasp it was
+    while the task was done (the slide minus the commanded shift, late half), mm."""
+    out = [f"  {'task':7s} {'condition':12s} {'method':32s} {'max |slide|':>12s} {'late |slide - shift|':>21s}  "
+           "(mm: means over the cell's episodes)"]
+    for c in cells:
+        recs = [r for r in report.episodes if (r.task, r.condition, r.method) == (c.task, c.condition, c.method)]
+        if not recs or max(r.max_abs_in_hand_shift_mm for r in recs) < SLID_MM:
+            continue
+        slide = sum(r.max_abs_in_hand_shift_mm for r in recs) / len(recs)
+        late = sum(r.late_abs_held_shift_error_mm for r in recs) / len(recs)
+        out.append(f"  {TASK_LABELS[c.task]:7s} {CONDITION_LABELS[c.condition]:12s} "
+                   f"{METHOD_LABELS.get(c.method, c.method):32s} {slide:12.2f} {late:21.2f}")
+    return out
+
+
+#: a cell whose object slid less than this (mm) gets no row in the slide table
+SLID_MM = 0.5
+
+
 def failure_lines(cells) -> list[str]:
     out = []
     for c in cells:
@@ -79,6 +99,10 @@ def format_tables(report: ClosedLoopReport) -> str:
         lines += ["", "The true metric: the held object's world yaw against the demonstrations' (late: second half "
                       "of the episode), the base policy's own commanded drift, time held for settling"]
         lines += true_metric_lines(report, report.table_iii + [c for c in report.ablations if c.method != "equitac"])
+    if any(r.max_abs_in_hand_shift_mm >= SLID_MM for r in report.episodes):
+        lines += ["", "The in-hand slide: how far the object slid on the pad, and how far from where the "
+                      "demonstrations held it it was while the task was done (late: second half of the episode)"]
+        lines += shift_metric_lines(report, report.table_iii)
     if report.sample_efficiency and p.sample_efficiency is not None:
         se = p.sample_efficiency
         lines += ["", f"Sample efficiency ({TASK_LABELS[se.task]}, evaluated under {CONDITION_LABELS[se.eval_condition]}, "

@@ -19,7 +19,8 @@ Observation (dict): "q" (6,) rad measured joints; "tcp_pose" (7,) measured TCP
 float64, what a camera-based tracker would report (task fixtures, m; the task's
 `scene_fields`; never the in-hand yaw); "tactile" (240, 320, 3) uint8 RGB Taxim
 frame of the current contact (nearest 0.5 deg cache frame + sensor noise);
-"time_s" (1,). info: "in_hand_yaw_rad" (ground truth, logs only), "held_yaw_rad" (the
+"time_s" (1,). info: "in_hand_yaw_rad" (ground truth, logs only), "in_hand_shift_m" ((2,) the
+object's slide on the pad along TCP x, y, ground truth, logs only), "slip" (dict or None), "held_yaw_rad" (the
 held object's world yaw against the canonical grasp's, held_yaw_rad()), "success",
 "failure_reason" ("" while running or on success), "task_error" (task-specific,
 unit in docs/closed_loop_envs.md), plus "held_object", "condition", "poke"
@@ -34,7 +35,10 @@ Deviations from the issue's sketch, agreed by documenting them here:
 - Randomness: reset(seed=s) draws the layout from default_rng([s, 0]) and the
   condition's draws (initial yaw, poke) from default_rng([s, 1]), so one seed
   gives the same layout in every condition and for every method; sensor noise
-  comes from default_rng([s, 2]).
+  comes from default_rng([s, 2]), the slip push (slip, slip_turn) from default_rng([s, 3]).
+- The in-hand slip (issue 23): the object slides on the pad along TCP x, y
+  (scene.SlideParams: the grip's friction holds it); the tactile frame of a slid
+  object is rendered by Taxim at its pose (TactileYawCache.slid_frame, memoised).
 - options: tactile_step_deg (cache grid step, 0.5), tactile_noise (True),
   condition_options (dict of ConditionConfig overrides), camera ("overview" or
   "closeup"), render_hw_px ((240, 320)).
@@ -63,6 +67,8 @@ from equitac_sdk.sim.closed_loop.tasks.base import (Q_HOME_RAD, R_WORLD_TCP_CANO
 TACTILE_HW_PX = (240, 320)
 #: After the poke's push the object coasts; at rest (below this hinge speed) its turn is recorded.
 POKE_REST_RAD_S = 0.02
+#: After the slip push the object coasts; at rest (below this slide speed) its slide is recorded.
+SLIP_REST_M_S = 0.002
 #: Tool point samples per env step (every 4th substep), for path-based success tests.
 TOOL_SAMPLES_PER_STEP = 4
 
@@ -151,6 +157,11 @@ class EquitacTaskEnv(gym.Env):
         self.poke = None if plan is None else {"start_s": plan[0], "intended_delta_rad": plan[1],
                                                "applied": False, "done": False, "yaw_before_rad": None,
                                                "yaw_change_rad": None, "end_s": None}
+        slip = cond.slip_plan(self.condition, self.task.poke_window_s, np.random.default_rng([s, 3]),
+                              start_s=None if plan is None else plan[0])
+        self.slip = None if slip is None else {"start_s": slip[0], "intended_shift_m": slip[1].tolist(),
+                                               "applied": False, "done": False, "shift_before_m": None,
+                                               "shift_change_m": None, "end_s": None}
         mujoco.mj_resetData(self.model, self.data)
         for name, pos in self.layout.fixtures.items():
             self.data.mocap_pos[self.scene.mocap[name]] = pos
@@ -186,11 +197,14 @@ class EquitacTaskEnv(gym.Env):
         every = SUBSTEPS_PER_STEP // TOOL_SAMPLES_PER_STEP
         for k in range(1, SUBSTEPS_PER_STEP + 1):
             self.data.ctrl[self.scene.arm_actuators] = q_prev + (q_target - q_prev) * (k / SUBSTEPS_PER_STEP)
-            self.data.qfrc_applied[self.scene.hinge_dof_adr] = self._poke_torque(self._t + k * self.model.opt.timestep)
+            t_sub = self._t + k * self.model.opt.timestep
+            self.data.qfrc_applied[self.scene.hinge_dof_adr] = self._poke_torque(t_sub)
+            self.data.qfrc_applied[self.scene.slide_dof_adr] = self._slip_force(t_sub)
             mujoco.mj_step(self.model, self.data)
             if k % every == 0:
                 tool.append(self.data.site_xpos[self._tool_site].copy())
         self.data.qfrc_applied[self.scene.hinge_dof_adr] = 0.0
+        self.data.qfrc_applied[self.scene.slide_dof_adr] = 0.0
         self._q_cmd, self._gripper = q_target, grip
         self._steps += 1
         self._t = self._steps * self.dt_s
@@ -238,6 +252,39 @@ class EquitacTaskEnv(gym.Env):
             p["done"], p["yaw_change_rad"] = True, moved
         return 0.0
 
+    def _slip_force(self, t_s: float) -> np.ndarray:
+        """(2,) slide forces of the slip push (N, along TCP x, y): push, then let the object coast to rest.
+
+        The poke's scheme, per slide (each has its own dry friction f): slip_force_friction_multiple
+        times f along the intended component until the object has slid slip_push_fraction of that
+        component (or slip_max_push_s), then nothing, so the object coasts about as far again
+        against f; gravity along TCP y (down at the canonical pose) helps a downward push and works
+        against an upward one. The recorded slide is the measured one, once both slides are at rest.
+        """
+        p = self.slip
+        if p is None or t_s < p["start_s"] or p["done"]:
+            return np.zeros(2)
+        shift = self.in_hand_shift_m
+        if p["shift_before_m"] is None:
+            p["shift_before_m"], p["applied"], p["pushing"] = shift.tolist(), True, [True, True]
+        moved = shift - np.asarray(p["shift_before_m"])
+        d = np.asarray(p["intended_shift_m"])
+        c = self.condition
+        force = np.zeros(2)
+        for i in range(2):
+            if p["pushing"][i] and (abs(moved[i]) >= c.slip_push_fraction * abs(d[i])
+                                    or t_s - p["start_s"] >= c.slip_max_push_s):
+                p["pushing"][i] = False
+            if p["pushing"][i]:
+                force[i] = math.copysign(c.slip_force_friction_multiple * self.task.slide.frictionloss_n, d[i])
+        if not any(p["pushing"]):
+            if p["end_s"] is None:
+                p["end_s"] = t_s
+            speed = float(np.max(np.abs(self.data.qvel[self.scene.slide_dof_adr])))
+            if speed < SLIP_REST_M_S or t_s - p["end_s"] > 1.0:
+                p["done"], p["shift_change_m"] = True, moved.tolist()
+        return force
+
     def _held_contacts(self) -> tuple:
         names = set()
         held, fixtures = self.scene.held_geoms, self.scene.fixture_geoms
@@ -254,6 +301,11 @@ class EquitacTaskEnv(gym.Env):
     def in_hand_yaw_rad(self) -> float:
         """Ground-truth hinge angle (rad): for logs and tests, never for policies."""
         return float(self.data.qpos[self.scene.hinge_qpos_adr])
+
+    @property
+    def in_hand_shift_m(self) -> np.ndarray:
+        """(2,) ground-truth slide of the object on the pad along TCP x, y (m): for logs and tests."""
+        return self.data.qpos[self.scene.slide_qpos_adr].astype(np.float64)
 
     def held_yaw_rad(self) -> float:
         """The held object's world yaw (rad) about the finger normal, against the canonical grasp's.
@@ -307,7 +359,8 @@ class EquitacTaskEnv(gym.Env):
     def _observation(self) -> dict:
         T = self.measured_T_world_tcp()
         theta = self.in_hand_yaw_rad
-        frame = self.tactile[self.layout.held_object].frame(theta, self._noise_rng)
+        d_mm = self.in_hand_shift_m * 1e3  # TCP x, y = sensor x, y (yaw_sign +1, tactile_cache docstring)
+        frame = self.tactile[self.layout.held_object].frame(theta, self._noise_rng, (float(d_mm[0]), float(d_mm[1])))
         return {"q": self.data.qpos[self.scene.arm_qpos_adr].astype(np.float64),
                 "tcp_pose": np.concatenate([T[:3, 3], quat_xyzw(T[:3, :3])]),
                 "gripper": np.array([self._gripper]),
@@ -315,7 +368,8 @@ class EquitacTaskEnv(gym.Env):
                 "tactile": frame, "time_s": np.array([self._t])}
 
     def _info(self, *, success: bool, reason: str, err: float, ik_ok: bool) -> dict:
-        return {"in_hand_yaw_rad": self.in_hand_yaw_rad, "held_yaw_rad": self.held_yaw_rad(), "success": bool(success), "failure_reason": reason,
+        return {"in_hand_yaw_rad": self.in_hand_yaw_rad, "in_hand_shift_m": self.in_hand_shift_m,
+                "slip": None if self.slip is None else dict(self.slip), "held_yaw_rad": self.held_yaw_rad(), "success": bool(success), "failure_reason": reason,
                 "task_error": float(err), "held_object": self.layout.held_object, "condition": self.condition.name,
                 "initial_yaw_rad": self.initial_yaw_rad, "poke": None if self.poke is None else dict(self.poke),
                 "ik_ok": ik_ok, "seed": self.seed_value}

@@ -5,9 +5,12 @@ origins, axes and limits RobotKinematics loads, so MuJoCo and Pinocchio agree
 on the TCP to 1e-6 m; tests/test_closed_loop_scene.py checks it), joint
 position actuators, a parallel gripper whose pad centre is the TCP
 (TcpConfig default: 0.15 m out along tool0 z, z = finger normal), and below
-the TCP a body on a hinge about TCP z: the held object. The hinge angle is
-the in-hand yaw; its friction and damping hold the object against gravity
-and contacts, and a poke is a torque on that hinge. The task adds the held
+the TCP a body on two slide joints along TCP x, y (the in-hand slip, issue 23)
+and a hinge about TCP z: the held object, at T_tcp_held = Trans(d) @ Rot_z(theta).
+The hinge angle is the in-hand yaw, the slides the object's shift on the pad;
+their dry friction (the grip: friction coefficient times grip force) and
+damping hold the object against gravity and contacts, a poke is a torque on
+the hinge and a slip push a force on the slides. The task adds the held
 object's geometry (in TCP coordinates at hinge 0) and its fixtures (mocap
 bodies, moved at reset). Nothing here knows about success or experts.
 
@@ -66,6 +69,27 @@ class HingeParams:
     solimp_friction: tuple = (0.99, 0.999, 0.001, 0.5, 2.0)
 
 
+@dataclass(frozen=True)
+class SlideParams:
+    """The in-hand slides along TCP x and y: dry friction (N), damping (N s/m), range (m), armature (kg).
+
+    The friction is the grip's tangential hold (a friction coefficient of 0.6 on a 10 N grasp: 6 N),
+    far above the held objects' weight (0.1-0.5 N), so gravity and the tasks' light contacts do not
+    slide the object; a slip push (conditions "slip", "slip_turn") exceeds it for a moment. The
+    armature stands for the object's mass held in the pads, as the hinge's does for its inertia.
+    """
+
+    frictionloss_n: float = 6.0
+    damping_ns_per_m: float = 20.0
+    range_m: float = 0.008
+    armature_kg: float = 0.05
+    solref_friction: tuple = (0.004, 1.0)
+    #: MuJoCo's dry friction is soft: the object creeps at a speed proportional to (1 - impedance) times its
+    #: weight; the hinge's 0.99 let the teacup slide 1.5 mm in 10 s, MuJoCo's largest impedance 0.9999 holds it
+    #: (tests/test_closed_loop_slip.py: creep < 0.05 mm in 10 s)
+    solimp_friction: tuple = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+
+
 @dataclass
 class Scene:
     """A compiled scene and the indices the env needs (read-only after build)."""
@@ -76,6 +100,8 @@ class Scene:
     arm_actuators: np.ndarray
     hinge_qpos_adr: int
     hinge_dof_adr: int
+    slide_qpos_adr: np.ndarray  # (2,) qpos addresses of the slides along TCP x, y
+    slide_dof_adr: np.ndarray   # (2,) their dof addresses
     tcp_site: int
     held_body: int
     held_geoms: frozenset
@@ -191,6 +217,12 @@ def build_scene(task) -> Scene:
     tcp_body = _add_arm(spec, TcpConfig())
     h: HingeParams = task.hinge
     held = tcp_body.add_body(name="held")
+    sl: SlideParams = getattr(task, "slide", SlideParams())
+    for axis_name, axis in (("in_hand_x", [1, 0, 0]), ("in_hand_y", [0, 1, 0])):  # before the hinge: Trans(d) Rot(theta)
+        held.add_joint(name=axis_name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis,
+                       range=[-sl.range_m, sl.range_m], frictionloss=sl.frictionloss_n,
+                       damping=sl.damping_ns_per_m, armature=sl.armature_kg,
+                       solref_friction=list(sl.solref_friction), solimp_friction=list(sl.solimp_friction))
     held.add_joint(name="in_hand_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
                    range=[-h.range_rad, h.range_rad], frictionloss=h.frictionloss_nm,
                    damping=h.damping_nms_per_rad, armature=h.armature_kg_m2,
@@ -211,6 +243,7 @@ def build_scene(task) -> Scene:
 
     arm = [jid(n) for n in ARM_JOINTS]
     hinge = jid("in_hand_yaw")
+    slides = [jid("in_hand_x"), jid("in_hand_y")]
     held_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "held")
     fixture_geoms, mocap = {}, {}
     for b in range(model.nbody):
@@ -227,6 +260,8 @@ def build_scene(task) -> Scene:
                  arm_actuators=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"servo_{n}")
                                          for n in ARM_JOINTS]),
                  hinge_qpos_adr=int(model.jnt_qposadr[hinge]), hinge_dof_adr=int(model.jnt_dofadr[hinge]),
+                 slide_qpos_adr=np.array([model.jnt_qposadr[j] for j in slides]),
+                 slide_dof_adr=np.array([model.jnt_dofadr[j] for j in slides]),
                  tcp_site=sites["tcp"], held_body=held_id, held_geoms=held_geoms,
                  fixture_geoms=fixture_geoms, mocap=mocap, sites=sites)
 

@@ -32,8 +32,10 @@ import json
 import math
 import sys
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -50,6 +52,9 @@ DEFAULT_HALF_RANGE_DEG = 90.0
 #: Pre-drawn noise fields cycled at random (drawing 230k normals per frame costs ~3 ms).
 NOISE_BANK_SIZE = 16
 CACHE_FORMAT_VERSION = 1
+#: The in-hand slip's grid (mm) for slid_frame() renders (the GelSight's pixel: 0.059 mm), and how many are kept.
+SHIFT_STEP_MM = 0.05
+SLID_MEMO = 64
 
 
 def yaw_grid_rad(step_deg: float = DEFAULT_STEP_DEG, half_range_deg: float = DEFAULT_HALF_RANGE_DEG) -> np.ndarray:
@@ -82,7 +87,8 @@ class TactileYawCache:
 
     frames: (n, H, W, 3) uint8 RGB (read-only); yaws_rad: (n,) float64, a
     uniform grid; background: (H, W, 3) uint8 no-contact frame;
-    noise_std: std (0..255 levels) of the noise `frame()` adds; meta: JSON-able.
+    noise_std: std (0..255 levels) of the noise `frame()` adds; meta: JSON-able;
+    renderer: the TaximRenderer the frames came from, for `frame(..., shift_mm=)` (the in-hand slip).
     """
 
     frames: np.ndarray
@@ -90,13 +96,16 @@ class TactileYawCache:
     background: np.ndarray
     noise_std: float
     meta: dict
+    renderer: Any = None  # the TaximRenderer the frames came from: renders the slid object (frame(shift_mm=))
     _noise: np.ndarray = field(init=False, repr=False, compare=False)  # set in __post_init__
+    _slid: OrderedDict = field(init=False, repr=False, compare=False)  # slid_frame()'s memo
 
     def __post_init__(self):
         self.frames.setflags(write=False)
         rng = np.random.default_rng(20261216)
         bank = rng.normal(0.0, self.noise_std, size=(NOISE_BANK_SIZE,) + self.frames.shape[1:])
         object.__setattr__(self, "_noise", np.rint(bank).astype(np.int16))
+        object.__setattr__(self, "_slid", OrderedDict())
 
     @property
     def step_rad(self) -> float:
@@ -117,12 +126,14 @@ class TactileYawCache:
             raise NonFiniteError(f"theta_rad is {theta_rad}; expected a finite hinge angle in rad")
         return self.frames[nearest_index(t, float(self.yaws_rad[0]), self.step_rad, len(self.yaws_rad))]
 
-    def frame(self, theta_rad: float, rng: np.random.Generator | None) -> np.ndarray:
+    def frame(self, theta_rad: float, rng: np.random.Generator | None, shift_mm=(0.0, 0.0)) -> np.ndarray:
         """(H, W, 3) uint8 RGB new array: the frame nearest to theta plus a noise field picked by rng.
 
+        shift_mm: the object's slip on the pad (sensor x, y, mm): slid_frame() renders it.
         rng None or noise_std 0: the clean frame (copied).
         """
-        clean = self.clean_frame(theta_rad)
+        slid = abs(float(shift_mm[0])) >= 0.5 * SHIFT_STEP_MM or abs(float(shift_mm[1])) >= 0.5 * SHIFT_STEP_MM
+        clean = self.slid_frame(theta_rad, shift_mm) if slid else self.clean_frame(theta_rad)
         if rng is None or self.noise_std == 0:
             return clean.copy()
         noise = self._noise[int(rng.integers(NOISE_BANK_SIZE))]
@@ -130,6 +141,45 @@ class TactileYawCache:
         out += noise
         np.clip(out, 0, 255, out=out)
         return out.astype(np.uint8)
+
+
+    def slid_frame(self, theta_rad: float, shift_mm) -> np.ndarray:
+        """The noise-free frame of the object at hinge theta slid by shift_mm (sensor x, y, mm) on the pad.
+
+        Rendered by Taxim at the nearest grid angle and the shift rounded to SHIFT_STEP_MM, not
+        shifted in the image: the gel is domed, so a slid object presses it differently (measured:
+        moving the cached frame's contact by 4 mm misses the exact render by 5-6 of its 6-8 levels of
+        contact signal). The grip holds its force, so the slid object is pressed deeper past the
+        apex plane by the dome's drop at its new place (TaximRenderer.dome_drop_mm: 0.16 mm at 4 mm
+        off centre along x); at a fixed press a 4 mm slide loses three quarters of the contact. The last SLID_MEMO frames are kept: the object rests after a slip, so an
+        episode renders a few frames while it slides and then reuses one. Part of the object may
+        leave the pad (allow_partial). Read-only (H, W, 3) uint8.
+        """
+        if self.renderer is None:
+            raise InputError("this cache has no renderer; expected a cache from load_or_build to render slid frames")
+        t = float(theta_rad)
+        d = np.asarray(shift_mm, dtype=np.float64)
+        if not (math.isfinite(t) and np.all(np.isfinite(d)) and d.shape == (2,)):
+            raise NonFiniteError(f"theta_rad {theta_rad!r}, shift_mm {shift_mm!r}; expected finite values, (2,) mm")
+        i = nearest_index(t, float(self.yaws_rad[0]), self.step_rad, len(self.yaws_rad))
+        q = tuple(int(v) for v in np.rint(d / SHIFT_STEP_MM))
+        memo = self._slid
+        key = (i, q)
+        if key in memo:
+            memo.move_to_end(key)
+            return memo[key]
+        spec = get_object(self.meta["object"])
+        hm = sample_height_map(spec, self.renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + float(self.yaws_rad[i]),
+                               np.array(q, dtype=np.float64) * SHIFT_STEP_MM, allow_partial=True)
+        d_q = np.array(q, dtype=np.float64) * SHIFT_STEP_MM
+        # the grip holds its force: the object slid down the dome is pressed as deep into the gel as at the centre
+        press = float(self.meta["press_depth_mm"]) + self.renderer.dome_drop_mm(d_q)
+        frame = self.renderer.render(hm, press)
+        frame.setflags(write=False)
+        memo[key] = frame
+        if len(memo) > SLID_MEMO:
+            memo.popitem(last=False)
+        return frame
 
 
 def cache_file(spec: ObjectSpec, yaws: np.ndarray, renderer, cache_dir=None) -> Path:
@@ -172,7 +222,8 @@ def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, n
                     if progress:
                         print(f"[equitac closed-loop] {spec.name}: {len(yaws)} tactile frames from {path}",
                               file=sys.stderr, flush=True)
-                    return TactileYawCache(z["frames"], z["yaws_rad"], z["background"], float(noise_std), meta)
+                    return TactileYawCache(z["frames"], z["yaws_rad"], z["background"], float(noise_std), meta,
+                                           renderer)
         except (OSError, ValueError, KeyError) as exc:
             print(f"[equitac closed-loop] ignoring damaged cache {path}: {exc}", file=sys.stderr, flush=True)
     h, w = renderer.out_hw_px
@@ -196,7 +247,7 @@ def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, n
     tmp = path.with_suffix(".tmp.npz")
     np.savez_compressed(tmp, frames=frames, yaws_rad=yaws, background=background, meta=json.dumps(meta))
     tmp.replace(path)
-    return TactileYawCache(frames, yaws, background, float(noise_std), meta)
+    return TactileYawCache(frames, yaws, background, float(noise_std), meta, renderer)
 
 
 def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, seed: int = 0,

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from equitac_sdk.sim.closed_loop.scene import HingeParams
+from equitac_sdk.sim.closed_loop.scene import HingeParams, SlideParams
 
 #: The canonical TCP orientation (world from TCP): TCP x = world -y, TCP y = world -z
 #: (towards the fingertips, down), TCP z = world +x (finger normal). The UR5 "home"
@@ -108,6 +108,8 @@ class Task(ABC):
     name: str = "task"
     time_limit_s: float = 5.0
     hinge: HingeParams = HingeParams(frictionloss_nm=0.03, damping_nms_per_rad=0.004)
+    #: the in-hand slides along TCP x, y (the grip's hold on the pad; issue 23's slip conditions push them)
+    slide: SlideParams = SlideParams()
     #: Distance of the tool point from the TCP at hinge 0 (m), for docs and poke sizing.
     tool_distance_m: float = 0.1
     #: When a Pert. poke may start (s from episode start): before the critical phase.

@@ -1,0 +1,108 @@
+"""The in-hand slip in the closed-loop scene (issue 23): slides on the pad beside the hinge, the Slip and
+Slip + turn conditions, slid tactile frames, and the base policy's view with the shift taken out.
+
+Real parts: MuJoCo physics of the shipped scene, Taxim renders of the slid object (a coarse 10 deg yaw grid,
+as tests/test_closed_loop_env.py uses).
+"""
+import math
+
+import mujoco
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+import equitac_sdk.sim.closed_loop as cl
+from equitac_sdk.adapters.proprioception import remove_shift_and_turn
+from equitac_sdk.correction.slip import translated_in_tcp
+from equitac_sdk.chunk import ActionChunk
+from equitac_sdk.geometry import se3
+from equitac_sdk.sim.closed_loop.env import pose_to_action
+from equitac_sdk.sim.closed_loop.scene import site_pose
+
+COARSE = {"tactile_step_deg": 10.0}
+
+
+def _hold(env, steps):
+    T = env.unwrapped.measured_T_world_tcp()
+    info = None
+    for _ in range(steps):
+        _, _, _, _, info = env.step(pose_to_action(T))
+    return info
+
+
+def test_the_held_object_sits_at_trans_d_rot_theta_in_the_tcp_frame():
+    env = cl.make_env("flower", "no_var", **COARSE)
+    env.reset(seed=0)
+    u = env.unwrapped
+    d, theta = np.array([0.003, -0.002]), 0.4
+    u.data.qpos[u.scene.slide_qpos_adr] = d
+    u.data.qpos[u.scene.hinge_qpos_adr] = theta
+    mujoco.mj_forward(u.model, u.data)
+    T_tcp = site_pose(u.data, u.scene.tcp_site)
+    T_held = np.eye(4)
+    T_held[:3, :3] = u.data.xmat[u.scene.held_body].reshape(3, 3)
+    T_held[:3, 3] = u.data.xpos[u.scene.held_body]
+    expected = se3.homogeneous(se3.rot_z(theta), np.array([d[0], d[1], 0.0]))
+    np.testing.assert_allclose(np.linalg.inv(T_tcp) @ T_held, expected, atol=1e-9)
+    np.testing.assert_allclose(u.in_hand_shift_m, d)
+
+
+def test_the_grip_holds_the_heaviest_object_against_gravity():
+    """MuJoCo's soft dry friction creeps; the slides' impedance keeps the teacup (87 g) within 0.05 mm in 10 s."""
+    env = cl.make_env("pour", "no_var", **COARSE)
+    env.reset(seed=1000)
+    info = _hold(env, 300)
+    assert float(np.hypot(*info["in_hand_shift_m"])) < 5e-5
+    assert info["slip"] is None
+
+
+def test_a_slip_push_slides_the_object_as_drawn_and_changes_no_other_draw():
+    for seed in (1000, 1001, 1002):
+        env = cl.make_env("flower", "slip", **COARSE)
+        _, info0 = env.reset(seed=seed)
+        ref = cl.make_env("flower", "no_var", **COARSE)
+        _, ref_info = ref.reset(seed=seed)
+        assert info0["initial_yaw_rad"] == ref_info["initial_yaw_rad"]  # the slip has its own generator
+        np.testing.assert_array_equal(env.unwrapped.layout.start_tcp_m, ref.unwrapped.layout.start_tcp_m)
+        info = _hold(env, 75)
+        slip = info["slip"]
+        d, got = np.array(slip["intended_shift_m"]), np.array(slip["shift_change_m"])
+        assert slip["done"] and 2e-3 <= np.hypot(*d) <= 6e-3
+        assert 0.75 <= np.hypot(*got) / np.hypot(*d) <= 1.3, (d, got)
+        turn = abs((math.atan2(got[1], got[0]) - math.atan2(d[1], d[0]) + math.pi) % (2 * math.pi) - math.pi)
+        assert math.degrees(turn) < 15.0, (d, got)
+        assert abs(info["in_hand_yaw_rad"] - info0["in_hand_yaw_rad"]) < math.radians(1.0)  # no turn in "slip"
+
+
+def test_slip_turn_slides_and_turns_at_once():
+    env = cl.make_env("flower", "slip_turn", **COARSE)
+    _, info0 = env.reset(seed=1000)
+    info = _hold(env, 75)
+    assert info["poke"]["start_s"] == info["slip"]["start_s"]
+    assert abs(info["poke"]["yaw_change_rad"]) > math.radians(10.0)
+    assert float(np.hypot(*info["in_hand_shift_m"])) > 1.5e-3
+
+
+def test_a_slid_object_is_rendered_where_it_slid_and_pressed_as_firmly():
+    env = cl.make_env("flower", "no_var", **COARSE)
+    env.reset(seed=0)
+    cache = env.unwrapped.tactile["stem"]
+    bg = cache.background.astype(int)
+    centred = np.abs(cache.clean_frame(0.0).astype(int) - bg).sum(-1) > 12
+    slid_frame = cache.slid_frame(0.0, (4.0, 0.0))
+    slid = np.abs(slid_frame.astype(int) - bg).sum(-1) > 12
+    cols = np.arange(bg.shape[1])
+    moved_px = (cols[None, :] * slid).sum() / slid.sum() - (cols[None, :] * centred).sum() / centred.sum()
+    assert abs(moved_px * cache.renderer.mm_per_px - 4.0) < 0.3  # sensor x = image columns
+    assert slid.sum() > 0.7 * centred.sum()  # the dome's drop made up by the grip: the contact stays
+    assert cache.slid_frame(0.0, (4.01, 0.0)) is slid_frame  # memoised on the 0.05 mm grid
+    frame = cache.frame(0.0, None, (4.0, 0.0))
+    np.testing.assert_array_equal(frame, slid_frame)
+    assert frame is not slid_frame
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-1.5, 1.5), st.floats(-0.01, 0.01), st.floats(-0.01, 0.01), st.floats(-3.0, 3.0))
+def test_the_base_policy_is_shown_the_pose_without_the_shift_and_the_turn(alpha, dx, dy, yaw):
+    T_i = se3.homogeneous(se3.rot_z(yaw), np.array([0.4, -0.1, 0.2]))
+    sent = translated_in_tcp(ActionChunk.from_matrices(T_i[None]).turned_about_tcp_z(alpha), np.array([dx, dy]))
+    np.testing.assert_allclose(remove_shift_and_turn(sent.T_world_tcp, alpha, (dx, dy)), T_i[None], atol=1e-12)
