@@ -210,7 +210,9 @@ def test_bad_inputs_raise_typed_errors(blob_estimator):
     with pytest.raises(InputError):
         PadShiftEstimator(good[None], 0.0)
     with pytest.raises(ConfigError):
-        PadShiftEstimator(good[None], MPP, PadShiftConfig(max_shift_mm=6.5))  # no window left inside the square
+        PadShiftEstimator(good[None], MPP, PadShiftConfig(window_radius_mm=7.5))  # beyond the 7.08 mm disc
+    with pytest.raises(ConfigError):
+        PadShiftEstimator(good[None], MPP, PadShiftConfig(window_radius_mm=1.5, taper_mm=1.0))  # no flat window
     with pytest.raises(ConfigError):
         PadShiftConfig(max_width_mm=float("nan"))
     with pytest.raises(ConfigError):
@@ -245,3 +247,103 @@ def test_a_known_slip_of_a_rendered_frame_is_recovered():
         assert r.observable.all()
         np.testing.assert_allclose(r.shift_sensor_mm, shifts[i], atol=0.08)
         assert abs(float(wrap_to_pi(r.in_hand_yaw_rad - yaws[i]))) < 1e-9
+
+
+# -- slips beyond the old 3.2 mm limit: zero-padding, the disc, the coverage ---------------------
+@pytest.fixture(scope="module")
+def far_estimator():
+    return PadShiftEstimator(blob_map().normals[None], MPP, PadShiftConfig(max_shift_mm=6.5))
+
+
+def test_the_default_grid_is_no_larger_than_the_square_and_a_far_search_pads_it():
+    near = PadShiftEstimator(blob_map().normals[None], MPP)
+    assert near.grid_px == near.config.input_px == 96  # the default costs what it did
+    far = PadShiftEstimator(blob_map().normals[None], MPP, PadShiftConfig(max_shift_mm=6.5))
+    assert far.grid_px == 120 and far.max_shift_px > 40  # the window (3.6 mm) is the default's either way
+
+
+def test_the_score_is_the_misfit_on_the_disc_per_reference_energy_seen_with_no_wrap_around(far_estimator):
+    """The DFT surfaces equal the direct sums on an unbounded grid, at the farthest searched shifts too:
+    score(s) = P - E(s) P / C(s), E(s) = sum_q m(q) w(q - s) |R f(q) - r(q - s)|^2, C(s) = sum_q m(q) w |r|^2(q - s)."""
+    from equitac_sdk.estimation.pad_shift import _area_square
+
+    est, theta = far_estimator, 0.7
+    f = est._on_disc(est._field(_area_square(blob_map(theta, (4.0, -3.0)).normals, est.config.input_px)), theta)
+    (surface,), _ = est._scores(f, -theta, halves=1)
+    P = est.grid_px
+    c, s = math.cos(-theta), math.sin(-theta)
+    frame = np.zeros((3 * P, 3 * P, 2))  # the P grid in the middle of a grid three times as wide: no wrap
+    frame[P:2 * P, P:2 * P] = np.stack([c * f[..., 0] - s * f[..., 1], s * f[..., 0] + c * f[..., 1]], -1)
+    disc = np.zeros((3 * P, 3 * P))
+    disc[P:2 * P, P:2 * P] = est._disc
+    ref, window = est.reference_field.astype(np.float64), est._window.astype(np.float64)
+    energy = float(np.sum(window[..., None] * ref ** 2))
+
+    def moved(a, down, right):  # a (P, P, ...) image moved by (rows, cols) on the wide grid
+        out = np.zeros((3 * P, 3 * P) + a.shape[2:])
+        out[P + down:2 * P + down, P + right:2 * P + right] = a
+        return out
+
+    rows, cols = np.divmod(est._valid_idx, P)
+    down, right = (rows + P // 2) % P - P // 2, (cols + P // 2) % P - P // 2  # row, col shifts of the window
+    far = np.argsort(-np.maximum(np.abs(down), np.abs(right)))[:4]
+    assert np.max(np.maximum(np.abs(down), np.abs(right))) > 40  # the search reaches beyond 40 grid px (5.9 mm)
+    for k in [*far, *np.random.default_rng(0).choice(len(rows), 6, replace=False)]:
+        w = moved(window, down[k], right[k])
+        e = float(np.sum(disc * w * np.sum((frame - moved(ref, down[k], right[k])) ** 2, -1)))
+        seen = float(np.sum(disc * w * np.sum(moved(ref, down[k], right[k]) ** 2, -1)))
+        assert surface[rows[k], cols[k]] == pytest.approx(energy - e * energy / seen, abs=2e-4 * energy)
+
+
+@pytest.mark.parametrize("yaw_deg, shift_mm", [(0.0, (0.0, 5.8)), (30.0, (0.0, -6.0)), (-60.0, (5.5, 2.0)),
+                                               (120.0, (-4.0, 4.3)), (10.0, (6.2, 0.0))])
+def test_a_slip_that_carries_part_of_the_contact_off_the_pad_is_not_pulled_back(far_estimator, yaw_deg, shift_mm):
+    """Part of the bump cluster (and of the reference's 3.6 mm window) lies beyond the frame's 7.08 mm disc:
+    the misfit counts only what is on the pad, per unit of the reference seen there, so the slip comes out
+    unbiased; scoring the part off the pad as a misfit (2 B - A, the window's energy P taken as seen) pulls
+    the estimate back towards the centre."""
+    theta = math.radians(yaw_deg)
+    alpha_t = float(wrap_to_half_pi(-theta))
+    nm = blob_map(theta, shift_mm)
+    assert np.hypot(*shift_mm) + far_estimator.config.window_radius_mm > 7.08  # the window leaves the disc
+    r = far_estimator.estimate(nm, alpha_t)
+    assert r.observable.all()
+    np.testing.assert_allclose(r.shift_sensor_mm, shift_mm, atol=0.05)
+    assert abs(float(wrap_to_pi(r.in_hand_yaw_rad - theta))) < 1e-9
+    unnormalised = PadShiftEstimator(blob_map().normals[None], MPP, PadShiftConfig(max_shift_mm=6.5))
+    unnormalised._gains = [np.where(unnormalised._scored, 1.0, 0.0).astype(np.float32)] * 2
+    pulled = unnormalised.estimate(nm, alpha_t)
+    shortfall = np.hypot(*shift_mm) - float(np.dot(pulled.shift_sensor_mm, shift_mm) / np.hypot(*shift_mm))
+    assert shortfall > 0.06
+
+
+def test_a_line_contact_sliding_far_along_itself_is_still_unobservable_along_it():
+    est = PadShiftEstimator(line_map(0.3).normals[None], MPP, PadShiftConfig(max_shift_mm=6.5))
+    a, p = np.array([math.cos(0.3), math.sin(0.3)]), np.array([-math.sin(0.3), math.cos(0.3)])
+    r = est.estimate(line_map(0.3, 5.5 * a + 0.8 * p), 0.0)
+    assert list(r.observable) == [False, True]
+    assert abs(float(r.shift_sensor_mm @ a)) < 0.04 and abs(float(r.shift_sensor_mm @ p) - 0.8) < 0.03
+
+
+def test_rendered_key_and_stem_slips_of_5_to_6_mm_are_measured():
+    """max_shift_mm 6.5 (the recommended setting for 2-6 mm slips): the key slid 5.5-6 mm (half of it or
+    more off the pad in the 6 mm case) and the stem 5.5-5.9 mm, within 0.15 mm on the observable directions."""
+    pytest.importorskip("taxim")
+    from equitac_sdk.bench.angles.data import make_reconstructor
+    from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, canonical_set, render_object_set
+    from equitac_sdk.sim.renderer import TaximRenderer
+
+    renderer = TaximRenderer(render_hw_px=(240, 320))
+    cases = {"key": ([0.5, 2.9], [[4.1, -3.6], [0.0, -6.0]]), "stem": ([2.16, -2.84], [[1.16, -5.76], [5.75, 1.21]])}
+    for name, (yaws, shifts) in cases.items():
+        canonical = canonical_set(name, n_frames=2, renderer=renderer, progress=False)
+        test = render_object_set(name, yaws, shifts, renderer=renderer, progress=False, allow_partial=True)
+        rec = make_reconstructor(canonical.background, None, SIM_CONTACT_THRESHOLD_RGB_LEVELS)
+        est = PadShiftEstimator(np.stack([rec.reconstruct(f).normals for f in canonical.frames]), canonical.mm_per_px,
+                                PadShiftConfig(max_shift_mm=6.5))
+        for yaw, shift, image in zip(yaws, shifts, test.frames):
+            r = est.estimate(rec.reconstruct(image), float(wrap_to_half_pi(-yaw)))
+            assert r.observable.all(), (name, shift)
+            u = np.stack([np.cos(r.axes_rad), np.sin(r.axes_rad)], -1)
+            np.testing.assert_allclose(r.shift_along_axes_mm, u @ np.asarray(shift), atol=0.15, err_msg=name)
+            assert abs(float(wrap_to_pi(r.in_hand_yaw_rad - yaw))) < 1e-9

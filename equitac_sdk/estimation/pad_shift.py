@@ -17,30 +17,45 @@ d = R(theta) s.
 
 Steps for one frame:
 
-1. centred square at input_px (estimation.preprocess.square_normal_map), the
-   contact's mean in-plane normal removed (estimation.refinement.remove_mean_tilt),
-2. turned back by theta = -(alpha_t - reference_yaw_rad) and by theta + pi (the
-   double angle does not tell the halves apart; the better match is kept, which
-   also tells the halves apart for the reported yaw),
-3. multiplied by a round window that is 0 within max_shift_mm of the square's
-   edge: a contact that runs out of the crop (a straw across the pad) then
-   correlates the same at every shift along itself instead of gaining a false
-   peak from the crop's edge,
-4. circular cross-correlation with the reference by FFT (the window keeps every
-   shift up to max_shift_mm free of wrap-around), maximum inside the disc of
-   max_shift_mm, sub-pixel peak from a quadratic fit to its 3 x 3 neighbourhood.
+1. centred square at input_px = S (estimation.preprocess.square_normal_map), the contact's mean in-plane
+   normal removed (estimation.refinement.remove_mean_tilt),
+2. turned back by theta = -(alpha_t - reference_yaw_rad) (and compared below with the reference turned
+   by pi: the double angle does not tell the halves apart; the better match is kept, which also tells
+   the halves apart for the reported yaw), cropped to the square's inscribed disc m (radius
+   Rf = (S - 1) / 2 grid px: everything inside it is pad, and a disc is its own turn, so m is fixed)
+   and zero-padded to the centre of a P x P grid, P from cv2.getOptimalDFTSize with
+   P >= Rf + Rw + max |s_x| + 1 (and >= 2 max |s_x| + 6) over the searched shifts s (Rw the window's
+   radius): the circular correlations below equal the linear ones at every searched shift and its
+   3 x 3 neighbourhood (no wrap-around). P = S = 96 at the default config, 120 at max_shift_mm 6.5 or 7,
+3. the misfit with the canonical field r inside a round window w (outer radius window_radius_mm,
+   cosine edge taper_mm) that moves **with the reference**, counted on the disc only:
+   E(s) = sum_q m(q) w(q - s) |R f(q) - r(q - s)|^2 = A(s) - 2 B(s) + C(s), A = corr(|f|^2, w),
+   B = corr(R f, w r) (both channels), C(s) = corr(m, w |r|^2): the reference's energy that the disc
+   sees; A and B by DFT per frame, C (and the window's coverage N(s) = corr(m, w)) once, from the
+   reference alone. The score is that misfit per unit of the reference energy it was measured on:
+   score(s) = P - E(s) P / C(s) = (2 B(s) - A(s)) P / C(s), P = sum w |r|^2 (= C(s) while the window
+   lies on the disc, where the score is P - E, the plain misfit). A contact cut by the window biases
+   nothing (E(d) = 0 at the true shift d), the crop's edge never shows up as a feature (a straw across
+   the pad looks the same after sliding along itself), and a slip that carries part of the reference's
+   window off the pad is matched on what is still on it instead of being pulled back (the part off
+   the disc is neither a misfit nor a match). Normalising by the window's area instead
+   (P - E W / N, W = sum w) was tried: it rewards shifts whose visible part of the window holds little
+   of the reference (a blank matches a blank), and a coin's embossing then lost 80 % of its directions,
+4. maximum of the score over the shifts within max_shift_mm whose coverage N(s) is at least
+   min_coverage W, sub-pixel peak from a quadratic fit to its 3 x 3 neighbourhood.
 
 Observability, per direction (the contact's principal axes, from the mask's
 second moments, geometry.contact_axes). Along a direction u the registration
 is trusted when both hold:
 
-* the correlation peak is sharp: width_u = sqrt(C0 / -d2C/du2) <= max_width_mm
-  (C0 the peak, the second derivative from the 3 x 3 fit). A line contact that
-  slides along itself looks the same after the slip: C is flat along it,
+* the score's peak is sharp: width_u = sqrt(P / -d2S/du2) <= max_width_mm
+  (P the score of a perfect match, the second derivative from the 3 x 3 fit). A line contact that
+  slides along itself looks the same after the slip: S is flat along it,
   width_u is infinite;
-* it is unique: no second maximum of C along u (beyond the main lobe, within
-  2 max_shift_mm) reaches max_ambiguity * C0 (a thread or rib pitch repeats the
-  field every pitch: the slip is known only modulo the pitch).
+* it is unique: no second maximum of S along u (beyond the main lobe, within
+  2 max_shift_mm and where the score is defined: coverage >= min_coverage, no wrap-around) reaches
+  max_ambiguity * S0, S0 the peak (a thread or rib pitch repeats the field every pitch: the slip is
+  known only modulo the pitch).
 
 An unobservable direction's component is reported as 0 and flagged; it is never
 guessed. The sub-pixel fit then runs along the observable directions only.
@@ -74,12 +89,21 @@ from equitac_sdk.tactile import NormalMap
 class PadShiftConfig(EquitacConfig):
     """Settings of PadShiftEstimator (units in the names).
 
-    input_px: side of the square grid the fields are registered on, px.
-    max_shift_mm: largest slip searched (radius of the disc of shifts), mm.
-    taper_mm: width of the cosine edge of the frame's round window, mm.
+    input_px: side S of the square grid the frame's centred square is resampled to, px.
+    max_shift_mm: largest slip searched (radius of the disc of shifts), mm. Shifts whose window coverage is
+        under min_coverage are not searched whatever it says: with the default window and min_coverage
+        the search reaches 6.76 mm on the simulated GelSight (its disc: 7.08 mm radius); larger values
+        cost a larger DFT grid (module docstring, step 2: P = 96 at the default 3.2 mm, 120 at 6.5 mm).
+    window_radius_mm: outer radius of the reference's round window (0 beyond it, the taper_mm edge inside
+        it), mm; at most the frame disc's radius, and more than taper_mm + 4 grid px. Independent of
+        max_shift_mm; the default is about the window that the default max_shift_mm left inside the square
+        before the two were decoupled (3.61 mm on the simulated GelSight, 24.5 grid px; 3.6 mm is 24.4).
+    taper_mm: width of the cosine edge of the reference's round window, mm.
+    min_coverage: a shift is searched only where the share of the window that lies on the frame's disc,
+        N(s) / W (window weights), is at least this (0..1).
     remove_mean_tilt: subtract the contact's mean in-plane normal (a sensor-fixed reconstruction offset).
-    max_width_mm: a direction whose correlation peak is wider than this is unobservable, mm.
-    max_ambiguity: a direction with a second correlation maximum of at least this share of the peak is
+    max_width_mm: a direction whose score peak is wider than this is unobservable, mm.
+    max_ambiguity: a direction with a second score maximum of at least this share of the peak is
         unobservable (0..1).
     reference_yaw_rad: estimator output alpha_t that means "as in the canonical frames" (CorrectorConfig's).
     yaw_sign: CorrectorConfig.yaw_sign: +1 sensor z == TCP z (sensor x, y = TCP x, y), -1 opposite.
@@ -90,7 +114,9 @@ class PadShiftConfig(EquitacConfig):
 
     input_px: int = Field(default=96, ge=32, le=512)
     max_shift_mm: float = Field(default=3.2, gt=0.0, le=20.0)
+    window_radius_mm: float = Field(default=3.6, gt=0.0, le=20.0)
     taper_mm: float = Field(default=1.0, gt=0.0, le=10.0)
+    min_coverage: float = Field(default=0.5, gt=0.0, le=1.0)
     remove_mean_tilt: bool = True
     max_width_mm: float = Field(default=0.6, gt=0.0, le=10.0)
     max_ambiguity: float = Field(default=0.6, gt=0.0, le=1.0)
@@ -135,8 +161,9 @@ class PadShift:
     width_mm: (2,) float64, the correlation peak's width along each axis, mm (inf: flat).
     ambiguity: (2,) float64, the highest second maximum along each axis as a share of the peak (0..1).
     in_hand_yaw_rad: the in-hand yaw (theta = -alpha_t or that + pi) whose half matched better, [-pi, pi).
-    match: 1 - E / P at the peak: the misfit E of the turned-back frame with the canonical field inside the
-        reference's window, relative to the field's energy P there (1: a perfect match; clipped to -1..1).
+    match: 1 - E / C at the peak: the misfit E of the turned-back frame with the canonical field inside the
+        reference's window on the pad, relative to the canonical field's energy C there (C = P, all of the
+        window's, while the window lies on the frame's disc; 1: a perfect match; clipped to -1..1).
     """
 
     shift_sensor_mm: np.ndarray
@@ -193,7 +220,7 @@ def quadratic_fit_3x3(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _bilinear_wrapped(surface: np.ndarray, x: np.ndarray, y_up: np.ndarray) -> np.ndarray:
-    """(n,) float64 samples of a (S, S) circular correlation (index (-y, x) mod S) at shifts (x, y up) px."""
+    """(n,) float64 samples of a (P, P) circular correlation (index (-y, x) mod P) at shifts (x, y up) px."""
     S = surface.shape[0]
     cols = np.mod(x, S).astype(np.float32).reshape(1, -1)
     rows = np.mod(-y_up, S).astype(np.float32).reshape(1, -1)
@@ -229,6 +256,39 @@ def _area_square(normals: np.ndarray, side_px: int) -> np.ndarray:
     return cv2.resize(sq, (side_px, side_px), interpolation=cv2.INTER_AREA)
 
 
+def _dft_size(at_least: float, parity_of: int) -> int:
+    """The smallest fast DFT length (cv2.getOptimalDFTSize) >= at_least with the parity of parity_of.
+
+    The same parity keeps the S grid's centre (S - 1) / 2 on the P grid's (P - 1) / 2 after padding by
+    (P - S) / 2 on each side, so the half turn is still an exact flip of the padded grid.
+    """
+    n = cv2.getOptimalDFTSize(max(int(math.ceil(at_least)), 1))
+    while (n - parity_of) % 2:
+        n = cv2.getOptimalDFTSize(n + 1)
+    return int(n)
+
+
+def disc_mask(side_px: int, radius_px: float) -> np.ndarray:
+    """(P, P) float32 0 / 1: the pixels whose centre lies within radius_px of the grid centre (P - 1) / 2."""
+    c = (side_px - 1) / 2.0
+    idx = np.arange(side_px, dtype=np.float64) - c
+    return (np.hypot(idx[None, :], idx[:, None]) <= radius_px + 1e-9).astype(np.float32)
+
+
+def _shift_grid(side_px: int) -> tuple[np.ndarray, np.ndarray]:
+    """(P, P) float64 shifts (x, y up) px that the entries of a (P, P) circular correlation stand for."""
+    k = np.arange(side_px)
+    sx = np.where(k > side_px // 2, k - side_px, k).astype(np.float64)  # index -> shift (mod P)
+    col_shift, row_shift = np.meshgrid(sx, sx)
+    return col_shift, -row_shift  # rows grow downwards: y up
+
+
+def _correlate(a: np.ndarray, b_spectrum: np.ndarray) -> np.ndarray:
+    """(P, P) float64 circular correlation sum_q a(q) b(q - s) of a real image with a real image's spectrum."""
+    spec = cv2.dft(np.ascontiguousarray(a, dtype=np.float64), flags=cv2.DFT_COMPLEX_OUTPUT)
+    return cv2.idft(cv2.mulSpectrums(spec, b_spectrum, 0, conjB=True), flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
+
+
 class PadShiftEstimator:
     """Translation of the object on the pad relative to canonical normal maps (module docstring).
 
@@ -238,6 +298,12 @@ class PadShiftEstimator:
     mm_per_px: pixel pitch of the references (and of the frames estimate() accepts), mm.
     config: PadShiftConfig (or a dict of its fields, or None for the defaults).
     Inputs are never modified.
+
+    Grids: the frame's centred square is resampled to S x S (S = input_px, grid_mm_per_px mm a grid px),
+    its inscribed disc (radius disc_radius_px, grid px) is registered on a zero-padded P x P grid
+    (grid_px = P, module docstring step 2); a score surface's index (-y, x) mod P is the shift (x, y up)
+    px; max_shift_px = max_shift_mm in grid px. reference_field: (P, P, 2) float32 (nx, ny_up), read-only,
+    the averaged anchor on the P grid that frames are registered against (before the window).
     """
 
     def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None):
@@ -252,32 +318,68 @@ class PadShiftEstimator:
             raise InputError(f"mm_per_px is {mm_per_px!r}; expected a finite pitch > 0 mm")
         self.mm_per_px = mpp
         self.reference_hw_px = (int(refs.shape[1]), int(refs.shape[2]))
-        S = self.config.input_px
+        cfg = self.config
+        S = cfg.input_px
         self.grid_mm_per_px = mpp * min(self.reference_hw_px) / S
-        self.max_shift_px = self.config.max_shift_mm / self.grid_mm_per_px
-        outer = (S - 1) / 2.0 - math.ceil(self.max_shift_px) - 1.0
-        taper = self.config.taper_mm / self.grid_mm_per_px
-        if outer - taper < 4.0:
-            raise ConfigError(f"max_shift_mm {self.config.max_shift_mm} + taper_mm {self.config.taper_mm} leave no "
-                              f"window inside the {S * self.grid_mm_per_px:.2f} mm square; expected a smaller "
-                              "max_shift_mm or taper_mm")
-        self._window = round_window(S, outer, taper)
-        # the shifts searched: the disc of max_shift_px, as flat indices of the (unshifted) circular correlation
-        k = np.arange(S)
-        sx = np.where(k > S // 2, k - S, k).astype(np.float64)  # index -> shift (mod S)
-        col_shift, row_shift = np.meshgrid(sx, sx)
-        self._valid_idx = np.flatnonzero(np.hypot(col_shift, row_shift).ravel() <= self.max_shift_px)
+        self.max_shift_px = cfg.max_shift_mm / self.grid_mm_per_px
+        self.disc_radius_px = (S - 1) / 2.0
+        self._window_px = window_px = cfg.window_radius_mm / self.grid_mm_per_px
+        taper = cfg.taper_mm / self.grid_mm_per_px
+        if window_px > self.disc_radius_px:
+            raise ConfigError(f"window_radius_mm {cfg.window_radius_mm} is larger than the frame's disc "
+                              f"({self.disc_radius_px * self.grid_mm_per_px:.2f} mm radius); expected a smaller one")
+        if window_px - taper < 4.0:
+            raise ConfigError(f"window_radius_mm {cfg.window_radius_mm} - taper_mm {cfg.taper_mm} leave no window "
+                              f"({self.grid_mm_per_px:.3f} mm a grid px); expected a larger window_radius_mm or a "
+                              "smaller taper_mm")
+        # the searched shifts' extent, per axis, from the coverage on a grid where no shift with any coverage wraps
+        probe = _dft_size(2.0 * (self.disc_radius_px + window_px) + 4.0, S)
+        coverage, _ = self._coverage(probe, window_px, taper)
+        cols, rows = _shift_grid(probe)
+        searched = (coverage >= cfg.min_coverage - 1e-6) & (np.hypot(cols, rows) <= self.max_shift_px)
+        extent = float(np.max(np.maximum(np.abs(cols), np.abs(rows))[searched]))
+        # P: the 3 x 3 fit around any searched shift free of wrap-around (|s_x|, |s_y| <= P - Rf - Rw), and
+        # the shifts next to +-P / 2 never scored (a profile clipped there has left the scored shifts, _result)
+        self.grid_px = P = _dft_size(max(S, self.disc_radius_px + window_px + extent + 1.0, 2.0 * extent + 6.0), S)
+        self._pad = (P - S) // 2
+        self._disc = disc = disc_mask(P, self.disc_radius_px)
+        inner = disc[self._pad:self._pad + S, self._pad:self._pad + S]  # the disc lies inside the S square
+        self._disc2 = np.ascontiguousarray(np.stack([inner, inner], -1))  # (S, S, 2), both channels at once
+        self._window = round_window(P, window_px, taper)
+        self._window_spectrum = cv2.dft(self._window)  # CCS, as the frame's spectra (_scores)
+        self._window_sum = float(self._window.astype(np.float64).sum())
+        coverage, exact = self._coverage(P, window_px, taper)
+        cols, rows = _shift_grid(P)
+        edge = min(exact, P / 2.0 - 2.0)
+        in_box = (np.abs(cols) <= edge) & (np.abs(rows) <= edge)
+        covered = coverage >= cfg.min_coverage - 1e-6
+        self._valid_idx = np.flatnonzero((covered & in_box & (np.hypot(cols, rows) <= self.max_shift_px)).ravel())
+        # scored: the covered shifts and a 1 px rim (the 3 x 3 fit's), without wrap-around; elsewhere the score
+        # is a constant below any score (_set_reference), so a profile (_result) stops where the score does
+        rim = covered.copy()
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rim |= np.roll(covered, (dr, dc), (0, 1))
+        self._scored = rim & in_box
         fields = [self._field(_area_square(r, S)) for r in refs]
         anchor = fields[0]
         self._set_reference(anchor)
         aligned = [anchor]
         for f in fields[1:]:  # register each onto the anchor, move it there (integer + sub-pixel), average
-            s = self._register(f)
+            s = self._register(self._on_disc(f, 0.0))
             m = np.array([[1.0, 0.0, -s[0]], [0.0, 1.0, s[1]]])  # x right, y up: rows move by -y
             aligned.append(cv2.warpAffine(f, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
         self._set_reference(np.mean(aligned, axis=0).astype(np.float32))
 
     # -- preparation -------------------------------------------------------------------------------------------
+    def _coverage(self, side_px: int, window_px: float, taper_px: float) -> tuple[np.ndarray, float]:
+        """On a P x P grid: ((P, P) float64 the window's coverage N(s) / W = corr(m, w) / sum w, the largest
+        |s_x|, |s_y| px for which the circular correlations of the disc's fields do not wrap: P - Rf - Rw)."""
+        disc = disc_mask(side_px, self.disc_radius_px)
+        w = round_window(side_px, window_px, taper_px).astype(np.float64)
+        n = _correlate(disc, cv2.dft(w, flags=cv2.DFT_COMPLEX_OUTPUT))
+        return n / w.sum(), side_px - self.disc_radius_px - window_px
+
     def _field(self, square: np.ndarray) -> np.ndarray:
         """(S, S, 3) unit normals -> (S, S, 2) float32 in-plane field (mean tilt removed if configured).
 
@@ -293,51 +395,84 @@ class PadShiftEstimator:
                 y = y - np.float32(float((y * m).sum()) / count) * m
         return np.stack([x, y], -1)
 
+    def _on_disc(self, xy: np.ndarray, in_hand_yaw_rad: float) -> np.ndarray:
+        """(S, S, 2) field -> (P, P, 2) float32: its grid turned back by -in_hand_yaw_rad about the centre,
+        cropped to the disc m and zero-padded to the P grid (centred); the vectors themselves are not turned."""
+        S, p = self.config.input_px, self._pad
+        c = (S - 1) / 2.0
+        m = cv2.getRotationMatrix2D((c, c), math.degrees(-float(in_hand_yaw_rad)), 1.0)
+        out = cv2.warpAffine(xy, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                             borderValue=(0.0, 0.0, 0.0, 0.0))
+        np.multiply(out, self._disc2, out=out)
+        return cv2.copyMakeBorder(out, p, p, p, p, cv2.BORDER_CONSTANT, value=(0.0, 0.0, 0.0, 0.0)) if p else out
+
     def _set_reference(self, ref_xy: np.ndarray) -> None:
-        """Precompute the spectra of the windowed reference, of it turned a half turn, and of the window."""
+        """Precompute, for the (S, S, 2) reference and it turned a half turn: the windowed field's spectra,
+        its energy P in the window, and per shift the gain P / C(s) (module docstring step 3)."""
         w = self._window
-        ref = np.ascontiguousarray(ref_xy, dtype=np.float32)
+        p = self._pad
+        ref = np.ascontiguousarray(np.pad(np.asarray(ref_xy, dtype=np.float32), ((p, p), (p, p), (0, 0))))
         half_turned = np.ascontiguousarray(-ref[::-1, ::-1])  # R(pi) . ref about the grid centre, exactly
-        # 2-channel images are complex ones to OpenCV's DFT: z = nx + i ny_up
-        self._ref_spectra = tuple(cv2.dft(np.ascontiguousarray(r * w[..., None])) for r in (ref, half_turned))
-        self._window_spectrum = cv2.dft(w, flags=cv2.DFT_COMPLEX_OUTPUT)
-        self._ref_energy = float(np.einsum("ij,ijk,ijk->", w.astype(np.float64), ref, ref))
+        self.reference_field = ref  # (P, P, 2) float32, the averaged anchor on the P grid (not windowed)
+        ref.setflags(write=False)
+        # real DFTs (OpenCV's packed CCS layout) of the windowed field's channels, nx and ny_up
+        self._ref_spectra = tuple(tuple(cv2.dft(np.ascontiguousarray(r[..., j] * w)) for j in (0, 1))
+                                  for r in (ref, half_turned))
+        w64 = w.astype(np.float64)
+        self._ref_energy = float(np.einsum("ij,ijk,ijk->", w64, ref, ref))
+        # score = P - E P / C = (2 Re(e^{i turn} B) - A) P / C(s), per half: a gain per shift. Outside the scored
+        # shifts gain 0 and an offset below any score: E <= 2 (A + C) with A <= 4 W (|f| <= 2 once the mean
+        # tilt is off), so every scored shift scores at least -P - 8 W P / C_min
+        energy = float(max(self._ref_energy, 1e-30))
+        self._gains, self._offsets = [], []
+        for r in (ref, half_turned):
+            wr2 = w64 * np.einsum("ijk,ijk->ij", r.astype(np.float64), r.astype(np.float64))
+            c = np.maximum(_correlate(self._disc, cv2.dft(wr2, flags=cv2.DFT_COMPLEX_OUTPUT)), 1e-3 * energy)
+            floor = -2.0 * (energy + 8.0 * self._window_sum * energy / float(c[self._scored].min()) + 1.0)
+            self._gains.append(np.where(self._scored, energy / c, 0.0).astype(np.float32))
+            self._offsets.append(np.where(self._scored, 0.0, floor).astype(np.float32))
 
     def _scores(self, f_xy: np.ndarray, turn_rad: float, halves: int = 2) -> tuple[list[np.ndarray], np.ndarray]:
         """Score surfaces of every circular shift s against the reference and its half turn, and |f|^2.
 
-        f_xy: (S, S, 2) field on the object's grid whose vectors still need turning by turn_rad.
-        score(s) = P - E(s), E(s) = sum_q w(q - s) |R(turn) f(q) - r(q - s)|^2: the misfit inside the
-        reference's window moved with the reference (a contact cut by the window then biases nothing:
-        E(d) = 0 at the true shift d), P = sum w |r|^2. With z = nx + i ny_up, turning the vectors is a
-        factor e^{i turn} and score = 2 Re(e^{i turn} B) - A, B(s) = sum_q z_f(q) conj(z_wr(q - s)),
-        A(s) = sum_q |f(q)|^2 w(q - s): OpenCV DFTs, one forward for f and for |f|^2, one back each.
-        Returns ([(S, S) float32 per half], (S, S) float32 |f|^2); index (-y, x) mod S is s (x, y up).
+        f_xy: (P, P, 2) field on the disc (_on_disc) whose vectors still need turning by turn_rad.
+        score(s) = P - E(s) P / C(s) = (2 B(s) - A(s)) P / C(s), E(s) = sum_q m(q) w(q - s) |R(turn) f(q) -
+        r(q - s)|^2: the misfit on the disc inside the reference's window moved with the reference, per unit
+        of the reference's energy the disc sees there, C(s) = corr(m, w |r|^2) (module docstring step 3);
+        B(s) = sum_q (R f)(q) . (w r)(q - s) over both channels, A(s) = sum_q |f(q)|^2 w(q - s): real OpenCV
+        DFTs, one forward for each turned channel and for |f|^2, one back per half for 2 B - A summed in the
+        spectrum, times the precomputed gain P / C(s) (0, plus a floor below any score, where unscored).
+        Returns ([(P, P) float32 per half], (P, P) float32 |f|^2); index (-y, x) mod P is s (x, y up).
         """
         f = np.ascontiguousarray(f_xy, dtype=np.float32)
         x, y = f[..., 0], f[..., 1]
         energy = np.asarray(x * x + y * y, dtype=np.float32)  # (einsum is 4x slower on this small a field)
-        a = cv2.idft(cv2.mulSpectrums(cv2.dft(energy, flags=cv2.DFT_COMPLEX_OUTPUT), self._window_spectrum, 0,
-                                      conjB=True), flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
-        spectrum = cv2.dft(f)
-        cs, sn = 2.0 * math.cos(turn_rad), 2.0 * math.sin(turn_rad)
+        c, s = np.float32(math.cos(turn_rad)), np.float32(math.sin(turn_rad))
+        turned_x, turned_y = cv2.dft(c * x - s * y), cv2.dft(s * x + c * y)
+        a_spectrum = cv2.mulSpectrums(cv2.dft(energy), self._window_spectrum, 0, conjB=True)
         out = []
-        for ref_spectrum in self._ref_spectra[:halves]:
-            b = cv2.idft(cv2.mulSpectrums(spectrum, ref_spectrum, 0, conjB=True), flags=cv2.DFT_SCALE)
-            out.append(cs * b[..., 0] - sn * b[..., 1] - a)  # 2 Re(e^{i turn} B) - A
+        for (ref_x, ref_y), gain, offset in zip(self._ref_spectra[:halves], self._gains, self._offsets):
+            spectrum: np.ndarray = cv2.mulSpectrums(turned_x, ref_x, 0, conjB=True)
+            spectrum += cv2.mulSpectrums(turned_y, ref_y, 0, conjB=True)
+            spectrum *= 2.0
+            spectrum -= a_spectrum
+            score: np.ndarray = cv2.idft(spectrum, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)  # 2 Re(e^{i turn} B) - A
+            score *= gain
+            score += offset
+            out.append(score)
         return out, energy
 
     def _peak(self, surface: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """(peak value, integer shift (x, y up) px, (3, 3) float64 block around it) over the searched disc."""
-        S = self.config.input_px
+        """(peak value, integer shift (x, y up) px, (3, 3) float64 block around it) over the searched shifts."""
+        P = self.grid_px
         flat = int(self._valid_idx[int(np.argmax(surface.ravel()[self._valid_idx]))])
-        r, col = divmod(flat, S)
-        block = surface[np.ix_((r + np.arange(-1, 2)) % S, (col + np.arange(-1, 2)) % S)].astype(np.float64)
-        shift = np.array([float(col if col <= S // 2 else col - S), float(-(r if r <= S // 2 else r - S))])
+        r, col = divmod(flat, P)
+        block = surface[np.ix_((r + np.arange(-1, 2)) % P, (col + np.arange(-1, 2)) % P)].astype(np.float64)
+        shift = np.array([float(col if col <= P // 2 else col - P), float(-(r if r <= P // 2 else r - P))])
         return float(surface[r, col]), shift, block
 
     def _register(self, f_xy: np.ndarray) -> np.ndarray:
-        """(S, S, 2) field -> its shift (x, y up) px from the reference, every direction (sub-pixel)."""
+        """(P, P, 2) field on the disc -> its shift (x, y up) px from the reference, every direction (sub-pixel)."""
         (surface,), _ = self._scores(f_xy, 0.0, halves=1)
         _, shift, block = self._peak(surface)
         g, h = quadratic_fit_3x3(block)
@@ -346,20 +481,15 @@ class PadShiftEstimator:
         return shift
 
     # -- estimation --------------------------------------------------------------------------------------------
-    def _regridded(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
-        """(S, S, 2) float32 in-plane field of the frame on the grid turned back by -in_hand_yaw_rad about the
-        centre; the vectors themselves are not turned (the correlation turns them, _scores)."""
+    def turned_back(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
+        """(S, S, 2) float32 in-plane field of the frame turned back by -in_hand_yaw_rad about the pad centre
+        (grid and vectors: geometry.vector_field's action); estimate() registers its inscribed disc. New array."""
         S = self.config.input_px
         xy = self._field(_area_square(normal_map.normals, S))
         c = (S - 1) / 2.0
         m = cv2.getRotationMatrix2D((c, c), math.degrees(-float(in_hand_yaw_rad)), 1.0)
-        return cv2.warpAffine(xy, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
-                              borderValue=(0.0, 0.0, 0.0, 0.0))
-
-    def turned_back(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
-        """(S, S, 2) float32 in-plane field of the frame turned back by -in_hand_yaw_rad about the pad centre
-        (grid and vectors: geometry.vector_field's action), what estimate() registers. New array."""
-        xy = self._regridded(normal_map, in_hand_yaw_rad)
+        xy = cv2.warpAffine(xy, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                            borderValue=(0.0, 0.0, 0.0, 0.0))
         cs, sn = np.float32(math.cos(in_hand_yaw_rad)), np.float32(math.sin(in_hand_yaw_rad))
         x, y = xy[..., 0], xy[..., 1]
         return np.stack([cs * x + sn * y, cs * y - sn * x], -1)
@@ -383,7 +513,7 @@ class PadShiftEstimator:
             raise FrameShapeError(f"normal map is {normal_map.normals.shape[:2]} px at {normal_map.mm_per_px} mm/px; "
                                   f"expected {self.reference_hw_px} px at {self.mm_per_px} mm/px (the references')")
         theta = _wrap_half_turn(-(a - self.config.reference_yaw_rad))
-        field = self._regridded(normal_map, theta)
+        field = self._on_disc(self._field(_area_square(normal_map.normals, self.config.input_px)), theta)
         surfaces, energy = self._scores(field, -theta)
         # the half turn: D_theta matching R(pi) c(-q) shifted by s means yaw theta + pi and, again, d = R(theta) s
         peaks = [self._peak(sf) for sf in surfaces]
@@ -398,7 +528,8 @@ class PadShiftEstimator:
         g, h = quadratic_fit_3x3(block)
         # the contact's principal axes, read off the turned-back field (the contact the registration sees):
         # in theta's object frame; the sensor frame's are those turned by theta (axes are mod pi)
-        n, sxx, syy, sxy = mask_moments(energy > 1e-8)
+        S, p = cfg.input_px, self._pad  # the contact lies on the disc, inside the S square of the P grid
+        n, sxx, syy, sxy = mask_moments(energy[p:p + S, p:p + S] > 1e-8)
         major, _ = axis_of_moments(n, sxx, syy, sxy)
         major = 0.0 if not math.isfinite(major) else major
         axes_obj = np.array([major, major + math.pi / 2])
@@ -408,8 +539,11 @@ class PadShiftEstimator:
         width_px = np.where(curv > 1e-9 * p_energy, np.sqrt(p_energy / np.maximum(curv, 1e-300)), np.inf)
         k = int(math.ceil(2.0 * self.max_shift_px))
         t = np.arange(-k, k + 1, dtype=np.float64)
-        profiles = _bilinear_wrapped(surface, (integer[0] + np.outer(u[:, 0], t)).ravel(),
-                                     (integer[1] + np.outer(u[:, 1], t)).ravel()).reshape(2, -1)
+        # unwrapped shifts: past P / 2 - 1 a sample is one where the score is not defined (its floor, _set_reference)
+        lim = self.grid_px / 2.0 - 1.0
+        px = np.clip((integer[0] + np.outer(u[:, 0], t)).ravel(), -lim, lim)
+        py = np.clip((integer[1] + np.outer(u[:, 1], t)).ravel(), -lim, lim)
+        profiles = _bilinear_wrapped(surface, px, py).reshape(2, -1)
         ambiguity = np.array([second_peak_ratio(profile, peak) for profile in profiles])
         observable = (width_px * self.grid_mm_per_px <= cfg.max_width_mm) & (ambiguity < cfg.max_ambiguity) & (peak > 0)
         # sub-pixel step along the observable axes only (the quadratic in the axes' basis)
