@@ -23,7 +23,7 @@ class TaximSimSensorConfig(SensorConfig):
     initial_yaw_rad: in-hand yaw of the object (CCW about sensor +z) at start.
     offset_mm: (x, y) of the object centre in the sensor frame, mm.
     press_depth_mm: how far the object is pressed into the gel, mm (the grip
-        force; None: the object's reference press, its spec's press_depth_mm).
+        force); unset, the object's reference press (its spec's press_depth_mm).
     noise_std: Gaussian sensor noise (0..255 levels), a different noise field on
         every frame (from a bank drawn once), as a real camera's; must be > 0
         unless max_identical_frames = 0.

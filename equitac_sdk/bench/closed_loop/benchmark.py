@@ -247,7 +247,7 @@ class ClosedLoopBenchmark:
             if condition in p.table_iv_conditions:
                 plan += [("equitac", paper_table_iv("equitac", task, condition)),
                          ("equitac_rgb", paper_table_iv("equitac_rgb", task, condition))]
-            if condition in p.ablation_conditions:
+            if condition in p.ablation_conditions and ablations:
                 plan += [("equitac", None)] + [(m, None) for m in ablations]
             for method, paper in plan:
                 if (task, condition, method) in self.cells:

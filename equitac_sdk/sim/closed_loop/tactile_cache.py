@@ -42,6 +42,7 @@ import numpy as np
 from equitac_sdk.errors import InputError, NonFiniteError
 from equitac_sdk.sim.cache import default_cache_dir
 from equitac_sdk.sim.dataset import DEFAULT_NOISE_STD, default_renderer
+from equitac_sdk.sim.renderer import MIN_FLOOR_CLEARANCE_MM
 from equitac_sdk.sim.objects import CLOSED_LOOP_OBJECTS, ObjectSpec, get_object, sample_height_map
 
 #: Sensor-frame yaw (rad) at which the object is rendered when the hinge is at 0.
@@ -174,6 +175,9 @@ class TactileYawCache:
         d_q = np.array(q, dtype=np.float64) * SHIFT_STEP_MM
         # the grip holds its force: the object slid down the dome is pressed as deep into the gel as at the centre
         press = float(self.meta["press_depth_mm"]) + self.renderer.dome_drop_mm(d_q)
+        # near the pad's edge the dome falls up to 1.4 mm: no deeper than the object's relief allows (its floor
+        # would touch the gel); there the object is simply leaving the pad
+        press = min(press, float(hm.max() - hm.min()) - MIN_FLOOR_CLEARANCE_MM - 0.01)
         frame = self.renderer.render(hm, press)
         frame.setflags(write=False)
         memo[key] = frame
