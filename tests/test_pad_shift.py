@@ -347,3 +347,21 @@ def test_rendered_key_and_stem_slips_of_5_to_6_mm_are_measured():
             u = np.stack([np.cos(r.axes_rad), np.sin(r.axes_rad)], -1)
             np.testing.assert_allclose(r.shift_along_axes_mm, u @ np.asarray(shift), atol=0.15, err_msg=name)
             assert abs(float(wrap_to_pi(r.in_hand_yaw_rad - yaw))) < 1e-9
+
+
+def test_near_half_only_registers_against_the_canonical_half_alone():
+    """The yaw correction works within +-90 deg of the canonical grasp; the slip stage can take the same range."""
+    from equitac_sdk.estimation.pad_shift import PadShiftConfig, PadShiftEstimator
+
+    rng = np.random.default_rng(3)
+    ref = rng.normal(0.0, 0.2, (1, 96, 96, 3))
+    ref[..., 2] = 1.0
+    ref /= np.linalg.norm(ref, axis=-1, keepdims=True)
+    mm = 14.2 / 96
+    both = PadShiftEstimator(ref, mm)
+    near = PadShiftEstimator(ref, mm, PadShiftConfig(near_half_only=True))
+    turned = np.ascontiguousarray(ref[0, ::-1, ::-1] * np.array([-1.0, -1.0, 1.0]))  # the map turned a half turn
+    nm = NormalMap(turned.astype(np.float32), np.ones((96, 96), bool), mm)
+    assert abs(abs(both.estimate(nm, 0.0).in_hand_yaw_rad) - np.pi) < 1e-6  # the better half: the half turn
+    r = near.estimate(nm, 0.0)
+    assert r.in_hand_yaw_rad == 0.0 and r.match < both.estimate(nm, 0.0).match

@@ -108,6 +108,10 @@ class PadShiftConfig(EquitacConfig):
     reference_yaw_rad: estimator output alpha_t that means "as in the canonical frames" (CorrectorConfig's).
     yaw_sign: CorrectorConfig.yaw_sign: +1 sensor z == TCP z (sensor x, y = TCP x, y), -1 opposite.
     sensor_yaw_in_tcp_rad: turn of the sensor's x axis about TCP z from TCP x, rad (0 on the shipped mount).
+    near_half_only: register against the canonical reference only, not also its half turn: the in-hand yaw
+        is taken within +-90 deg of the canonical grasp, the range the yaw correction itself corrects (alpha
+        in [-pi/2, pi/2]). A corrector takes it; the half-turn choice on a slid stem picked the wrong half on
+        4 of 40 frames at 2-6 mm slides (4.4-5.3 mm off), which no match threshold flags.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
@@ -123,6 +127,7 @@ class PadShiftConfig(EquitacConfig):
     reference_yaw_rad: float = Field(default=0.0, ge=-math.pi / 2, lt=math.pi / 2)
     yaw_sign: Literal[1, -1] = 1
     sensor_yaw_in_tcp_rad: float = Field(default=0.0, ge=-math.pi, le=math.pi)
+    near_half_only: bool = False
 
 
 def _wrap_half_turn(angle_rad: float) -> float:
@@ -514,10 +519,10 @@ class PadShiftEstimator:
                                   f"expected {self.reference_hw_px} px at {self.mm_per_px} mm/px (the references')")
         theta = _wrap_half_turn(-(a - self.config.reference_yaw_rad))
         field = self._on_disc(self._field(_area_square(normal_map.normals, self.config.input_px)), theta)
-        surfaces, energy = self._scores(field, -theta)
+        surfaces, energy = self._scores(field, -theta, halves=1 if self.config.near_half_only else 2)
         # the half turn: D_theta matching R(pi) c(-q) shifted by s means yaw theta + pi and, again, d = R(theta) s
         peaks = [self._peak(sf) for sf in surfaces]
-        half = int(peaks[1][0] > peaks[0][0])
+        half = int(len(peaks) == 2 and peaks[1][0] > peaks[0][0])
         value, integer, block = peaks[half]
         return self._result(value, integer, block, theta, half, energy, surfaces[half])
 

@@ -246,8 +246,10 @@ EQUITAC_OPTIONS: dict = {"tactile_view": "canonical",
                          "tactile_view_key": "observation.images.tactile"}  # policies.TACTILE_IMAGE
 #: EquiTac (slip + yaw): the translation mode's settings (correction.slip.SlipCorrectionConfig) and the slip
 #: estimator's (estimation.pad_shift.PadShiftConfig) for the closed loop's slips of up to 6 mm: a search of
-#: 6.5 mm (docs/slip.md: 1.2 ms a frame against 0.97 ms at the default 3.2 mm) and a commanded shift of up to 7 mm
-SLIP_OPTIONS: dict = {"correction": {"enabled": True, "max_shift_m": 0.007}, "pad_shift": {"max_shift_mm": 6.5}}
+#: 6.5 mm (docs/slip.md: 1.2 ms a frame against 0.97 ms at the default 3.2 mm), the canonical half only (the yaw
+#: stage's own +-90 deg range) and a commanded shift of up to 7 mm
+SLIP_OPTIONS: dict = {"correction": {"enabled": True, "max_shift_m": 0.007},
+                      "pad_shift": {"max_shift_mm": 6.5, "near_half_only": True}}
 #: method -> (proprioception mode or None for the default, adapter options replacing EQUITAC_OPTIONS' keys)
 ABLATION_OPTIONS: dict = {
     "equitac": (None, {}),
