@@ -106,3 +106,13 @@ def test_the_base_policy_is_shown_the_pose_without_the_shift_and_the_turn(alpha,
     T_i = se3.homogeneous(se3.rot_z(yaw), np.array([0.4, -0.1, 0.2]))
     sent = translated_in_tcp(ActionChunk.from_matrices(T_i[None]).turned_about_tcp_z(alpha), np.array([dx, dy]))
     np.testing.assert_allclose(remove_shift_and_turn(sent.T_world_tcp, alpha, (dx, dy)), T_i[None], atol=1e-12)
+
+
+def test_an_object_slid_off_the_pad_leaves_no_contact():
+    env = cl.make_env("flower", "no_var", **COARSE)
+    env.reset(seed=0)
+    cache = env.unwrapped.tactile["stem"]
+    frame = cache.slid_frame(0.0, (12.0, 0.0))  # beyond the pad's 9.4 mm half width: the stem is off it
+    np.testing.assert_array_equal(frame, cache.background)
+    partly = cache.slid_frame(0.0, (0.0, -7.5))  # past the dome's steep edge along the stem: what is left shows
+    assert partly.shape == cache.background.shape

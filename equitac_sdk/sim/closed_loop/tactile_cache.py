@@ -56,6 +56,8 @@ CACHE_FORMAT_VERSION = 1
 #: The in-hand slip's grid (mm) for slid_frame() renders (the GelSight's pixel: 0.059 mm), and how many are kept.
 SHIFT_STEP_MM = 0.05
 SLID_MEMO = 64
+#: a slid object that can be pressed less than this (mm) before its floor would touch is off the pad
+MIN_SLID_PRESS_MM = 0.05
 
 
 def yaw_grid_rad(step_deg: float = DEFAULT_STEP_DEG, half_range_deg: float = DEFAULT_HALF_RANGE_DEG) -> np.ndarray:
@@ -177,8 +179,11 @@ class TactileYawCache:
         press = float(self.meta["press_depth_mm"]) + self.renderer.dome_drop_mm(d_q)
         # near the pad's edge the dome falls up to 1.4 mm: no deeper than the object's relief allows (its floor
         # would touch the gel); there the object is simply leaving the pad
-        press = min(press, float(hm.max() - hm.min()) - MIN_FLOOR_CLEARANCE_MM - 0.01)
-        frame = self.renderer.render(hm, press)
+        room = float(hm.max() - hm.min()) - MIN_FLOOR_CLEARANCE_MM - 0.01
+        if room < MIN_SLID_PRESS_MM:  # next to nothing of the object is left on the pad: no contact
+            frame = np.array(self.background)
+        else:
+            frame = self.renderer.render(hm, min(press, room))
         frame.setflags(write=False)
         memo[key] = frame
         if len(memo) > SLID_MEMO:
