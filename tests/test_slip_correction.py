@@ -228,3 +228,42 @@ def test_it_is_a_tactile_corrector_and_commit_false_changes_nothing():
     assert slip.alpha_rad == probe.alpha_rad
     slip.reset()
     assert not slip.shift_m.any() and slip.alpha_rad == 0.0
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(-6, 6), st.integers(-6, 6))
+def test_recentred_moves_the_contact_back_by_the_shift(dx_px, dy_px):
+    from equitac_sdk.correction.slip import recentred
+
+    mm = 0.05
+    n = np.zeros((24, 32, 3), np.float32)
+    n[..., 2] = 1.0
+    mask = np.zeros((24, 32), bool)
+    mask[10:14, 14:18] = True
+    n[mask] = [0.6, 0.0, 0.8]
+    slid_mask = np.roll(np.roll(mask, dx_px, axis=1), -dy_px, axis=0)  # sensor y up: rows go the other way
+    flat = np.zeros_like(n)
+    flat[..., 2] = 1.0
+    slid = NormalMap(np.where(slid_mask[..., None], n[mask][0], flat).astype(np.float32), slid_mask, mm)
+    before = slid.normals.copy()
+    back = recentred(slid, (dx_px * mm, dy_px * mm))
+    np.testing.assert_array_equal(back.contact_mask, mask)
+    np.testing.assert_array_equal(back.normals, n)
+    np.testing.assert_array_equal(slid.normals, before)  # the input is not modified
+
+
+def test_the_yaw_stage_reads_a_slid_key_better_recentred():
+    pytest.importorskip("taxim")
+    from equitac_sdk.correction.slip import recentred
+    from equitac_sdk.sim.dataset import render_object_set
+
+    corrector = TactileCorrector.from_bundle()
+    yaw, d = 0.3, (2.5, -1.5)
+    nm = corrector.reconstructor.reconstruct(
+        render_object_set("key", [yaw], [list(d)], allow_partial=True, progress=False).frames[0])
+
+    def err(e):
+        return abs(math.degrees((e.alpha_t_rad + yaw + math.pi / 2) % math.pi - math.pi / 2))
+
+    plain, back = err(corrector.estimator.estimate(nm)), err(corrector.estimator.estimate(recentred(nm, d)))
+    assert back < plain - 0.5, (plain, back)  # measured: 4.2 deg -> 2.6 deg

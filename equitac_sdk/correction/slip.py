@@ -44,7 +44,7 @@ from equitac_sdk.correction.corrector import CorrectionResult, TactileCorrector
 from equitac_sdk.correction.frame_memo import memoize_stages
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.estimation.pad_shift import PadShift
-from equitac_sdk.tactile import TactileFrame
+from equitac_sdk.tactile import NormalMap, TactileFrame
 
 
 class SlipCorrectionConfig(EquitacConfig):
@@ -62,6 +62,9 @@ class SlipCorrectionConfig(EquitacConfig):
                                description="Largest commanded shift, m (norm): a slip beyond it is clipped.")
     min_match: float = Field(default=0.3, ge=-1.0, le=1.0,
                              description="A registration match (PadShift.match) below this is not applied.")
+    recentre_yaw: bool = Field(default=True, description="The yaw stage estimates on the map recentred by the "
+                                                        "commanded shift (RecentringEstimator); with the mode off "
+                                                        "the shift is 0 and nothing changes.")
 
 
 class SlipStatus(str, enum.Enum):
@@ -141,6 +144,49 @@ def observable_projection_tcp(pad_shift: PadShift, yaw_sign: int, sensor_yaw_in_
     return u.T @ u
 
 
+def recentred(normal_map: NormalMap, shift_sensor_mm) -> NormalMap:
+    """The map with its content moved by -shift_sensor_mm (sensor x right, y up; whole pixels): a contact
+    slid by that much is put back where the canonical frames had it. Uncovered pixels are flat, out of
+    contact. New arrays; the input is not modified."""
+    dc = int(round(float(shift_sensor_mm[0]) / normal_map.mm_per_px))
+    dr = int(round(float(shift_sensor_mm[1]) / normal_map.mm_per_px))  # y up: content moves down by -y
+    if dc == 0 and dr == 0:
+        return normal_map
+    h, w = normal_map.contact_mask.shape
+    normals = np.zeros_like(normal_map.normals)
+    normals[..., 2] = 1.0
+    mask = np.zeros_like(normal_map.contact_mask)
+    if abs(dr) < h and abs(dc) < w:
+        dst = (slice(max(dr, 0), h + min(dr, 0)), slice(max(-dc, 0), w + min(-dc, 0)))
+        src = (slice(max(-dr, 0), h + min(-dr, 0)), slice(max(dc, 0), w + min(dc, 0)))
+        normals[dst] = normal_map.normals[src]
+        mask[dst] = normal_map.contact_mask[src]
+    return NormalMap(normals, mask, normal_map.mm_per_px)
+
+
+class RecentringEstimator:
+    """The yaw stage on the map recentred by the commanded shift: the network sees the contact where the
+    canonical frames had it, not slid (the default estimator read a stem slid 2 / 4 / 6 mm 3.1 / 4.8 / 6.9 deg
+    off on average, against 1.0 deg in place). Other attributes are the inner estimator's."""
+
+    def __init__(self, inner: Any, shift_sensor_mm):
+        self.__dict__["inner"] = inner
+        self.__dict__["shift_sensor_mm"] = shift_sensor_mm  # callable: () -> (2,) mm, the shift to undo
+
+    def estimate(self, normal_map: NormalMap):
+        return self.inner.estimate(recentred(normal_map, self.shift_sensor_mm()))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.__dict__["inner"], name)
+
+
+def tcp_to_sensor_mm(shift_tcp_m, yaw_sign: int, sensor_yaw_in_tcp_rad: float) -> np.ndarray:
+    """(2,) TCP-frame shift, m -> (2,) sensor-frame shift, mm: the inverse of pad_shift.sensor_to_tcp_m."""
+    c, s = math.cos(sensor_yaw_in_tcp_rad), math.sin(sensor_yaw_in_tcp_rad)
+    x, y = float(shift_tcp_m[0]), float(shift_tcp_m[1])
+    return np.array([c * x + s * y, float(yaw_sign) * (-s * x + c * y)]) * 1e3
+
+
 def translated_in_tcp(chunk: ActionChunk, shift_m: np.ndarray) -> ActionChunk:
     """chunk @ Trans(-shift_m): every pose moved by -shift_m along its own TCP x, y (m). A new chunk."""
     if shift_m[0] == 0.0 and shift_m[1] == 0.0:
@@ -183,7 +229,13 @@ class SlipCorrector(TactileCorrector):
         self._sensor_turn = float(getattr(shifter_cfg, "sensor_yaw_in_tcp_rad", 0.0))
         self.shifter = shifter
         self._slip = SlipState()
+        if slip_config.recentre_yaw:
+            self.estimator = RecentringEstimator(self.estimator, self._shift_sensor_mm)
         memoize_stages(self)
+
+    def _shift_sensor_mm(self) -> np.ndarray:
+        """The commanded shift in the sensor frame (mm): what the recentring yaw stage undoes."""
+        return tcp_to_sensor_mm(self._slip.shift_m, self._yaw_sign, self._sensor_turn)
 
     @classmethod
     def from_bundle(cls, path=None, clock=None, precision: str | None = None, *, shifter: Any = None,

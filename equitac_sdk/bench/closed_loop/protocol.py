@@ -37,12 +37,6 @@ TASKS: tuple[Task, ...] = ("draw", "flower", "straw", "pour")
 CONDITIONS: tuple[Condition, ...] = ("no_var", "var_init", "pert")
 #: issue 23's in-hand slip conditions (not in the paper): a slide of 2-6 mm along the pad, alone or with a poke
 SLIP_CONDITIONS: tuple[Condition, ...] = ("slip", "slip_turn")
-#: the estimator's translation augmentation in a run with slips (network-input px of the fast preset: 41 px =
-#: 6 mm, the largest slide): trained on canonical grasps only, it would read a slid stem 5-10 deg off
-SLIP_MAX_SHIFT_PX = 41
-#: ... and twice the epochs (the shifted samples are harder): on the stem, mean |yaw error| 1.8 / 2.1 / 3.2 / 4.3 deg
-#: at slides of 0 / 2 / 4 / 6 mm, against 1.0 / 3.1 / 4.8 / 6.9 deg trained as for the paper's rows (40 frames each)
-SLIP_EPOCHS = 16
 CONDITION_LABELS = {"no_var": "No Var.", "var_init": "Var. Init.", "pert": "Pert.", "slip": "Slip",
                     "slip_turn": "Slip + turn"}
 TASK_LABELS = {"draw": "Draw", "flower": "Flower", "straw": "Straw", "pour": "Pour"}
@@ -120,8 +114,11 @@ class EstimatorTraining(BaseModel):
     lr: float = Field(default=3e-3, gt=0, description="Adam learning rate (the documented runs' 3e-3)")
     reconstruct_hw_px: tuple[int, int] = Field(default=(240, 320), description="normal reconstruction size (H, W) px")
     max_shift_px: int | None = Field(
-        default=None, ge=0, description="train-estimator --max-shift-px (None: its default, 3 px = 0.44 mm); a run "
-                                        "with a slip condition uses SLIP_MAX_SHIFT_PX for every EquiTac row")
+        default=None, ge=0, description="train-estimator --max-shift-px (None: its default, 3 px = 0.44 mm). Not "
+                                        "raised for the slip conditions: 41 px (6 mm) with 16 epochs read the slid "
+                                        "stem better but every yaw worse (brush 1.71 deg against 0.58 at random yaws; "
+                                        "Draw EquiTac 0.70 / 0.50 against 1.00 / 0.95 in Var. Init. / Pert.); "
+                                        "EquiTac (slip + yaw) recentres the map instead (correction.slip)")
 
 
 class SampleEfficiency(BaseModel):
@@ -206,9 +203,7 @@ class ClosedLoopProtocol(BaseModel):
             if bad:
                 raise ConfigError(f"unknown conditions {bad}; expected some of {list(known_conditions)}")
             update["conditions"] = tuple(dict.fromkeys(conditions))
-            if any(c in SLIP_CONDITIONS for c in conditions) and self.estimator.max_shift_px is None:
-                update["estimator"] = self.estimator.model_copy(
-                    update={"max_shift_px": SLIP_MAX_SHIFT_PX, "epochs": max(self.estimator.epochs, SLIP_EPOCHS)})
+
         if tasks:
             bad = [t for t in tasks if t not in TASKS]
             if bad:
@@ -239,7 +234,7 @@ QUICK_PROTOCOL = ClosedLoopProtocol(
     mode="quick", tasks=("flower",), conditions=("pert", "slip"), episodes=2,
     methods=("fm", "fm_tactile", "equitac", "equitac_slip"),
     policy=PolicyTraining(hidden_dim=64, n_layers=2, training_steps=150, batch_size=128, tactile_feature_dim=4),
-    estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3, max_shift_px=41),
+    estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3),
     table_iv_conditions=("pert",), ablation_conditions=("pert",), ablations=("equitac_no_settle",),
     sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2, lag_curve_s=(0.5,), lag_curve_demos=2),
     demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2},
