@@ -182,13 +182,13 @@ class LeRobotBase:
         self._queue: deque = deque()
 
     def _features(self, batch) -> dict:
-        from equitac_sdk.adapters.flow_matching.modeling_flow_matching import IMAGE, STATE
+        from equitac_sdk.adapters.flow_matching.modeling_flow_matching import STATE
 
-        from equitac_sdk.bench.closed_loop.policies import TACTILE_IMAGE
+        from equitac_sdk.bench.closed_loop.policies import TACTILE_IMAGE, scene_features
 
         torch = self._torch
         out = {STATE_KEY: torch.as_tensor(np.asarray(batch[STATE], np.float32)),
-               ENV_KEY: torch.as_tensor(np.asarray(batch[IMAGE], np.float32))}
+               ENV_KEY: torch.as_tensor(np.asarray(scene_features(batch, self.scene_axes), np.float32))}
         if self.uses_tactile:
             img = np.asarray(batch[TACTILE_IMAGE], np.float32) / 255.0  # (1, H, W, 3) -> (1, 3, H, W) in [0, 1]
             out[TACTILE_KEY] = torch.as_tensor(img).permute(0, 3, 1, 2).contiguous()

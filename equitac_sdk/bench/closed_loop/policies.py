@@ -26,16 +26,33 @@ from equitac_sdk.errors import InputError
 
 #: batch key of the raw tactile frame (B, H, W, 3) uint8 (LeRobot-style image key)
 TACTILE_IMAGE = "observation.images.tactile"
+#: the scene as the camera tracker reports it (world, m): a policy takes it relative to the pose it is shown
+SCENE_WORLD = "observation.scene_world"
 
 
 def observation_batch(obs: dict, q_reference_xyzw, axes) -> dict:
-    """One env observation -> a B = 1 batch (numpy): state (1, 9), scene relative to the TCP (1, k), tactile (1, H, W, 3).
+    """One env observation -> a B = 1 batch (numpy): state (1, 9), the scene in the world (1, k), tactile (1, H, W, 3).
 
-    axes: features.scene_axes of the env's scene fields.
+    axes: features.scene_axes of the env's scene fields (unused here: the policy takes the scene relative to the
+    TCP position in the state it is given, scene_features, so a wrapper that shows it another pose moves both).
     """
     state = state_vector(obs["tcp_pose"], obs["gripper"], obs["time_s"], q_reference_xyzw)
-    return {STATE: state[None], IMAGE: scene_relative_to_tcp(obs["scene"], state[:3], axes)[None],
+    return {STATE: state[None], SCENE_WORLD: np.asarray(obs["scene"], np.float64)[None],
             TACTILE_IMAGE: np.asarray(obs["tactile"])[None]}
+
+
+def scene_features(batch: dict, axes) -> np.ndarray:
+    """(B, k) the scene relative to the TCP position of the batch's state (what the policies were trained on).
+
+    From the state the policy is shown, not the measured one: EquiTac's translation mode shows the pose without
+    its shift (adapters.proprioception), and the scene must be seen from the same place, as in the
+    demonstrations. A batch without the world scene (a caller's own) passes its IMAGE entry through.
+    """
+    if SCENE_WORLD not in batch:
+        return np.asarray(batch[IMAGE])
+    state = np.asarray(batch[STATE], np.float64).reshape(len(np.asarray(batch[SCENE_WORLD])), -1)
+    scenes = np.asarray(batch[SCENE_WORLD], np.float64)
+    return np.stack([scene_relative_to_tcp(s, st[:3], axes) for s, st in zip(scenes, state)])
 
 
 @dataclass(frozen=True)
@@ -113,7 +130,7 @@ class TaskFlowPolicy:
         self._generator = torch.Generator().manual_seed(int(seed))
 
     def _model_batch(self, batch) -> dict:
-        out = {STATE: batch[STATE], IMAGE: batch[IMAGE]}
+        out = {STATE: batch[STATE], IMAGE: scene_features(batch, self.scene_axes)}
         if self.encoder is not None:
             out[TACTILE] = self.encoder.transform(tactile_thumbnail(batch[TACTILE_IMAGE]))
         return out
