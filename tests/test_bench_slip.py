@@ -102,3 +102,19 @@ def test_the_slip_page_runs_as_written():
     np.testing.assert_allclose(slip.shift_sensor_mm, (1.2, -0.8), atol=0.05)
     assert abs(math.remainder(slip.in_hand_yaw_rad - 2.6, 2 * math.pi)) < 0.05
     assert "[" in out.getvalue()
+
+
+def test_the_translation_mode_block_of_the_slip_page_runs_as_written():
+    """docs/slip.md's second Python block (the translation mode), executed as written."""
+    import re
+    from pathlib import Path
+
+    pytest.importorskip("taxim")
+    page = (Path(__file__).resolve().parents[1] / "docs" / "slip.md").read_text()
+    block = re.findall(r"```python\n(.*?)```", page, re.S)[1]
+    scope: dict = {}
+    with contextlib.redirect_stdout(io.StringIO()):
+        exec(compile(block, "docs/slip.md", "exec"), scope)
+    result = scope["result"]
+    assert result.applied and result.slip_status.value == "applied"
+    np.testing.assert_allclose(result.shift_m, [0.0015, 0.0007], atol=5e-5)
