@@ -1,9 +1,9 @@
-"""Translation mode (issue 23, item 3, in part): correct the chunk for the object's slip on the pad too.
+"""Translation mode (issue 23, item 3): correct the chunk for the object's slip on the pad too.
 
-Off by default (`SlipCorrectionConfig.enabled = False`: the wrapper then returns the yaw corrector's
-chunk unchanged). It wraps a TactileCorrector without touching the yaw contract: every call runs the
-corrector's correct() first (yaw, status, hold / decay as before), then, on a frame the corrector
-applied, estimation.pad_shift's slip d (TCP frame, m, observable directions only) and a bounded
+Off by default (`SlipCorrectionConfig.enabled = False`: the chunk is the yaw corrector's, unchanged).
+It extends a TactileCorrector without touching the yaw contract: every call runs the yaw correct()
+first (status, hold / decay as before; the yaw stage sees the map recentred by the commanded shift,
+RecentringEstimator), then, on a frame the yaw stage applied, estimation.pad_shift's slip d (TCP frame, m, observable directions only) and a bounded
 proportional step of the commanded shift `delta` towards it. The chunk sent is
 
     T_i @ Rot_z(alpha) @ Trans(-delta)
@@ -289,7 +289,7 @@ class SlipCorrector(TactileCorrector):
         old = np.array(state.shift_m)
         if not cfg.enabled:
             return self._shift_result(yaw, SlipStatus.DISABLED, old, old, None, False, "translation mode off",
-                                state.last_update_s, state.last_trusted_s, now)
+                                      state.last_update_s, state.last_trusted_s, now)
         pad_shift = None
         why = f"the yaw frame was refused ({yaw.status.value})"
         status = SlipStatus.YAW_REFUSED
@@ -317,10 +317,10 @@ class SlipCorrector(TactileCorrector):
                 if norm > cfg.max_shift_m:  # never beyond the absolute bound (the step only shrinks, along itself)
                     new, limited = old + step * step_fraction_within(old, step, cfg.max_shift_m), True
                 return self._shift_result(yaw, SlipStatus.APPLIED, old, new, pad_shift, limited,
-                                    "slip applied" + (" (bounded)" if limited else ""), now, now, now)
+                                          "slip applied" + (" (bounded)" if limited else ""), now, now, now)
         new, note, changed = self._shift_fallback(old, now)
         return self._shift_result(yaw, status, old, new, pad_shift, False, f"{why}; {note}",
-                            now if changed else state.last_update_s, state.last_trusted_s, now)
+                                  now if changed else state.last_update_s, state.last_trusted_s, now)
 
     def _shift_fallback(self, old: np.ndarray, now: float) -> tuple[np.ndarray, str, bool]:
         """(shift after an unapplied call, a note, whether it changed): hold, then the corrector's on_hold_expired."""
@@ -340,7 +340,7 @@ class SlipCorrector(TactileCorrector):
         return new, "shift decaying", bool(np.any(new != old))
 
     def _shift_result(self, yaw: CorrectionResult, status, old, new, pad_shift, limited, message, last_update,
-                last_trusted, now) -> SlipCorrectionResult:
+                      last_trusted, now) -> SlipCorrectionResult:
         slip_state = SlipState((float(new[0]), float(new[1])), last_update, last_trusted, now)
         shift = np.array(new, dtype=np.float64)
         shift.setflags(write=False)
