@@ -116,3 +116,20 @@ def test_an_object_slid_off_the_pad_leaves_no_contact():
     np.testing.assert_array_equal(frame, cache.background)
     partly = cache.slid_frame(0.0, (0.0, -7.5))  # past the dome's steep edge along the stem: what is left shows
     assert partly.shape == cache.background.shape
+
+
+def test_a_run_with_slips_trains_on_slid_canonical_frames_too():
+    from equitac_sdk.bench.closed_loop.estimator import slid_canonical_frames
+    from equitac_sdk.bench.closed_loop.protocol import FULL_PROTOCOL, SLIP_SLID_FRAMES
+
+    assert FULL_PROTOCOL.estimator.slid_frames == 0
+    assert FULL_PROTOCOL.with_selection(conditions=["pert"]).estimator.slid_frames == 0
+    assert FULL_PROTOCOL.with_selection(conditions=["no_var", "slip"]).estimator.slid_frames == SLIP_SLID_FRAMES
+    env = cl.make_env("flower", "no_var", **COARSE)
+    env.reset(seed=0)
+    cache = env.unwrapped.tactile["stem"]
+    frames = slid_canonical_frames(cache, 2, seed=0)
+    assert frames.shape == (2,) + cache.background.shape
+    centred = cache.clean_frame(0.0).astype(int)
+    assert all(np.abs(f.astype(int) - centred).mean() > 1.0 for f in frames)  # moved, not the centred grasp
+    np.testing.assert_array_equal(frames, slid_canonical_frames(cache, 2, seed=0))  # seeded

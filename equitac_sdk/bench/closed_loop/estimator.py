@@ -75,6 +75,7 @@ def build_task_bundle(object_names, out_dir, cfg, seed: int, input_kind: str = "
     names = [object_names] if isinstance(object_names, str) else list(object_names)
     caches = [load_or_build(name, progress=False) for name in names]
     frames = np.concatenate([canonical_frames(name, n=cfg.canonical_frames, seed=seed) for name in names])
+    slid = [slid_canonical_frames(c, cfg.slid_frames, seed) for c in caches] if cfg.slid_frames else []
     rng = np.random.default_rng([seed, 99])
     thetas, tests = [], []
     for c in caches:
@@ -82,11 +83,23 @@ def build_task_bundle(object_names, out_dir, cfg, seed: int, input_kind: str = "
             thetas.append(theta)
             tests.append(c.frame(theta, rng))
     return bundle_from_frames(frames, np.asarray(caches[0].background), "+".join(names), out_dir, cfg, seed,
-                              input_kind, progress, np.stack(tests), np.array(thetas))
+                              input_kind, progress, np.stack(tests), np.array(thetas),
+                              slid_frames=np.concatenate(slid) if slid else None)
+
+
+def slid_canonical_frames(cache, n: int, seed: int) -> np.ndarray:
+    """(n, H, W, 3) uint8: the object at hinge 0 slid 1.5-5 mm along the pad in random directions (Taxim renders,
+    the grip's force held): what a user captures by placing the object at several places in the grasp."""
+    rng = np.random.default_rng([seed, 7])
+    out = []
+    for _ in range(int(n)):
+        r, a = rng.uniform(1.5, 5.0), rng.uniform(-np.pi, np.pi)
+        out.append(cache.slid_frame(0.0, (r * np.cos(a), r * np.sin(a))))
+    return np.stack(out)
 
 
 def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed: int, input_kind: str,
-                       progress, test_frames, test_yaws_rad) -> TaskBundle:
+                       progress, test_frames, test_yaws_rad, slid_frames=None) -> TaskBundle:
     """Canonical frames (n, H, W, 3) uint8 + no-contact frame -> CLI training -> bundle, checked on test frames.
 
     test_frames (k, H, W, 3) uint8 at in-hand yaws test_yaws_rad (k,): the check is
@@ -102,11 +115,13 @@ def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed:
     frames_dir = out / f"frames_{input_kind}"
     frames_dir.mkdir(parents=True, exist_ok=True)
     reconstructor, rec_path = _reconstructor(background, cfg.reconstruct_hw_px)
-    for i, f in enumerate(frames):
+    named = [(f"canonical_{i}", f) for i, f in enumerate(frames)]
+    named += [(f"slid_{i}", f) for i, f in enumerate(() if slid_frames is None else slid_frames)]
+    for name, f in named:  # (the slip stage registers against the canonical_* maps only)
         if input_kind == "normals":
-            np.save(frames_dir / f"canonical_{i}.npy", reconstructor.reconstruct(f).normals.astype(np.float32))
+            np.save(frames_dir / f"{name}.npy", reconstructor.reconstruct(f).normals.astype(np.float32))
         else:
-            cv2.imwrite(str(frames_dir / f"canonical_{i}.png"), np.ascontiguousarray(f[..., ::-1]))
+            cv2.imwrite(str(frames_dir / f"{name}.png"), np.ascontiguousarray(f[..., ::-1]))
     est_path = out / f"estimator_{input_kind}.onnx"
     argv = ["train-estimator", "--frames", str(frames_dir), "--out", str(est_path), "--object", object_name,
             "--preset", cfg.preset, "--seed", str(seed), "--epochs", str(cfg.epochs),
@@ -132,6 +147,7 @@ def bundle_from_frames(frames, background, object_name: str, out_dir, cfg, seed:
         reconstruct_hw_px=reconstructor.output_hw_px, contact_mask=reconstructor.contact_config,
         corrector=CorrectorConfig(),
         training={"object": object_name, "input": input_kind, "canonical_frames": int(len(frames)),
+                  "slid_frames": 0 if slid_frames is None else int(len(slid_frames)),
                   "command": command, "seed": seed, "train_seconds": train_s,
                   "sim": "Taxim (JAX), real GelSight calibration, hinge 0 (closed-loop tactile cache)"})
     folder = write_bundle(out / f"bundle_{input_kind}", manifest, rec_path, est_path, background=background)

@@ -37,6 +37,9 @@ TASKS: tuple[Task, ...] = ("draw", "flower", "straw", "pour")
 CONDITIONS: tuple[Condition, ...] = ("no_var", "var_init", "pert")
 #: issue 23's in-hand slip conditions (not in the paper): a slide of 2-6 mm along the pad, alone or with a poke
 SLIP_CONDITIONS: tuple[Condition, ...] = ("slip", "slip_turn")
+#: slid canonical frames in a run with slips: the network then reads a slid stem's yaw 1.4 / 1.7 deg off at 2 / 4 mm
+#: (3.3 / 4.8 trained on centred frames only; 40 frames each), 1.21 deg at random yaws in place (1.01)
+SLIP_SLID_FRAMES = 10
 CONDITION_LABELS = {"no_var": "No Var.", "var_init": "Var. Init.", "pert": "Pert.", "slip": "Slip",
                     "slip_turn": "Slip + turn"}
 TASK_LABELS = {"draw": "Draw", "flower": "Flower", "straw": "Straw", "pour": "Pour"}
@@ -113,6 +116,10 @@ class EstimatorTraining(BaseModel):
     batch_size: int = Field(default=16, ge=1, description="samples per batch (the documented runs' 16)")
     lr: float = Field(default=3e-3, gt=0, description="Adam learning rate (the documented runs' 3e-3)")
     reconstruct_hw_px: tuple[int, int] = Field(default=(240, 320), description="normal reconstruction size (H, W) px")
+    slid_frames: int = Field(
+        default=0, ge=0, description="further canonical-grasp frames captured with the object slid 1.5-5 mm along the "
+                                     "pad in random directions (labelled yaw 0 like the others); a run with a slip "
+                                     "condition takes SLIP_SLID_FRAMES for every EquiTac row")
     max_shift_px: int | None = Field(
         default=None, ge=0, description="train-estimator --max-shift-px (None: its default, 3 px = 0.44 mm). Not "
                                         "raised for the slip conditions: 41 px (6 mm) with 16 epochs read the slid "
@@ -203,6 +210,8 @@ class ClosedLoopProtocol(BaseModel):
             if bad:
                 raise ConfigError(f"unknown conditions {bad}; expected some of {list(known_conditions)}")
             update["conditions"] = tuple(dict.fromkeys(conditions))
+            if any(c in SLIP_CONDITIONS for c in conditions) and self.estimator.slid_frames == 0:
+                update["estimator"] = self.estimator.model_copy(update={"slid_frames": SLIP_SLID_FRAMES})
 
         if tasks:
             bad = [t for t in tasks if t not in TASKS]
