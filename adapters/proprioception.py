@@ -45,6 +45,7 @@ from equitac_sdk.adapters.action_layout.arrays import replace_rows, to_float64_n
 from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
 from equitac_sdk.adapters.action_layout.modeling_action_layout import ActionLayout
 from equitac_sdk.correction.residual import apply_yaw_in_tcp_frame
+from equitac_sdk.correction.slip import apply_shift_in_tcp_frame
 from equitac_sdk.errors import ConfigError, InputError
 from equitac_sdk.geometry.se3 import rotation_angle
 
@@ -66,10 +67,8 @@ def remove_shift_and_turn(T_world_tcp, alpha_rad, shift_m):
 
     shift_m: (2,) TCP x, y (m), the SlipCorrector's commanded shift.
     """
-    T = np.array(T_world_tcp, dtype=np.float64)
-    d = np.asarray(shift_m, dtype=np.float64)
-    T[..., :3, 3] += T[..., :3, :2] @ d  # T @ Trans(+shift)
-    return remove_correction(T, alpha_rad)
+    return remove_correction(apply_shift_in_tcp_frame(T_world_tcp, -np.asarray(shift_m, dtype=np.float64)),
+                             alpha_rad)
 
 
 def reached_alpha_rad(R_measured, R_sent, alpha_sent, default: float) -> float:
@@ -148,6 +147,9 @@ class StatePresenter:
         shifts = [None] * len(alphas) if shifts_m is None else list(shifts_m)
         if len(shifts) != len(alphas):
             raise InputError(f"{len(shifts)} shifts for a batch of {len(alphas)}; expected one per batch element")
+        for s in shifts:
+            if s is not None and (np.shape(s) != (2,) or not np.all(np.isfinite(np.asarray(s, dtype=np.float64)))):
+                raise InputError(f"a commanded shift is {s!r}; expected None or finite (x, y) in m, TCP frame")
         shifted = [s is not None and bool(np.any(np.asarray(s) != 0.0)) for s in shifts]
         layout = self.layout
         if layout is None or self.mode == "as_measured" or not (np.any(alphas != 0.0) or any(shifted)):

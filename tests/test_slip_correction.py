@@ -267,3 +267,28 @@ def test_the_yaw_stage_reads_a_slid_key_better_recentred():
 
     plain, back = err(corrector.estimator.estimate(nm)), err(corrector.estimator.estimate(recentred(nm, d)))
     assert back < plain - 0.5, (plain, back)  # measured: 4.2 deg -> 2.6 deg
+
+
+def test_a_non_finite_slip_estimate_is_held_not_applied():
+    slip, clock = make()
+    slip.shifter.next = pad_shift(d_mm=(float("nan"), 1.0))
+    for _ in range(3):
+        clock.t += 0.1
+        r = slip.correct(chunk(), frame(clock))
+        assert r.slip_status == SlipStatus.LOW_MATCH and not r.shift_m.any()
+
+
+def test_the_shown_pose_refuses_a_malformed_shift():
+    from equitac_sdk.adapters.action_layout.configuration_action_layout import ActionLayoutConfig
+    from equitac_sdk.adapters.proprioception import StatePresenter
+    from equitac_sdk.errors import InputError
+
+    presenter = StatePresenter(ActionLayoutConfig(pose_format="pos_quat_xyzw", pose_start_index=0, gripper_index=7,
+                                                  action_dim=9))
+    batch = {"observation.state": np.array([[0.4, 0.0, 0.2, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0]])}
+    for bad in ([float("nan"), 0.0], [0.001, 0.0, 0.0]):
+        with pytest.raises(InputError):
+            presenter.present(batch, [0.1], None, [bad])
+    shown = presenter.present(batch, [0.0], None, [[0.002, 0.0]])["observation.state"]
+    np.testing.assert_allclose(shown[0, :3], [0.402, 0.0, 0.2], atol=1e-12)  # T @ Trans(+shift): TCP x = world x
+    assert batch["observation.state"][0, 0] == 0.4  # the input is not modified

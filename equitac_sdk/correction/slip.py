@@ -187,13 +187,18 @@ def tcp_to_sensor_mm(shift_tcp_m, yaw_sign: int, sensor_yaw_in_tcp_rad: float) -
     return np.array([c * x + s * y, float(yaw_sign) * (-s * x + c * y)]) * 1e3
 
 
+def apply_shift_in_tcp_frame(T_world_tcp, shift_m) -> np.ndarray:
+    """(..., 4, 4) T @ Trans(-shift_m): each pose moved by -shift_m (2,) along its own TCP x, y (m). New array."""
+    T = np.array(T_world_tcp, dtype=np.float64)
+    T[..., :3, 3] -= T[..., :3, :2] @ np.asarray(shift_m, dtype=np.float64)
+    return T
+
+
 def translated_in_tcp(chunk: ActionChunk, shift_m: np.ndarray) -> ActionChunk:
-    """chunk @ Trans(-shift_m): every pose moved by -shift_m along its own TCP x, y (m). A new chunk."""
+    """chunk @ Trans(-shift_m) (apply_shift_in_tcp_frame), a new chunk; the chunk itself for a zero shift."""
     if shift_m[0] == 0.0 and shift_m[1] == 0.0:
         return chunk
-    T = np.array(chunk.T_world_tcp, dtype=np.float64)
-    T[:, :3, 3] -= T[:, :3, :2] @ np.asarray(shift_m, dtype=np.float64)
-    return chunk.with_poses(T)
+    return chunk.with_poses(apply_shift_in_tcp_frame(chunk.T_world_tcp, shift_m))
 
 
 class SlipCorrector(TactileCorrector):
@@ -299,7 +304,11 @@ class SlipCorrector(TactileCorrector):
             pad_shift = self.shifter.estimate(normal_map, float(yaw.estimate.alpha_t_rad))
             if not isinstance(pad_shift, PadShift):
                 raise ConfigError(f"shifter returned a {type(pad_shift).__name__}; expected a PadShift")
-            if not pad_shift.any_observable:
+            finite = (np.all(np.isfinite(pad_shift.shift_tcp_m)) and np.all(np.isfinite(pad_shift.axes_rad))
+                      and math.isfinite(pad_shift.match))
+            if not finite:  # a shifter's estimate that cannot be trusted: held, like a poor match
+                status, why = SlipStatus.LOW_MATCH, "the slip estimate is not finite"
+            elif not pad_shift.any_observable:
                 status, why = SlipStatus.UNOBSERVABLE, "no direction of the slip observable"
             elif pad_shift.match < cfg.min_match:
                 status, why = SlipStatus.LOW_MATCH, f"match {pad_shift.match:.2f} < min_match {cfg.min_match:.2f}"

@@ -237,8 +237,9 @@ class ClosedLoopBenchmark:
         bundle = self.train_bundle(task, objects, "normals")
         bundle_rgb = self.train_bundle(task, objects, "rgb") if p.table_iv_conditions else None
         self.parts[task] = (fmt if p.equitac_base.get(task) == "fm_tactile" else fm, bundle)
-        conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions, *p.ablation_conditions]))
         ablations = [m for m in p.ablations if m != "equitac_raw_tactile" or p.equitac_base.get(task) == "fm_tactile"]
+        conditions = list(dict.fromkeys([*p.conditions, *p.table_iv_conditions,
+                                         *(p.ablation_conditions if ablations else ())]))
         for condition in conditions:
             env = make_env(task, condition)
             plan: list[tuple[str, float | None]] = []
