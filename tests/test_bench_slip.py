@@ -118,3 +118,31 @@ def test_the_translation_mode_block_of_the_slip_page_runs_as_written():
     result = scope["result"]
     assert result.applied and result.slip_status.value == "applied"
     np.testing.assert_allclose(result.shift_m, [0.0015, 0.0007], atol=5e-5)
+
+
+def test_the_closed_loop_setting_registers_the_yaw_and_slips_on_an_annulus(tmp_path):
+    """--pad-shift closed_loop --slips 2 6 --max-yaw-deg 60: the registered yaw beside the network's, per frame
+    and per object, and every test slip on the annulus."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = main(["bench", "slip", "--quick", "--pad-shift", "closed_loop", "--slips", "2", "6", "--max-yaw-deg", "60",
+                   "--json", str(tmp_path / "r.json")])
+    assert rc == 0
+    r = SlipReport.model_validate_json((tmp_path / "r.json").read_text())
+    assert r.protocol.pad_shift.yaw_window_deg > 0 and r.protocol.min_shift_mm == 2.0
+    for o in r.objects.values():
+        assert o.yaw.registered_error_mean_deg is not None and o.yaw.registered_error_p95_deg is not None
+        for f in o.frames:
+            assert f.registered_alpha_t_deg is not None
+            assert 2.0 - 1e-9 <= np.hypot(*f.true_shift_mm) <= 6.0 + 1e-9
+            assert abs(f.true_in_hand_yaw_deg) <= 60.0 + 1e-9
+    assert "reg. yaw err" in out.getvalue() and "slips of 2-6 mm" in out.getvalue()
+
+
+def test_bad_slip_bench_options_are_one_line_errors(capsys):
+    # (the quick run's estimator is the bundle's: nothing would train on slid frames)
+    for argv, says in ((["--slips", "3", "2"], "annulus"), (["--max-yaw-deg", "200"], "max-yaw-deg"),
+                       (["--slid-training-frames", "3"], "nothing is trained")):
+        assert main(["bench", "slip", "--quick", *argv]) == 1
+        err = capsys.readouterr().err
+        assert says in err and "Traceback" not in err

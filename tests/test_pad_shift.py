@@ -365,3 +365,72 @@ def test_near_half_only_registers_against_the_canonical_half_alone():
     assert abs(abs(both.estimate(nm, 0.0).in_hand_yaw_rad) - np.pi) < 1e-6  # the better half: the half turn
     r = near.estimate(nm, 0.0)
     assert r.in_hand_yaw_rad == 0.0 and r.match < both.estimate(nm, 0.0).match
+
+
+# -- the yaw registered with the shift (register_yaw) -------------------------------------------
+@pytest.fixture(scope="module")
+def yaw_estimator():
+    return PadShiftEstimator(blob_map().normals[None], MPP, PadShiftConfig(max_shift_mm=6.5, yaw_window_deg=4.5))
+
+
+@pytest.mark.parametrize("yaw_deg, off_deg, shift_mm", [(20.0, 3.2, (1.1, -2.3)), (-47.0, -2.4, (-4.2, 1.5)),
+                                                        (3.0, 0.0, (0.0, 0.0)), (71.0, 4.1, (2.9, 3.6))])
+def test_register_yaw_moves_a_wrong_yaw_to_the_true_one_at_any_slip(yaw_estimator, yaw_deg, off_deg, shift_mm):
+    """The network's alpha_t off by a few degrees: the registration with the canonical field brings it within
+    0.1 deg whatever the slip (the pad-shift search runs at every offset), and estimate() at the registered
+    yaw then finds the slip."""
+    theta = math.radians(yaw_deg)
+    nm = blob_map(theta, shift_mm)
+    guess = float(wrap_to_half_pi(-theta + math.radians(off_deg)))
+    r = yaw_estimator.register_yaw(nm, guess)
+    assert r.refined
+    assert abs(math.degrees(float(wrap_to_half_pi(r.alpha_t_rad + theta)))) < 0.1, r
+    assert abs(math.degrees(r.offset_rad) - off_deg) < 0.1
+    assert len(r.offsets_rad) == len(r.matches) == 7 and not r.matches.flags.writeable
+    np.testing.assert_allclose(yaw_estimator.estimate(nm, r.alpha_t_rad).shift_sensor_mm, shift_mm, atol=0.05)
+
+
+def test_register_yaw_searches_once_more_past_the_edge_and_then_keeps_the_estimate(yaw_estimator):
+    nm = blob_map(0.0)
+    r = yaw_estimator.register_yaw(nm, math.radians(7.5))  # beyond the +-4.5 deg window: a second search about it
+    assert r.refined and abs(math.degrees(r.alpha_t_rad)) < 0.1
+    r = yaw_estimator.register_yaw(nm, math.radians(11.0))  # beyond both (+-9 deg)
+    assert not r.refined and r.alpha_t_rad == math.radians(11.0) and r.offset_rad == 0.0
+
+
+def test_register_yaw_needs_a_window_and_checks_its_inputs(blob_estimator, yaw_estimator):
+    nm = blob_map(0.0)
+    with pytest.raises(ConfigError, match="yaw_window_deg"):
+        blob_estimator.register_yaw(nm, 0.0)
+    with pytest.raises(NonFiniteError):
+        yaw_estimator.register_yaw(nm, float("nan"))
+    with pytest.raises(FrameShapeError):
+        yaw_estimator.register_yaw(blob_map(0.0, h=120, w=160), 0.0)
+    with pytest.raises(ConfigError, match="yaw_step_deg"):
+        PadShiftConfig(yaw_window_deg=1.0, yaw_step_deg=2.0)
+    before = nm.normals.copy()
+    yaw_estimator.register_yaw(nm, 0.01)
+    np.testing.assert_array_equal(nm.normals, before)
+
+
+def test_register_yaw_reads_a_rendered_slid_key_closer_than_the_network():
+    """The shipped key's network on a key slid 4-5 mm (part of it off the pad) and turned: the registration
+    brings it closer to the rendered yaw."""
+    pytest.importorskip("taxim")
+    from equitac_sdk import TactileCorrector
+    from equitac_sdk.sim.dataset import canonical_set, render_object_set
+
+    corrector = TactileCorrector.from_bundle()
+    rec = corrector.reconstructor
+    canonical = canonical_set("key", progress=False)
+    est = PadShiftEstimator(np.stack([rec.reconstruct(f).normals for f in canonical.frames]), canonical.mm_per_px,
+                            PadShiftConfig(max_shift_mm=6.5, near_half_only=True, yaw_window_deg=4.5))
+    yaws, shifts = [0.35, -0.5], [[3.1, -3.4], [-4.4, 1.2]]
+    frames = render_object_set("key", yaws, shifts, allow_partial=True, progress=False).frames
+    net, reg = [], []
+    for yaw, image in zip(yaws, frames):
+        nm = rec.reconstruct(image)
+        a = float(corrector.estimator.estimate(nm).alpha_t_rad)
+        net.append(abs(math.degrees(float(wrap_to_half_pi(a + yaw)))))
+        reg.append(abs(math.degrees(float(wrap_to_half_pi(est.register_yaw(nm, a).alpha_t_rad + yaw)))))
+    assert max(reg) < 1.0 and sum(reg) < sum(net), (net, reg)

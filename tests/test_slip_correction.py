@@ -292,3 +292,64 @@ def test_the_shown_pose_refuses_a_malformed_shift():
     shown = presenter.present(batch, [0.0], None, [[0.002, 0.0]])["observation.state"]
     np.testing.assert_allclose(shown[0, :3], [0.402, 0.0, 0.2], atol=1e-12)  # T @ Trans(+shift): TCP x = world x
     assert batch["observation.state"][0, 0] == 0.4  # the input is not modified
+
+
+class RegisteringShifter(Shifter):
+    """A shifter whose (x, y, yaw) registration moves alpha_t by a fixed 0.05 rad and records what it got."""
+
+    class config:  # PadShiftConfig's fields the corrector reads
+        yaw_sign, sensor_yaw_in_tcp_rad, yaw_window_deg = 1, 0.0, 4.5
+
+    def __init__(self):
+        super().__init__()
+        self.seen = []
+
+    def register_yaw(self, normal_map, alpha_t_rad):
+        from equitac_sdk.estimation.pad_shift import YawRegistration
+
+        self.seen.append(alpha_t_rad)
+        return YawRegistration(alpha_t_rad + 0.05, -0.05, True, np.zeros(1), np.zeros(1))
+
+
+def test_register_yaw_sends_the_registered_alpha_to_the_yaw_stage():
+    clock = Clock()
+    corrector = TactileCorrector(Reconstructor(), Estimator(), CorrectorConfig(max_frame_age_s=10.0), clock=clock)
+    plain = SlipCorrector(corrector, Shifter(), {"enabled": True})
+    shifter = RegisteringShifter()
+    registered = SlipCorrector(corrector, shifter, {"enabled": True, "register_yaw": True})
+    clock.t += 0.1
+    a, b = plain.correct(chunk(), frame(clock)), registered.correct(chunk(), frame(clock))
+    assert shifter.seen == [0.3]  # the network's alpha_t, once
+    assert b.alpha_t_rad == pytest.approx(a.alpha_t_rad + 0.05)
+    assert b.estimate.confidence == a.estimate.confidence
+    with pytest.raises(ConfigError, match="register_yaw"):
+        SlipCorrector(corrector, Shifter(), {"enabled": True, "register_yaw": True})  # no register_yaw()
+
+
+def test_the_shipped_key_slid_and_turned_is_read_closer_with_the_yaw_registered():
+    """The shipped bundle on a key turned 17 deg and slid 2.5 / -1.5 mm, the same frame on every call: the
+    registered yaw is closer to the rendered one than the recentred network's, and the slip is still reached."""
+    pytest.importorskip("taxim")
+    from equitac_sdk.estimation.pad_shift import PadShiftConfig, PadShiftEstimator
+    from equitac_sdk.sim.dataset import canonical_set, render_object_set
+
+    canonical = canonical_set("key", progress=False)
+    image = render_object_set("key", [0.3], [[2.5, -1.5]], allow_partial=True, progress=False).frames[0]
+    errors, shifts = [], []
+    for register in (False, True):
+        clock = Clock()
+        corrector = TactileCorrector.from_bundle(clock=clock)
+        maps = np.stack([corrector.reconstructor.reconstruct(f).normals for f in canonical.frames])
+        shifter = PadShiftEstimator(maps, canonical.mm_per_px,
+                                    PadShiftConfig(max_shift_mm=6.5, near_half_only=True, yaw_window_deg=4.5))
+        slip = SlipCorrector(corrector, shifter, {"enabled": True, "register_yaw": register, "max_shift_m": 0.007})
+        for _ in range(40):
+            clock.t += 0.1
+            r = slip.correct(chunk(), TactileFrame(image, clock.t))
+        assert r.applied, (register, r.status, r.message)
+        errors.append(abs(math.degrees((r.alpha_t_rad + 0.3 + math.pi / 2) % math.pi - math.pi / 2)))
+        shifts.append(r.shift_m)
+    # the same frame every call: the recentring still follows the shift (4.2 deg at shift 0, 2.6 recentred; a
+    # memo around the recentring stage once kept the first answer), and the registration reads it within 1 deg
+    assert 2.0 < errors[0] < 3.2 and errors[1] < 1.0, errors
+    np.testing.assert_allclose(shifts[1], [0.0025, -0.0015], atol=1e-4)

@@ -75,12 +75,12 @@ from typing import Literal
 
 import cv2
 import numpy as np
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, model_validator
 
 from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
 from equitac_sdk.estimation.preprocess import center_square
-from equitac_sdk.estimation.refinement import remove_mean_tilt
+from equitac_sdk.estimation.refinement import SUPERSAMPLE, quadratic_peak, remove_mean_tilt
 from equitac_sdk.geometry.contact_axes import axis_of_moments, mask_moments
 from equitac_sdk.geometry.so2 import rot2
 from equitac_sdk.tactile import NormalMap
@@ -112,6 +112,9 @@ class PadShiftConfig(EquitacConfig):
         is taken within +-90 deg of the canonical grasp, the range the yaw correction itself corrects (alpha
         in [-pi/2, pi/2]). A corrector takes it; the half-turn choice on a slid stem picked the wrong half on
         4 of 40 frames at 2-6 mm slides (4.4-5.3 mm off), which no match threshold flags.
+    yaw_window_deg: half-width of register_yaw's search about the yaw estimate, deg; 0 (the default): no
+        search, and no turned references are built. yaw_step_deg: its spacing, deg (the peak is the vertex of
+        a parabola through the 5 matches about the best one).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
@@ -128,6 +131,15 @@ class PadShiftConfig(EquitacConfig):
     yaw_sign: Literal[1, -1] = 1
     sensor_yaw_in_tcp_rad: float = Field(default=0.0, ge=-math.pi, le=math.pi)
     near_half_only: bool = False
+    yaw_window_deg: float = Field(default=0.0, ge=0.0, le=20.0)
+    yaw_step_deg: float = Field(default=1.5, gt=0.0, le=5.0)
+
+    @model_validator(mode="after")
+    def _check_yaw_search(self):
+        if self.yaw_window_deg > 0 and self.yaw_step_deg > self.yaw_window_deg:
+            raise ConfigError(f"yaw_step_deg {self.yaw_step_deg} exceeds yaw_window_deg {self.yaw_window_deg}; "
+                              "expected at least one offset on each side of the yaw estimate")
+        return self
 
 
 def _wrap_half_turn(angle_rad: float) -> float:
@@ -152,6 +164,35 @@ def _frozen_bool(a) -> np.ndarray:
     out = np.array(a, dtype=bool)
     out.setflags(write=False)
     return out
+
+
+@dataclass(frozen=True)
+class _ReferenceTables:
+    """What the registration precomputes for one reference field (PadShiftEstimator._reference_tables)."""
+
+    field: np.ndarray       # (P, P, 2) float32 the reference on the P grid, not windowed
+    spectra: tuple          # per half (the reference, its half turn): (CCS DFT of w r_x, of w r_y)
+    energy: float           # P = sum w |r|^2, the score of a perfect match
+    gains: list             # per half, (P, P) float32 P / C(s) on the scored shifts, 0 elsewhere
+    offsets: list           # per half, (P, P) float32 0 on the scored shifts, a floor below any score elsewhere
+
+
+@dataclass(frozen=True)
+class YawRegistration:
+    """The yaw estimate moved to the best match of the (x, y, yaw) registration (PadShiftEstimator.register_yaw).
+
+    alpha_t_rad: the registered alpha_t, [-pi/2, pi/2) (the input's where refined is False).
+    offset_rad: what was added to the in-hand yaw theta = -(alpha_t - reference_yaw_rad) (0 where not refined).
+    refined: False where the best match lay on the edge of the second search too (module: register_yaw) or the
+        matches had no maximum: the input alpha_t is kept.
+    offsets_rad, matches: (m,) the offsets searched and the best match (1 - E / C) at each, read-only.
+    """
+
+    alpha_t_rad: float
+    offset_rad: float
+    refined: bool
+    offsets_rad: np.ndarray
+    matches: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -369,12 +410,17 @@ class PadShiftEstimator:
         fields = [self._field(_area_square(r, S)) for r in refs]
         anchor = fields[0]
         self._set_reference(anchor)
-        aligned = [anchor]
+        aligned, shifts = [anchor], [np.zeros(2)]
         for f in fields[1:]:  # register each onto the anchor, move it there (integer + sub-pixel), average
             s = self._register(self._on_disc(f, 0.0))
             m = np.array([[1.0, 0.0, -s[0]], [0.0, 1.0, s[1]]])  # x right, y up: rows move by -y
             aligned.append(cv2.warpAffine(f, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
+            shifts.append(s)
         self._set_reference(np.mean(aligned, axis=0).astype(np.float32))
+        self._yaw_offsets: np.ndarray = np.zeros(0)
+        self._yaw_tables: list[_ReferenceTables] = []
+        if cfg.yaw_window_deg > 0:
+            self._set_yaw_references(refs, shifts)
 
     # -- preparation -------------------------------------------------------------------------------------------
     def _coverage(self, side_px: int, window_px: float, taper_px: float) -> tuple[np.ndarray, float]:
@@ -412,30 +458,62 @@ class PadShiftEstimator:
         return cv2.copyMakeBorder(out, p, p, p, p, cv2.BORDER_CONSTANT, value=(0.0, 0.0, 0.0, 0.0)) if p else out
 
     def _set_reference(self, ref_xy: np.ndarray) -> None:
-        """Precompute, for the (S, S, 2) reference and it turned a half turn: the windowed field's spectra,
-        its energy P in the window, and per shift the gain P / C(s) (module docstring step 3)."""
+        """Precompute the main reference's tables (_reference_tables); reference_field is its P grid field."""
+        t = self._reference_tables(ref_xy)
+        self.reference_field = t.field  # (P, P, 2) float32, the averaged anchor on the P grid (not windowed)
+        self._ref_spectra, self._ref_energy, self._gains, self._offsets = t.spectra, t.energy, t.gains, t.offsets
+
+    def _reference_tables(self, ref_xy: np.ndarray) -> "_ReferenceTables":
+        """For the (S, S, 2) reference and it turned a half turn: the windowed field's spectra, its energy P
+        in the window, and per shift the gain P / C(s) (module docstring step 3)."""
         w = self._window
         p = self._pad
         ref = np.ascontiguousarray(np.pad(np.asarray(ref_xy, dtype=np.float32), ((p, p), (p, p), (0, 0))))
         half_turned = np.ascontiguousarray(-ref[::-1, ::-1])  # R(pi) . ref about the grid centre, exactly
-        self.reference_field = ref  # (P, P, 2) float32, the averaged anchor on the P grid (not windowed)
         ref.setflags(write=False)
         # real DFTs (OpenCV's packed CCS layout) of the windowed field's channels, nx and ny_up
-        self._ref_spectra = tuple(tuple(cv2.dft(np.ascontiguousarray(r[..., j] * w)) for j in (0, 1))
-                                  for r in (ref, half_turned))
+        spectra = tuple(tuple(cv2.dft(np.ascontiguousarray(r[..., j] * w)) for j in (0, 1))
+                        for r in (ref, half_turned))
         w64 = w.astype(np.float64)
-        self._ref_energy = float(np.einsum("ij,ijk,ijk->", w64, ref, ref))
+        ref_energy = float(np.einsum("ij,ijk,ijk->", w64, ref, ref))
         # score = P - E P / C = (2 Re(e^{i turn} B) - A) P / C(s), per half: a gain per shift. Outside the scored
         # shifts gain 0 and an offset below any score: E <= 2 (A + C) with A <= 4 W (|f| <= 2 once the mean
         # tilt is off), so every scored shift scores at least -P - 8 W P / C_min
-        energy = float(max(self._ref_energy, 1e-30))
-        self._gains, self._offsets = [], []
+        energy = float(max(ref_energy, 1e-30))
+        gains, offsets = [], []
         for r in (ref, half_turned):
             wr2 = w64 * np.einsum("ijk,ijk->ij", r.astype(np.float64), r.astype(np.float64))
             c = np.maximum(_correlate(self._disc, cv2.dft(wr2, flags=cv2.DFT_COMPLEX_OUTPUT)), 1e-3 * energy)
             floor = -2.0 * (energy + 8.0 * self._window_sum * energy / float(c[self._scored].min()) + 1.0)
-            self._gains.append(np.where(self._scored, energy / c, 0.0).astype(np.float32))
-            self._offsets.append(np.where(self._scored, 0.0, floor).astype(np.float32))
+            gains.append(np.where(self._scored, energy / c, 0.0).astype(np.float32))
+            offsets.append(np.where(self._scored, 0.0, floor).astype(np.float32))
+        return _ReferenceTables(ref, spectra, ref_energy, gains, offsets)
+
+    def _set_yaw_references(self, refs: np.ndarray, shifts_px: list[np.ndarray]) -> None:
+        """The reference turned by every offset of the yaw search (register_yaw): each canonical map's field
+        turned at SUPERSAMPLE x S and area-resized to S (every offset, 0 included, resampled alike: a copy at
+        0 and blurred turns elsewhere would pull the peak to 0), moved by its turned alignment shift, averaged."""
+        cfg, S = self.config, self.config.input_px
+        k = int(math.floor(cfg.yaw_window_deg / cfg.yaw_step_deg + 1e-9))
+        self._yaw_offsets = np.radians(np.arange(-k, k + 1) * cfg.yaw_step_deg)
+        big = SUPERSAMPLE * S
+        fields = [self._field(_area_square(r, big)) for r in refs]
+        c = (big - 1) / 2.0
+        tables = []
+        for delta in self._yaw_offsets:
+            m = cv2.getRotationMatrix2D((c, c), math.degrees(float(delta)), 1.0)  # the grid turned by +delta (y up)
+            cs, sn = math.cos(delta), math.sin(delta)
+            turned = []
+            for f, s in zip(fields, shifts_px):
+                g = cv2.warpAffine(f, m, (big, big), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                                   borderValue=(0.0, 0.0, 0.0, 0.0))
+                g = cv2.resize(g, (S, S), interpolation=cv2.INTER_AREA)
+                g = np.stack([cs * g[..., 0] - sn * g[..., 1], sn * g[..., 0] + cs * g[..., 1]], -1)
+                sx, sy = cs * s[0] - sn * s[1], sn * s[0] + cs * s[1]  # the alignment shift, turned with the field
+                move = np.array([[1.0, 0.0, -sx], [0.0, 1.0, sy]])
+                turned.append(cv2.warpAffine(g, move, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
+            tables.append(self._reference_tables(np.mean(turned, axis=0).astype(np.float32)))
+        self._yaw_tables = tables
 
     def _scores(self, f_xy: np.ndarray, turn_rad: float, halves: int = 2) -> tuple[list[np.ndarray], np.ndarray]:
         """Score surfaces of every circular shift s against the reference and its half turn, and |f|^2.
@@ -449,14 +527,25 @@ class PadShiftEstimator:
         spectrum, times the precomputed gain P / C(s) (0, plus a floor below any score, where unscored).
         Returns ([(P, P) float32 per half], (P, P) float32 |f|^2); index (-y, x) mod P is s (x, y up).
         """
+        spectra, energy = self._frame_spectra(f_xy, turn_rad)
+        return self._surfaces(spectra, self._ref_spectra, self._gains, self._offsets, halves), energy
+
+    def _frame_spectra(self, f_xy: np.ndarray, turn_rad: float):
+        """((DFT of R(turn) f's x, of its y, of |f|^2 correlated with the window), (P, P) float32 |f|^2)."""
         f = np.ascontiguousarray(f_xy, dtype=np.float32)
         x, y = f[..., 0], f[..., 1]
         energy = np.asarray(x * x + y * y, dtype=np.float32)  # (einsum is 4x slower on this small a field)
         c, s = np.float32(math.cos(turn_rad)), np.float32(math.sin(turn_rad))
         turned_x, turned_y = cv2.dft(c * x - s * y), cv2.dft(s * x + c * y)
         a_spectrum = cv2.mulSpectrums(cv2.dft(energy), self._window_spectrum, 0, conjB=True)
+        return (turned_x, turned_y, a_spectrum), energy
+
+    @staticmethod
+    def _surfaces(frame_spectra, ref_spectra, gains, offsets, halves: int) -> list[np.ndarray]:
+        """[(P, P) float32 score surface per half] of a frame's spectra against one reference's tables."""
+        turned_x, turned_y, a_spectrum = frame_spectra
         out = []
-        for (ref_x, ref_y), gain, offset in zip(self._ref_spectra[:halves], self._gains, self._offsets):
+        for (ref_x, ref_y), gain, offset in zip(ref_spectra[:halves], gains, offsets):
             spectrum: np.ndarray = cv2.mulSpectrums(turned_x, ref_x, 0, conjB=True)
             spectrum += cv2.mulSpectrums(turned_y, ref_y, 0, conjB=True)
             spectrum *= 2.0
@@ -465,7 +554,7 @@ class PadShiftEstimator:
             score *= gain
             score += offset
             out.append(score)
-        return out, energy
+        return out
 
     def _peak(self, surface: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """(peak value, integer shift (x, y up) px, (3, 3) float64 block around it) over the searched shifts."""
@@ -475,6 +564,17 @@ class PadShiftEstimator:
         block = surface[np.ix_((r + np.arange(-1, 2)) % P, (col + np.arange(-1, 2)) % P)].astype(np.float64)
         shift = np.array([float(col if col <= P // 2 else col - P), float(-(r if r <= P // 2 else r - P))])
         return float(surface[r, col]), shift, block
+
+    def _subpixel_peak_value(self, surface: np.ndarray) -> float:
+        """The score's maximum over the searched shifts, the 3 x 3 quadratic's vertex value where it has one:
+        the integer peak alone would jump with the slip's sub-pixel part from one yaw offset to the next."""
+        value, _, block = self._peak(surface)
+        g, h = quadratic_fit_3x3(block)
+        det = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
+        if h[0, 0] < 0 and det > 0:
+            step = np.clip(-np.linalg.solve(h, g), -1.0, 1.0)
+            value += float(g @ step + 0.5 * step @ h @ step)
+        return value
 
     def _register(self, f_xy: np.ndarray) -> np.ndarray:
         """(P, P, 2) field on the disc -> its shift (x, y up) px from the reference, every direction (sub-pixel)."""
@@ -499,12 +599,52 @@ class PadShiftEstimator:
         x, y = xy[..., 0], xy[..., 1]
         return np.stack([cs * x + sn * y, cs * y - sn * x], -1)
 
-    def estimate(self, normal_map: NormalMap, alpha_t_rad: float) -> PadShift:
-        """PadShift of one frame, given the yaw estimator's alpha_t for it (rad, sensor frame, [-pi/2, pi/2)).
+    def register_yaw(self, normal_map: NormalMap, alpha_t_rad: float) -> YawRegistration:
+        """The yaw estimate refined by registering (x, y, yaw) jointly against the canonical grasp.
 
-        Raises InputError (not a NormalMap), NonFiniteError (alpha_t not finite), FrameShapeError (a map
-        of another size or pitch than the references'). The normal map is not modified.
+        Why: the network reads a slid or partly-off-the-pad contact a few degrees off (it was trained on the
+        canonical grasp); the registration compares the frame with the canonical field itself, on what is
+        on the pad, at every shift. The frame is turned back once by the estimate; each offset delta of the
+        search scores it against the reference turned by delta (precomputed) at every shift, in the
+        spectrum (one inverse DFT an offset and half). A best match on the window's edge is searched once
+        more about that edge (a reach of twice yaw_window_deg); beyond that the estimate is kept (refined
+        False). Needs yaw_window_deg > 0 (ConfigError otherwise);
+        checks and errors as estimate(). The normal map is not modified.
         """
+        if not self._yaw_tables:
+            raise ConfigError("register_yaw needs PadShiftConfig.yaw_window_deg > 0; expected a search window")
+        theta = self._theta(normal_map, alpha_t_rad)
+        a = float(alpha_t_rad)
+        square = self._field(_area_square(normal_map.normals, self.config.input_px))
+        offsets = self._yaw_offsets
+        centre = 0.0
+        matches = self._yaw_matches(square, theta)
+        d = quadratic_peak(offsets, matches)
+        if d is None:  # the best match on the window's edge: once more, about that edge
+            centre = float(offsets[int(np.argmax(matches))])
+            matches = self._yaw_matches(square, theta + centre)
+            d = quadratic_peak(offsets, matches)
+        found, m = _frozen(offsets + centre), _frozen(matches)
+        if d is None or not math.isfinite(d):
+            return YawRegistration(a, 0.0, False, found, m)
+        # the frame turned back by theta matches the reference turned by d: the in-hand yaw is theta + d
+        d += centre
+        return YawRegistration(_wrap_half_turn(a - d), float(d), True, found, m)
+
+    def _yaw_matches(self, square_xy: np.ndarray, theta: float) -> np.ndarray:
+        """(m,) the best match (1 - E / C, sub-pixel) of the (S, S, 2) field turned back by theta against the
+        reference turned by each offset of the yaw search, over the searched shifts."""
+        field = self._on_disc(square_xy, theta)
+        spectra, _ = self._frame_spectra(field, -theta)
+        halves = 1 if self.config.near_half_only else 2
+        matches = np.empty(len(self._yaw_tables))
+        for i, t in enumerate(self._yaw_tables):
+            surfaces = self._surfaces(spectra, t.spectra, t.gains, t.offsets, halves)
+            matches[i] = max(self._subpixel_peak_value(sf) for sf in surfaces) / max(t.energy, 1e-30)
+        return matches
+
+    def _theta(self, normal_map: NormalMap, alpha_t_rad: float) -> float:
+        """The checked inputs' in-hand yaw theta = -(alpha_t - reference_yaw_rad), [-pi/2, pi/2) (estimate's checks)."""
         if not isinstance(normal_map, NormalMap):
             raise InputError(f"normal_map is a {type(normal_map).__name__}; expected a NormalMap")
         try:
@@ -517,7 +657,15 @@ class PadShiftEstimator:
                 float(normal_map.mm_per_px), self.mm_per_px, rel_tol=1e-6):
             raise FrameShapeError(f"normal map is {normal_map.normals.shape[:2]} px at {normal_map.mm_per_px} mm/px; "
                                   f"expected {self.reference_hw_px} px at {self.mm_per_px} mm/px (the references')")
-        theta = _wrap_half_turn(-(a - self.config.reference_yaw_rad))
+        return _wrap_half_turn(-(a - self.config.reference_yaw_rad))
+
+    def estimate(self, normal_map: NormalMap, alpha_t_rad: float) -> PadShift:
+        """PadShift of one frame, given the yaw estimator's alpha_t for it (rad, sensor frame, [-pi/2, pi/2)).
+
+        Raises InputError (not a NormalMap), NonFiniteError (alpha_t not finite), FrameShapeError (a map
+        of another size or pitch than the references'). The normal map is not modified.
+        """
+        theta = self._theta(normal_map, alpha_t_rad)
         field = self._on_disc(self._field(_area_square(normal_map.normals, self.config.input_px)), theta)
         surfaces, energy = self._scores(field, -theta, halves=1 if self.config.near_half_only else 2)
         # the half turn: D_theta matching R(pi) c(-q) shifted by s means yaw theta + pi and, again, d = R(theta) s

@@ -247,9 +247,10 @@ EQUITAC_OPTIONS: dict = {"tactile_view": "canonical",
 #: EquiTac (slip + yaw): the translation mode's settings (correction.slip.SlipCorrectionConfig) and the slip
 #: estimator's (estimation.pad_shift.PadShiftConfig) for the closed loop's slips of up to 6 mm: a search of
 #: 6.5 mm (docs/slip.md: 1.2 ms a frame against 0.97 ms at the default 3.2 mm), the canonical half only (the yaw
-#: stage's own +-90 deg range) and a commanded shift of up to 7 mm
-SLIP_OPTIONS: dict = {"correction": {"enabled": True, "max_shift_m": 0.007},
-                      "pad_shift": {"max_shift_mm": 6.5, "near_half_only": True}}
+#: stage's own +-90 deg range), a commanded shift of up to 7 mm, and the yaw registered with the shift
+#: (+-4.5 deg about the network's in 1.5 deg steps, once more about an edge: RegisteredYawEstimator)
+SLIP_OPTIONS: dict = {"correction": {"enabled": True, "max_shift_m": 0.007, "register_yaw": True},
+                      "pad_shift": {"max_shift_mm": 6.5, "near_half_only": True, "yaw_window_deg": 4.5}}
 #: method -> (proprioception mode or None for the default, adapter options replacing EQUITAC_OPTIONS' keys)
 ABLATION_OPTIONS: dict = {
     "equitac": (None, {}),

@@ -165,7 +165,8 @@ def run(args) -> int:
                 ["stage", "n", "p50", "p99"],
                 [[f"yaw-only correct() ({preset} fp32 {hw[0]}x{hw[1]})", yaw_only["n"], yaw_only["p50_ms"],
                   yaw_only["p99_ms"]],
-                 ["pad shift (after the estimate stage)", pad_shift["n"], pad_shift["p50_ms"], pad_shift["p99_ms"]]])
+                 ["pad shift (after the estimate stage)", pad_shift["n"], pad_shift["p50_ms"], pad_shift["p99_ms"]],
+                 *[[name, r["n"], r["p50_ms"], r["p99_ms"]] for name, r in pad_shift["closed_loop"].items()]])
     view = time_base_policy_view(corrector, frames, chunk, args.repeats)
     print_table(f"added by the policy wrappers for the base policy's view (ms); target per correct() call p50 <= "
                 f"{TARGET_VIEW_PER_CALL_MS:g}", ["stage", "runs", "n", "p50", "p99"],
@@ -229,7 +230,9 @@ def time_rerun_logger(corrector, frames, chunk, repeats) -> dict | None:
 
 
 def time_pad_shift(corrector, frames, repeats, folder=None) -> dict:
-    """p50 / p99 of PadShiftEstimator.estimate() per frame (ms), on the bundle's frames and its estimator's alpha_t.
+    """p50 / p99 of PadShiftEstimator.estimate() per frame (ms), on the bundle's frames and its estimator's alpha_t:
+    the default config, and (under "closed_loop") the closed loop's (SLIP_OPTIONS) without and with the yaw
+    registered before the shift.
 
     References: the bundle's refinement references when it has them, else its first demo frame reconstructed
     (a stand-in: the time depends on the grid, not on what the reference shows). The frames are reconstructed
@@ -244,15 +247,31 @@ def time_pad_shift(corrector, frames, repeats, folder=None) -> dict:
         from equitac_sdk.estimation.refinement import load_references
 
         refs = load_references(Path(folder) / corrector.provenance.refinement_file)
-    shifter = PadShiftEstimator(refs, maps[0].mm_per_px)
-    times = []
-    for i in range(repeats + 5):
-        k = i % len(maps)
-        t0 = time.perf_counter()
-        shifter.estimate(maps[k], alphas[k])
-        if i >= 5:
-            times.append(time.perf_counter() - t0)
-    return {"runs": "per frame", **latency_stats_ms(times)}
+    from equitac_sdk.bench.closed_loop.runner import SLIP_OPTIONS
+
+    def timed(shifter, call) -> dict:
+        times = []
+        for i in range(repeats + 5):
+            k = i % len(maps)
+            t0 = time.perf_counter()
+            call(shifter, maps[k], alphas[k])
+            if i >= 5:
+                times.append(time.perf_counter() - t0)
+        return latency_stats_ms(times)
+
+    def estimate(shifter, nm, alpha):
+        shifter.estimate(nm, alpha)
+
+    def registered(shifter, nm, alpha):  # what SlipCorrector(register_yaw=True) runs per applied frame
+        shifter.estimate(nm, shifter.register_yaw(nm, alpha).alpha_t_rad)
+
+    default = timed(PadShiftEstimator(refs, maps[0].mm_per_px), estimate)
+    far = PadShiftEstimator(refs, maps[0].mm_per_px, SLIP_OPTIONS["pad_shift"])
+    window = far.config.yaw_window_deg
+    closed_loop = {f"pad shift, closed loop's {far.config.max_shift_mm:g} mm search": timed(far, estimate),
+                   f"+ yaw registered (+-{window:g} deg, {len(far._yaw_offsets)} offsets) + pad shift":
+                       timed(far, registered)}
+    return {"runs": "per frame", **default, "closed_loop": closed_loop}
 
 
 def time_base_policy_view(corrector, frames, chunk, repeats) -> dict:

@@ -35,9 +35,15 @@ class SlipProtocol(EquitacConfig):
     yaw_source: "network": each object's equivariant estimator (the shipped bundle's for DEMO_OBJECT,
         trained on the canonical frames otherwise; unseen screws: the training screw's);
         "bundle_only": the shipped bundle's estimator for every object (quick).
-    max_shift_mm: radius of the disc the test slips are drawn from, mm.
+    max_shift_mm: radius of the disc the test slips are drawn from, mm (uniform in area on the annulus
+        min_shift_mm..max_shift_mm).
+    min_shift_mm: inner radius of that annulus, mm (0: the whole disc).
     max_yaw_rad: test yaws uniform in [-max_yaw_rad, max_yaw_rad), rad (pi: the full circle).
     render_hw_px: Taxim's internal render size (None: the calibration's 480 x 640).
+    slid_training_frames: learned yaw estimators also train on this many frames of the canonical grasp slid
+        1.5-5 mm along the pad in random directions (yaw 0; what the closed loop's EquiTac (slip + yaw)
+        trains on, bench.closed_loop.estimator.slid_canonical_frames); 0: the canonical frames only. The
+        pad-shift references stay the canonical frames.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
@@ -50,7 +56,8 @@ class SlipProtocol(EquitacConfig):
     canonical_seed: int = Field(default=0, ge=0)
     n_test_frames: int = Field(default=40, gt=0)
     test_seed: int = Field(default=23, ge=0)
-    max_shift_mm: float = Field(default=3.0, gt=0, le=5.0)
+    max_shift_mm: float = Field(default=3.0, gt=0, le=7.0)
+    min_shift_mm: float = Field(default=0.0, ge=0)
     max_yaw_rad: float = Field(default=3.141592653589793, gt=0, le=3.141592653589793)
     noise_std: float = Field(default=DEFAULT_NOISE_STD, ge=0)
     contact_threshold_rgb_levels: float = SIM_CONTACT_THRESHOLD_RGB_LEVELS
@@ -59,6 +66,7 @@ class SlipProtocol(EquitacConfig):
     train_threads: int = Field(default=1, gt=0)
     training_seed: int = Field(default=0, ge=0)
     pad_shift: PadShiftConfig = PadShiftConfig()
+    slid_training_frames: int = Field(default=0, ge=0, le=100)
     aim_mean_error_mm: float = AIM_MEAN_ERROR_MM
 
     @model_validator(mode="after")
@@ -68,6 +76,12 @@ class SlipProtocol(EquitacConfig):
             raise ValueError(f"unknown objects {unknown}; expected some of {sorted(OBJECTS)}")
         if len(set(self.objects)) != len(self.objects):
             raise ValueError(f"objects {list(self.objects)} repeat a name; expected each once")
+        if self.min_shift_mm >= self.max_shift_mm:
+            raise ValueError(f"min_shift_mm {self.min_shift_mm} is not below max_shift_mm {self.max_shift_mm}; "
+                             "expected an annulus of slips")
+        if self.slid_training_frames and self.yaw_source != "network":
+            raise ValueError(f"slid_training_frames {self.slid_training_frames} with yaw_source "
+                             f"{self.yaw_source!r}: nothing is trained; expected yaw_source 'network'")
         return self
 
     def trained_on(self, name: str) -> str:

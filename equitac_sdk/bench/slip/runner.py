@@ -45,7 +45,8 @@ def slip_placements(protocol: SlipProtocol, name: str) -> tuple[np.ndarray, np.n
     rng = np.random.default_rng([protocol.test_seed, list(OBJECTS).index(name)])
     n = protocol.n_test_frames
     yaws = np.asarray(wrap_to_pi(rng.uniform(-protocol.max_yaw_rad, protocol.max_yaw_rad, n)))
-    r = protocol.max_shift_mm * np.sqrt(rng.uniform(0.0, 1.0, n))
+    lo, hi = protocol.min_shift_mm ** 2, protocol.max_shift_mm ** 2  # uniform in area on the annulus
+    r = np.sqrt(lo + (hi - lo) * rng.uniform(0.0, 1.0, n))
     a = rng.uniform(0.0, 2.0 * np.pi, n)
     return yaws, np.stack([r * np.cos(a), r * np.sin(a)], -1)
 
@@ -91,7 +92,8 @@ def _yaw_estimator(protocol: SlipProtocol, trained_on: str, canonical_maps, mode
     if protocol.yaw_source == "bundle_only" or trained_on == DEMO_OBJECT:
         path = DEFAULT_BUNDLE / "estimator.onnx"
         return OnnxYawEstimator(path, intra_op_threads=1), f"default bundle {path.name}"
-    path = models_dir / f"slip_fast__{trained_on}__seed{protocol.training_seed}.onnx"
+    slid = f"__slid{protocol.slid_training_frames}" if protocol.slid_training_frames else ""
+    path = models_dir / f"slip_fast__{trained_on}{slid}__seed{protocol.training_seed}.onnx"
     if not path.is_file():
         from equitac_sdk.training.estimator_config import EstimatorTrainConfig
         from equitac_sdk.training.export_estimator import export_estimator_onnx
@@ -100,7 +102,7 @@ def _yaw_estimator(protocol: SlipProtocol, trained_on: str, canonical_maps, mode
         cfg = EstimatorTrainConfig(preset="fast", seed=protocol.training_seed, threads=protocol.train_threads,
                                    training_object=trained_on)
         fields = np.stack([nm.normals for nm in canonical_maps]).astype(np.float32)
-        progress(f"train the yaw estimator on {trained_on}: {len(fields)} canonical frames "
+        progress(f"train the yaw estimator on {trained_on}: {len(fields)} frames "
                  f"({cfg.epochs} x {cfg.steps_per_epoch} x {cfg.batch_size})")
         model, _ = train_estimator(fields, np.zeros(len(fields)), cfg, progress=None, sweep_angles=0)
         models_dir.mkdir(parents=True, exist_ok=True)
@@ -108,6 +110,19 @@ def _yaw_estimator(protocol: SlipProtocol, trained_on: str, canonical_maps, mode
     else:
         progress(f"reuse {path}")
     return OnnxYawEstimator(path, intra_op_threads=1), path.name
+
+
+def slid_training_set(protocol: SlipProtocol, name: str, renderer, show: bool):
+    """The canonical grasp (yaw 0) slid 1.5-5 mm in random directions, slid_training_frames renders (Taxim)."""
+    from equitac_sdk.sim.dataset import render_object_set
+    from equitac_sdk.sim.objects import OBJECTS
+
+    n = protocol.slid_training_frames
+    rng = np.random.default_rng([protocol.canonical_seed, 7, list(OBJECTS).index(name)])
+    r, a = rng.uniform(1.5, 5.0, n), rng.uniform(-np.pi, np.pi, n)
+    return render_object_set(name, np.zeros(n), np.stack([r * np.cos(a), r * np.sin(a)], -1),
+                             noise_std=protocol.noise_std, seed=protocol.canonical_seed, renderer=renderer,
+                             progress=show, allow_partial=True)
 
 
 def run_object(protocol: SlipProtocol, name: str, renderer, reconstructor_path, models_dir: Path,
@@ -130,12 +145,14 @@ def run_object(protocol: SlipProtocol, name: str, renderer, reconstructor_path, 
     trained_on = protocol.trained_on(name)
     if trained_on not in estimators:
         if trained_on == name:
-            maps = canon_maps
+            maps = list(canon_maps)
         else:  # the training object's own canonical frames
             other = canonical_set(trained_on, n_frames=protocol.n_canonical_frames,
                                   max_offset_mm=protocol.canonical_max_offset_mm, seed=protocol.canonical_seed,
                                   noise_std=protocol.noise_std, renderer=renderer, progress=show)
             maps = [rec.reconstruct(f) for f in other.frames]
+        if protocol.slid_training_frames and protocol.yaw_source == "network":
+            maps += [rec.reconstruct(f) for f in slid_training_set(protocol, trained_on, renderer, show).frames]
         estimators[trained_on] = _yaw_estimator(protocol, trained_on, maps, models_dir, progress)
     yaw_estimator, model_file = estimators[trained_on]
     shifter = PadShiftEstimator(np.stack([nm.normals for nm in canon_maps]), canonical.mm_per_px, protocol.pad_shift)
@@ -143,12 +160,16 @@ def run_object(protocol: SlipProtocol, name: str, renderer, reconstructor_path, 
 
     frames, times = [], []
     errs, errs_true, comps, comps_true, vec, vec_true = [], [], [], [], [], []
-    alphas, halves = [], []
+    alphas, registered, halves = [], [], []
+    register = protocol.pad_shift.yaw_window_deg > 0
     for i, nm in enumerate(test_maps):
         alpha_t = float(yaw_estimator.estimate(nm).alpha_t_rad)
         t0 = time.perf_counter()
-        shift = shifter.estimate(nm, alpha_t)
+        # with the yaw registered, the shift at the registered yaw: what SlipCorrector(register_yaw=True) runs
+        alpha_reg = float(shifter.register_yaw(nm, alpha_t).alpha_t_rad) if register else alpha_t
+        shift = shifter.estimate(nm, alpha_reg)
         times.append(time.perf_counter() - t0)
+        registered.append(alpha_reg)
         oracle = shifter.estimate(nm, -float(yaws[i]))  # alpha_t = -theta: the rendered yaw
         e, e_true = axis_errors(shift, slips[i]), axis_errors(oracle, slips[i])
         u = np.stack([np.cos(shift.axes_rad), np.sin(shift.axes_rad)], -1)
@@ -163,19 +184,23 @@ def run_object(protocol: SlipProtocol, name: str, renderer, reconstructor_path, 
         halves.append(abs(float(wrap_to_pi(shift.in_hand_yaw_rad - yaws[i]))) < math.pi / 2)
         frames.append(FrameRecord(
             true_in_hand_yaw_deg=math.degrees(float(yaws[i])), true_shift_mm=(float(slips[i, 0]), float(slips[i, 1])),
-            alpha_t_deg=math.degrees(alpha_t), in_hand_yaw_deg=math.degrees(shift.in_hand_yaw_rad),
+            alpha_t_deg=math.degrees(alpha_t), registered_alpha_t_deg=math.degrees(alpha_reg) if register else None,
+            in_hand_yaw_deg=math.degrees(shift.in_hand_yaw_rad),
             shift_sensor_mm=(float(shift.shift_sensor_mm[0]), float(shift.shift_sensor_mm[1])),
             axes_deg=(math.degrees(float(shift.axes_rad[0])), math.degrees(float(shift.axes_rad[1]))),
             observable=(bool(shift.observable[0]), bool(shift.observable[1])), axis_error_mm=(e[0], e[1]),
             match=float(shift.match), true_yaw_observable=(bool(oracle.observable[0]), bool(oracle.observable[1])),
             true_yaw_axis_error_mm=(e_true[0], e_true[1])))
     yaw_err = angle_errors_deg(np.array(alphas), yaws)
+    reg_err = angle_errors_deg(np.array(registered), yaws) if register else None
     return ObjectSlipResult(
         object=name, trained_on=trained_on, yaw_estimator=model_file, n_frames=len(frames),
         translation=translation_stats(errs, comps, vec),
         translation_true_yaw=translation_stats(errs_true, comps_true, vec_true),
         yaw=YawStats(error_mean_deg=float(yaw_err.mean()), error_p95_deg=float(np.percentile(yaw_err, 95)),
-                     half_correct_share=float(np.mean(halves))),
+                     half_correct_share=float(np.mean(halves)),
+                     registered_error_mean_deg=None if reg_err is None else float(reg_err.mean()),
+                     registered_error_p95_deg=None if reg_err is None else float(np.percentile(reg_err, 95))),
         latency_ms=LatencyStats(**latency_stats_ms(times)), frames=frames)
 
 

@@ -46,6 +46,11 @@ class YawStats(BaseModel):
     error_p95_deg: float = Field(ge=0, le=90, description="95th percentile")
     half_correct_share: float = Field(ge=0, le=1, description="share of frames whose full-circle yaw from the "
                                                               "registration is within 90 deg of the truth")
+    registered_error_mean_deg: float | None = Field(
+        default=None, ge=0, le=90, description="mean error of alpha_t registered with the shift "
+                                               "(PadShiftEstimator.register_yaw); None: the protocol's pad_shift "
+                                               "has no yaw search (yaw_window_deg 0)")
+    registered_error_p95_deg: float | None = Field(default=None, ge=0, le=90, description="its 95th percentile")
 
 
 class FrameRecord(BaseModel):
@@ -56,6 +61,8 @@ class FrameRecord(BaseModel):
     true_in_hand_yaw_deg: float = Field(description="rendered in-hand yaw, CCW about sensor z")
     true_shift_mm: tuple[float, float] = Field(description="rendered slip (x, y up), sensor frame")
     alpha_t_deg: float = Field(description="the yaw estimator's alpha_t")
+    registered_alpha_t_deg: float | None = Field(default=None, description="alpha_t registered with the shift, "
+                                                                           "which the shift was then estimated at")
     in_hand_yaw_deg: float = Field(description="the full-circle yaw whose half registered better")
     shift_sensor_mm: tuple[float, float] = Field(description="estimated slip, observable directions only")
     axes_deg: tuple[float, float] = Field(description="the contact's principal axes (major, minor), sensor frame")
