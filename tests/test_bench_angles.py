@@ -156,6 +156,28 @@ def test_a_saved_run_is_reprinted_from_its_json(quick, tmp_path):
     assert "does not exist" in err.getvalue() and "Traceback" not in err.getvalue()
 
 
+def test_the_shift_column_is_the_models_yaw_on_the_same_yaws_slid_on_the_pad(quick, tmp_path):
+    """Issue 23: every object of the shift variant's rows, the test yaws re-rendered slid within shift_max_mm,
+    errors that match their per-frame values, and the column re-printed from the JSON."""
+    r = quick["report"]
+    c = r.shift_column
+    assert c is not None and c.variant == QUICK_PROTOCOL.shift_variant and c.max_shift_mm == QUICK_PROTOCOL.shift_max_mm
+    variant = r.variants[c.variant]
+    assert set(c.rows) == set(variant.objects)
+    for name, row in c.rows.items():
+        assert row.n == len(row.slid_error_deg) == len(row.registered_error_deg) == len(row.true_shift_mm)
+        assert row.slid_mean_deg == pytest.approx(np.mean(row.slid_error_deg))
+        assert row.registered_mean_deg == pytest.approx(np.mean(row.registered_error_deg))
+        assert row.in_place_mean_deg == variant.objects[name].errors.mean_deg
+        assert all(np.hypot(*s) <= c.max_shift_mm + 1e-9 for s in row.true_shift_mm)
+        assert any(np.hypot(*s) > 0.5 for s in row.true_shift_mm)  # slid, not the in-place set again
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["bench", "angles", "--from-json", str(quick["dir"] / "r.json"), "--no-plots"]) == 0
+    column = quick["stdout"][quick["stdout"].index("\nShift column:"):]
+    assert column.strip().splitlines()[0] in out.getvalue()
+
+
 def test_figures_are_written(quick):
     plots = quick["report"].plots
     assert {Path(p).name for p in plots} == {"angles_error_vs_yaw.png", "angles_qualitative.png",

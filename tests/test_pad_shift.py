@@ -434,3 +434,21 @@ def test_register_yaw_reads_a_rendered_slid_key_closer_than_the_network():
         net.append(abs(math.degrees(float(wrap_to_half_pi(a + yaw)))))
         reg.append(abs(math.degrees(float(wrap_to_half_pi(est.register_yaw(nm, a).alpha_t_rad + yaw)))))
     assert max(reg) < 1.0 and sum(reg) < sum(net), (net, reg)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1), st.floats(-math.pi / 2, math.pi / 2 - 1e-6), st.floats(0.0, 1.0))
+def test_register_yaw_returns_a_wrapped_finite_yaw_on_any_field(yaw_estimator, seed, alpha_t, contact_share):
+    """Noise, a blank pad, a contact anywhere: an alpha_t in [-pi/2, pi/2) (the input's where not refined), its
+    offset within twice the window, finite matches of at most 1."""
+    rng = np.random.default_rng(seed)
+    n = rng.normal(0.0, 0.3, (H, W, 3)).astype(np.float32)
+    mask = rng.uniform(size=(H, W)) < contact_share
+    n[..., :2] *= mask[..., None]
+    n[..., 2] = 1.0
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    r = yaw_estimator.register_yaw(NormalMap(n, mask, MPP), alpha_t)
+    assert -math.pi / 2 <= r.alpha_t_rad < math.pi / 2 and math.isfinite(r.offset_rad)
+    assert abs(r.offset_rad) <= 2 * math.radians(yaw_estimator.config.yaw_window_deg) + 1e-9
+    assert r.refined or (r.alpha_t_rad == alpha_t and r.offset_rad == 0.0)
+    assert np.all(np.isfinite(r.matches)) and np.all(r.matches <= 1.0 + 1e-6)

@@ -41,6 +41,8 @@ class ObjectData:
     test: TactileSet
     canonical_reconstructed: tuple[NormalMap, ...]
     test_reconstructed: tuple[NormalMap, ...]
+    slid: TactileSet | None = None  # the test yaws, slid on the pad (the shift column); None: not rendered
+    slid_reconstructed: tuple[NormalMap, ...] = ()
 
     def test_normal_maps(self, source: InputSource) -> list[NormalMap]:
         """Test normal maps of a normals source (reconstructed or ground truth)."""
@@ -103,8 +105,26 @@ def load_object_data(name: str, protocol: AngleProtocol, renderer, reconstructor
     rec = make_reconstructor(canonical.background, reconstructor_path, protocol.contact_threshold_rgb_levels)
     canon_rec = tuple(rec.reconstruct(f) for f in canonical.frames)
     test_rec = tuple(rec.reconstruct(f) for f in test.frames)
+    slid, slid_rec = None, ()
+    if protocol.shift_max_mm > 0:
+        slid = slid_test_set(name, protocol, test, renderer, show)
+        slid_rec = tuple(rec.reconstruct(f) for f in slid.frames)
     return ObjectData(name=name, canonical=canonical, test=test, canonical_reconstructed=canon_rec,
-                      test_reconstructed=test_rec)
+                      test_reconstructed=test_rec, slid=slid, slid_reconstructed=slid_rec)
+
+
+def slid_test_set(name: str, protocol: AngleProtocol, test: TactileSet, renderer, show: bool) -> TactileSet:
+    """The test set's yaws re-rendered with slips uniform in area on a disc of protocol.shift_max_mm (sensor x,
+    y, mm; default_rng((test_seed, 23))); part of the object may leave the pad."""
+    from equitac_sdk.sim.dataset import render_object_set
+
+    rng = np.random.default_rng([protocol.test_seed, 23])
+    n = len(test)
+    r = protocol.shift_max_mm * np.sqrt(rng.uniform(0.0, 1.0, n))
+    a = rng.uniform(0.0, 2.0 * np.pi, n)
+    return render_object_set(name, np.asarray(test.yaws_rad), np.stack([r * np.cos(a), r * np.sin(a)], -1),
+                             noise_std=protocol.noise_std, seed=protocol.test_seed, renderer=renderer, progress=show,
+                             allow_partial=True)
 
 
 def reconstruction_quality(data: ObjectData) -> dict:

@@ -136,6 +136,9 @@ class AngleProtocol(BaseModel):
     qualitative_frames_per_object: test frames per object in the Fig. 4-style figure.
     contact_threshold_rgb_levels: contact-mask threshold matched to the simulated sensor's noise
         (equitac_sdk.sim.dataset.SIM_CONTACT_THRESHOLD_RGB_LEVELS); None keeps the real-data default.
+    shift_max_mm: the shift column (issue 23): the test yaws re-rendered with the object slid uniformly on a
+        disc of this radius (mm; part of it may leave the pad), estimated by shift_variant's model, alone and
+        with the yaw registered with the shift (estimation.pad_shift, shift_yaw_window_deg); 0: no column.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -169,6 +172,9 @@ class AngleProtocol(BaseModel):
     contact_threshold_rgb_levels: float | None = Field(
         default=SIM_CONTACT_THRESHOLD_RGB_LEVELS, gt=0,
         description="reconstructor contact-mask threshold for the simulated sensor (None: the model's own)")
+    shift_max_mm: float = Field(default=3.0, ge=0, le=6.0)
+    shift_variant: str = "full_fast"
+    shift_yaw_window_deg: float = Field(default=4.5, gt=0, le=20)
 
     @model_validator(mode="after")
     def _check(self):
@@ -181,6 +187,8 @@ class AngleProtocol(BaseModel):
         if self.reference_n_test_frames > self.n_test_frames:
             raise ConfigError(f"reference_n_test_frames {self.reference_n_test_frames} exceeds n_test_frames "
                               f"{self.n_test_frames}; expected a subset of the test frames")
+        if VARIANTS.get(self.shift_variant) is None or VARIANTS[self.shift_variant].input != "reconstructed_normals":
+            raise ConfigError(f"shift_variant {self.shift_variant!r}: expected a variant on reconstructed normals")
         if self.qualitative_frames_per_object > self.reference_n_test_frames:
             raise ConfigError(f"qualitative_frames_per_object {self.qualitative_frames_per_object} exceeds "
                               f"reference_n_test_frames {self.reference_n_test_frames}; expected frames every "

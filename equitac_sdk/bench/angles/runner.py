@@ -28,8 +28,8 @@ from equitac_sdk.bench.angles.data import (BACKGROUND_NOTE, ObjectData, load_obj
 from equitac_sdk.bench.metrics import error_summary, signed_angle_errors_deg
 from equitac_sdk.bench.angles.protocol import VARIANTS, AngleProtocol, VariantSpec
 from equitac_sdk.bench.angles.schema import (SCHEMA_VERSION, AnglesReport, ErrorStats, LatencyStats, MachineInfo,
-                                            ObjectResult, ReconstructionQuality, ReconstructorInfo, TrainingRecord,
-                                            VariantResult)
+                                            ObjectResult, ReconstructionQuality, ReconstructorInfo, ShiftColumn,
+                                            ShiftRow, TrainingRecord, VariantResult)
 from equitac_sdk.bench.angles.tables import build_table_i, build_table_ii
 from equitac_sdk.bench.report import environment, load_average, time_call
 from equitac_sdk.errors import ConfigError
@@ -210,6 +210,62 @@ def run_variant(spec: VariantSpec, protocol: AngleProtocol, datas: dict[str, Obj
                          train_s_total=float(sum(r.train_s for r in training.values())), objects=objects)
 
 
+def shift_column(protocol: AngleProtocol, result: VariantResult, datas: dict[str, ObjectData], models_dir: Path,
+                 progress: Callable[[str], None]) -> ShiftColumn | None:
+    """The shift column: protocol.shift_variant's exported models on each test object's slid frames, the network
+    alone and with the yaw registered with the shift (PadShiftEstimator on the object's canonical maps: the
+    references are the object's own, as in `bench slip`), then the shift at the registered yaw."""
+    from equitac_sdk.bench.slip.runner import axis_errors
+    from equitac_sdk.estimation import OnnxYawEstimator
+    from equitac_sdk.estimation.pad_shift import PadShiftConfig, PadShiftEstimator
+
+    spec = VARIANTS[protocol.shift_variant]
+    rows = {}
+    for train_obj, tests in evaluation_plan(protocol, spec.name).items():
+        path = models_dir / f"{spec.model_of or spec.name}__{train_obj}.onnx"  # as run_variant left it
+        if spec.kind != "learned" or spec.precision != "fp32" or not path.is_file():
+            raise ConfigError(f"shift_variant {spec.name!r}: expected a learned fp32 variant whose model {path} was "
+                              "exported in this run")
+        estimator = OnnxYawEstimator(path, intra_op_threads=1)
+        if spec.refine:
+            estimator = refined(estimator, spec, datas[train_obj])
+        for test_obj in tests:
+            data = datas[test_obj]
+            if data.slid is None:
+                continue
+            refs = np.stack([nm.normals for nm in data.canonical_reconstructed])
+            shifter = PadShiftEstimator(refs, data.canonical.mm_per_px,
+                                        PadShiftConfig(yaw_window_deg=protocol.shift_yaw_window_deg))
+            net, reg, shift_err, seen = [], [], [], []
+            yaws = np.asarray(data.slid.yaws_rad, dtype=np.float64)
+            slips = np.asarray(data.slid.offsets_mm, dtype=np.float64)
+            for i, nm in enumerate(data.slid_reconstructed):
+                alpha = float(estimator.estimate(nm).alpha_t_rad)
+                registered = float(shifter.register_yaw(nm, alpha).alpha_t_rad)
+                net.append(alpha)
+                reg.append(registered)
+                errors = axis_errors(shifter.estimate(nm, registered), slips[i])
+                shift_err += [e for e in errors if e is not None]
+                seen += [e is not None for e in errors]
+            e_net = np.abs(signed_angle_errors_deg(np.array(net), yaws))
+            e_reg = np.abs(signed_angle_errors_deg(np.array(reg), yaws))
+            rows[test_obj] = ShiftRow(
+                object=test_obj, trained_on=train_obj, n=len(net), in_place_mean_deg=result.objects[test_obj].errors.mean_deg,
+                slid_mean_deg=float(e_net.mean()), slid_p95_deg=float(np.percentile(e_net, 95)),
+                registered_mean_deg=float(e_reg.mean()), registered_p95_deg=float(np.percentile(e_reg, 95)),
+                shift_error_mean_mm=float(np.mean(shift_err)) if shift_err else None,
+                observable_share=float(np.mean(seen)), slid_error_deg=e_net.tolist(), registered_error_deg=e_reg.tolist(),
+                true_shift_mm=[(float(x), float(y)) for x, y in slips])
+            r = rows[test_obj]
+            progress(f"shift column {spec.name}: {test_obj} slid <= {protocol.shift_max_mm:g} mm, {r.n} frames: "
+                     f"mean {r.slid_mean_deg:.2f} deg (in place {r.in_place_mean_deg:.2f}), registered "
+                     f"{r.registered_mean_deg:.2f}")
+    if not rows:
+        return None
+    return ShiftColumn(variant=spec.name, max_shift_mm=protocol.shift_max_mm,
+                       yaw_window_deg=protocol.shift_yaw_window_deg, rows=rows)
+
+
 def prepare_data(protocol: AngleProtocol, reconstructor_path, progress) -> dict[str, ObjectData]:
     """Render/load and reconstruct every object either table needs."""
     names = list(dict.fromkeys((*protocol.table_i_objects, *protocol.table_ii_objects)))
@@ -260,13 +316,17 @@ def run_angle_benchmark(protocol: AngleProtocol, models_dir=None, reconstructor_
         out_models = Path(models_dir) if models_dir is not None else Path(tmp)
         out_models.mkdir(parents=True, exist_ok=True)
         variants = {}
+        column = None
         for name in variant_order(protocol):
             variants[name] = run_variant(VARIANTS[name], protocol, datas, out_models, progress)
+            if name == protocol.shift_variant and protocol.shift_max_mm > 0:
+                column = shift_column(protocol, variants[name], datas, out_models, progress)
     report = AnglesReport(
         schema_version=SCHEMA_VERSION, mode=protocol.mode, created_utc=started, wall_s=time.perf_counter() - t0,
         command=list(command if command is not None else sys.argv), environment=environment(),
         machine=MachineInfo(cpu_count=os.cpu_count() or 0, load_average_start=load_start,
                             load_average_end=load_average(), torch=torch.__version__, platform=platform.platform()),
         protocol=protocol, reconstructor=recon, variants=variants,
-        table_i=build_table_i(protocol, variants), table_ii=build_table_ii(protocol, variants), plots=[])
+        table_i=build_table_i(protocol, variants), table_ii=build_table_ii(protocol, variants), plots=[],
+        shift_column=column)
     return report, datas

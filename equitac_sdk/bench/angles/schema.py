@@ -165,6 +165,40 @@ class MachineInfo(BaseModel):
     platform: str = Field(description="platform.platform()")
 
 
+class ShiftRow(BaseModel):
+    """One object of the shift column: the variant's model on the test yaws slid on the pad."""
+
+    model_config = _STRICT
+
+    object: str = Field(description="test object (sim registry name)")
+    trained_on: str = Field(description="object whose canonical frames trained the model")
+    n: int = Field(gt=0, description="slid test frames")
+    in_place_mean_deg: float = Field(ge=0, le=90, description="the same model on the unslid test frames (Table I/II)")
+    slid_mean_deg: float = Field(ge=0, le=90, description="mean absolute yaw error on the slid frames")
+    slid_p95_deg: float = Field(ge=0, le=90, description="its 95th percentile")
+    registered_mean_deg: float = Field(ge=0, le=90, description="with the yaw registered with the shift "
+                                                                "(PadShiftEstimator.register_yaw)")
+    registered_p95_deg: float = Field(ge=0, le=90, description="its 95th percentile")
+    shift_error_mean_mm: float | None = Field(description="translation error on the directions reported observable "
+                                                          "(PadShiftEstimator.estimate at the registered yaw); "
+                                                          "None: none observable")
+    observable_share: float = Field(ge=0, le=1, description="share of the contact's axes reported observable")
+    slid_error_deg: list[float] = Field(description="per slid frame, the network's")
+    registered_error_deg: list[float] = Field(description="per slid frame, registered")
+    true_shift_mm: list[tuple[float, float]] = Field(description="per slid frame, the rendered slip (x, y up)")
+
+
+class ShiftColumn(BaseModel):
+    """The shift column (issue 23): yaw error with the object slid on the pad, per object."""
+
+    model_config = _STRICT
+
+    variant: str = Field(description="whose models (one per training object, as in Table I / II)")
+    max_shift_mm: float = Field(gt=0, description="slips uniform in area on a disc of this radius")
+    yaw_window_deg: float = Field(gt=0, description="register_yaw's search half-width")
+    rows: dict[str, ShiftRow] = Field(description="by test object")
+
+
 class AnglesReport(BaseModel):
     """Top level of the JSON file."""
 
@@ -183,11 +217,14 @@ class AnglesReport(BaseModel):
     table_i: AngleTable = Field(description="Table I (per-object training)")
     table_ii: AngleTable = Field(description="Table II (trained on one screw, tested on unseen screws)")
     plots: list[str] = Field(description="PNG files written")
+    shift_column: ShiftColumn | None = Field(default=None, description="yaw with the object slid on the pad "
+                                                                       "(None: not run, or a file from before it)")
 
 
 #: Models in the order the docs page lists them.
 SCHEMA_MODELS = (AnglesReport, MachineInfo, ReconstructorInfo, ReconstructionQuality, VariantResult, VariantSpec,
-                 TrainSchedule, TrainingRecord, ObjectResult, ErrorStats, LatencyStats, AngleTable, TableRow)
+                 TrainSchedule, TrainingRecord, ObjectResult, ErrorStats, LatencyStats, AngleTable, TableRow,
+                 ShiftColumn, ShiftRow)
 
 
 def _type_name(annotation) -> str:

@@ -85,6 +85,22 @@ def print_angle_tables(report) -> None:
                 *per_object_rows(report))
     print_table("Per variant: error statistics over all its test objects (deg), latency of one estimate "
                 "(ms, onnxruntime 1 thread), training time (s)", *details_rows(report))
+    if report.shift_column is not None:
+        c = report.shift_column
+        print_table(f"Shift column: {VARIANTS[c.variant].label} on the same test yaws with the object slid up to "
+                    f"{c.max_shift_mm:g} mm on the pad (mean / p95 angle error, deg; registered: the yaw registered with "
+                    f"the shift, +-{c.yaw_window_deg:g} deg; shift: translation error on the observable directions, mm)",
+                    *shift_rows(c))
+
+
+def shift_rows(column) -> tuple[list, list]:
+    header = ["object", "trained on", "frames", "in place", "slid", "slid p95", "registered", "registered p95",
+              "shift mm", "observable"]
+    rows = [[r.object, r.trained_on, r.n, f"{r.in_place_mean_deg:.2f}", f"{r.slid_mean_deg:.2f}",
+             f"{r.slid_p95_deg:.2f}", f"{r.registered_mean_deg:.2f}", f"{r.registered_p95_deg:.2f}",
+             "-" if r.shift_error_mean_mm is None else f"{r.shift_error_mean_mm:.3f}", f"{r.observable_share:.2f}"]
+            for r in column.rows.values()]
+    return header, rows
 
 
 def per_object_rows(report) -> tuple[list, list]:
