@@ -133,3 +133,47 @@ def test_a_run_with_slips_trains_on_slid_canonical_frames_too():
     centred = cache.clean_frame(0.0).astype(int)
     assert all(np.abs(f.astype(int) - centred).mean() > 1.0 for f in frames)  # moved, not the centred grasp
     np.testing.assert_array_equal(frames, slid_canonical_frames(cache, 2, seed=0))  # seeded
+
+
+# -- an off-centre grasp: the in-hand turn pivots about the grasp point, not the TCP (issue 23, item 4) -------
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-0.006, 0.006), st.floats(-0.006, 0.006), st.floats(-0.005, 0.005), st.floats(-0.005, 0.005),
+       st.floats(-1.5, 1.5), st.floats(-0.05, 0.05), st.floats(-0.05, 0.05))
+def test_a_turn_about_the_grasp_point_is_a_turn_about_the_pad_centre_and_pad_pose_shift(px, py, dx, dy, theta, x, y):
+    """Trans(p + d) Rot(theta) (the scene's chain for a grasp at p) = Trans(s) Rot(theta) Trans(p), s the
+    pad_pose_shift_m: what the translation mode must take back after turning the chunk about the TCP."""
+    from equitac_sdk.sim.closed_loop.tasks.base import pad_pose_shift_m
+
+    s = pad_pose_shift_m((px, py), (dx, dy), theta)
+    point = np.array([x, y, 0.0])
+    scene = se3.homogeneous(se3.rot_z(theta), np.array([px + dx, py + dy, 0.0]))
+    centred = se3.homogeneous(se3.rot_z(theta), np.array([s[0], s[1], 0.0])) @ se3.homogeneous(
+        np.eye(3), np.array([px, py, 0.0]))
+    np.testing.assert_allclose((scene @ np.append(point, 1.0))[:3], (centred @ np.append(point, 1.0))[:3], atol=1e-12)
+    np.testing.assert_allclose(pad_pose_shift_m((0.0, 0.0), (dx, dy), theta), [dx, dy], atol=1e-15)
+
+
+def test_draw_off_centre_holds_the_brush_off_the_pad_centre_and_turns_it_about_the_grasp():
+    from equitac_sdk.sim.closed_loop.expert import make_expert, run_episode
+    from equitac_sdk.sim.closed_loop.tasks.draw import OFF_CENTRE_GRASP_M
+
+    env = cl.make_env("draw_off_centre", "no_var", **COARSE)
+    _, info = env.reset(seed=0)
+    u = env.unwrapped
+    p = np.array(OFF_CENTRE_GRASP_M)
+    u.data.qpos[u.scene.hinge_qpos_adr] = 0.5
+    mujoco.mj_forward(u.model, u.data)
+    T_held = np.eye(4)
+    T_held[:3, :3] = u.data.xmat[u.scene.held_body].reshape(3, 3)
+    T_held[:3, 3] = u.data.xpos[u.scene.held_body]
+    expected = se3.homogeneous(se3.rot_z(0.5), np.array([p[0], p[1], 0.0]))  # the pivot stays at the grasp point
+    np.testing.assert_allclose(np.linalg.inv(site_pose(u.data, u.scene.tcp_site)) @ T_held, expected, atol=1e-9)
+    cache = u.tactile["brush"]
+    np.testing.assert_allclose(cache.grasp_offset_mm, p * 1e3)
+    contact = np.abs(cache.clean_frame(0.0).astype(int) - cache.background.astype(int)).sum(-1) > 12
+    cols = np.arange(contact.shape[1]) - (contact.shape[1] - 1) / 2
+    x_mm = (cols[None, :] * contact).sum() / contact.sum() * cache.renderer.mm_per_px
+    assert abs(x_mm - p[0] * 1e3) < 0.6, x_mm  # the contact sits at the grasp (sensor x = TCP x)
+    env = cl.make_env("draw_off_centre", "no_var", **COARSE)
+    result = run_episode(env, make_expert("draw_off_centre"), seed=3)  # the plan puts the tip on the rectangle
+    assert result["success"], result["failure_reason"]

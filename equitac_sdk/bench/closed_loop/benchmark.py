@@ -179,8 +179,11 @@ class ClosedLoopBenchmark:
 
         self.progress(f"{task}: train the {input_kind} estimator on {self.protocol.estimator.canonical_frames} "
                       f"canonical frames of each of {object_name}")
+        from equitac_sdk.sim.closed_loop.tasks import TASKS
+
         b = build_task_bundle(object_name, self.out_dir / "models" / task, self.protocol.estimator,
-                              self.protocol.training_seed, input_kind, progress=self.progress)
+                              self.protocol.training_seed, input_kind, progress=self.progress,
+                              grasp_offset_m=TASKS[task].grasp_offset_m)
         self.training.append(TrainingRecord(task=task, what=f"estimator_{input_kind}", n_demos=None,
                                             n_frames=b.n_frames, train_s=b.train_s, final_loss=None,
                                             command=b.command, eval_mean_error_deg=b.eval_mean_error_deg))

@@ -63,18 +63,21 @@ def _reconstructor(background, reconstruct_hw_px):
 
 
 def build_task_bundle(object_names, out_dir, cfg, seed: int, input_kind: str = "normals", progress=print,
-                      eval_frames: int = 24) -> TaskBundle:
+                      eval_frames: int = 24, grasp_offset_m=(0.0, 0.0)) -> TaskBundle:
     """Train and bundle the estimator for a task's held object(s); cfg: protocol.EstimatorTraining.
 
     object_names: the objects the task's gripper may hold (canonical_frames
     frames of each, all labelled 0: the demonstrations' grasp). The accuracy
-    check uses the env's own tactile cache at random hinge angles in [-60, 60] deg.
+    check uses the env's own tactile cache at random hinge angles in [-60, 60] deg. grasp_offset_m: the task's
+    grasp point on the pad (Task.grasp_offset_m): every frame, canonical, slid and checked, is taken there.
     """
     from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, load_or_build
 
     names = [object_names] if isinstance(object_names, str) else list(object_names)
-    caches = [load_or_build(name, progress=False) for name in names]
-    frames = np.concatenate([canonical_frames(name, n=cfg.canonical_frames, seed=seed) for name in names])
+    grasp_mm = np.asarray(grasp_offset_m, dtype=np.float64) * 1e3
+    caches = [load_or_build(name, progress=False, grasp_offset_mm=tuple(grasp_mm)) for name in names]
+    frames = np.concatenate([canonical_frames(name, n=cfg.canonical_frames, seed=seed, grasp_offset_mm=grasp_mm)
+                             for name in names])
     slid = [slid_canonical_frames(c, cfg.slid_frames, seed) for c in caches] if cfg.slid_frames else []
     rng = np.random.default_rng([seed, 99])
     thetas, tests = [], []
@@ -88,8 +91,9 @@ def build_task_bundle(object_names, out_dir, cfg, seed: int, input_kind: str = "
 
 
 def slid_canonical_frames(cache, n: int, seed: int) -> np.ndarray:
-    """(n, H, W, 3) uint8: the object at hinge 0 slid 1.5-5 mm along the pad in random directions (Taxim renders,
-    the grip's force held): what a user captures by placing the object at several places in the grasp."""
+    """(n, H, W, 3) uint8: the object at hinge 0 slid 1.5-5 mm along the pad from its grasp point (the cache's) in
+    random directions (Taxim renders, the grip's force held): what a user captures by placing the object at
+    several places in the grasp."""
     rng = np.random.default_rng([seed, 7])
     out = []
     for _ in range(int(n)):

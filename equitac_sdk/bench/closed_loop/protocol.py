@@ -25,7 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from equitac_sdk.errors import ConfigError
 
-Task = Literal["draw", "flower", "straw", "pour"]
+Task = Literal["draw", "flower", "straw", "pour", "draw_off_centre"]
 Condition = Literal["no_var", "var_init", "pert", "slip", "slip_turn"]
 Method = Literal["fm", "fm_tactile", "equitac", "equitac_slip", "equitac_rgb", "equitac_as_measured", "equitac_no_settle",
                  "equitac_commanded", "equitac_raw_tactile"]
@@ -42,7 +42,8 @@ SLIP_CONDITIONS: tuple[Condition, ...] = ("slip", "slip_turn")
 SLIP_SLID_FRAMES = 10
 CONDITION_LABELS = {"no_var": "No Var.", "var_init": "Var. Init.", "pert": "Pert.", "slip": "Slip",
                     "slip_turn": "Slip + turn"}
-TASK_LABELS = {"draw": "Draw", "flower": "Flower", "straw": "Straw", "pour": "Pour"}
+TASK_LABELS = {"draw": "Draw", "flower": "Flower", "straw": "Straw", "pour": "Pour",
+               "draw_off_centre": "DrawOff"}  # 7 characters: the tables align on it
 METHOD_LABELS = {
     "fm": "FM (scene state)",
     "fm_tactile": "FM w/T",
@@ -60,8 +61,12 @@ METHOD_LABELS = {
 HUMAN_REACTION_S = 0.25
 #: the paper's demonstration counts (Table III header)
 PAPER_DEMOS = {"draw": 20, "flower": 10, "straw": 40, "pour": 10}
-DEMO_DISTURBANCE_M = {"draw": 0.002, "flower": 0.004, "straw": 0.004, "pour": 0.004}
-EQUITAC_BASE: dict[str, Literal["fm", "fm_tactile"]] = {"draw": "fm", "flower": "fm", "straw": "fm_tactile", "pour": "fm"}
+#: the protocol's demonstrations per task: the paper's, and Draw's for Draw off-centre (not a paper task: issue 23's
+#: off-centre grasp, whose in-hand turn pivots off the TCP)
+DEMOS = {**PAPER_DEMOS, "draw_off_centre": PAPER_DEMOS["draw"]}
+DEMO_DISTURBANCE_M = {"draw": 0.002, "flower": 0.004, "straw": 0.004, "pour": 0.004, "draw_off_centre": 0.002}
+EQUITAC_BASE: dict[str, Literal["fm", "fm_tactile"]] = {"draw": "fm", "flower": "fm", "straw": "fm_tactile", "pour": "fm",
+                                                        "draw_off_centre": "fm"}
 
 
 class PolicyTraining(BaseModel):
@@ -165,7 +170,7 @@ class ClosedLoopProtocol(BaseModel):
     episodes: int = Field(default=20, ge=1, description="seeded episodes per cell")
     episode_seed: int = Field(default=1000, description="seed of episode 0 of every cell")
     demo_seed: int = Field(default=0, description="seed of the demonstration collection")
-    demos: dict[str, int] = Field(default_factory=lambda: dict(PAPER_DEMOS),
+    demos: dict[str, int] = Field(default_factory=lambda: dict(DEMOS),
                                   description="canonical demonstrations per task")
     replan_every_steps: int = Field(default=3, ge=1, description="base policy period in env steps (3 x 1/30 s = 10 Hz)")
     equitac_base: dict[str, Literal["fm", "fm_tactile"]] = Field(
@@ -246,5 +251,5 @@ QUICK_PROTOCOL = ClosedLoopProtocol(
     estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3),
     table_iv_conditions=("pert",), ablation_conditions=("pert",), ablations=("equitac_no_settle",),
     sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2, lag_curve_s=(0.5,), lag_curve_demos=2),
-    demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2},
+    demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2, "draw_off_centre": 2},
 )

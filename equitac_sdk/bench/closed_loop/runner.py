@@ -217,7 +217,9 @@ class ClosedLoopRunner:
             paused_after = settler.paused_s if settler is not None else 0.0
             held_err.append(float(info.get("held_yaw_rad", np.nan)) - demo_yaw(times[-1] - paused_after))
             holds.append(held_now)
-            shifts.append(np.asarray(info.get("in_hand_shift_m", (0.0, 0.0)), np.float64))
+            # the object's pose on the pad as a turn about the pad centre and a shift: the slide, and for an
+            # off-centre grasp the turn's (I - R) p, which the translation mode must take back too
+            shifts.append(np.asarray(info.get("pad_pose_shift_m", info.get("in_hand_shift_m", (0.0, 0.0))), np.float64))
             commanded.append(getattr(corrector, "shift_m", None) if corrector is not None else None)
             if self.render_every_steps and step % self.render_every_steps == 1:
                 frames.append(self.env.render())

@@ -20,7 +20,9 @@ float64, what a camera-based tracker would report (task fixtures, m; the task's
 `scene_fields`; never the in-hand yaw); "tactile" (240, 320, 3) uint8 RGB Taxim
 frame of the current contact (nearest 0.5 deg cache frame + sensor noise);
 "time_s" (1,). info: "in_hand_yaw_rad" (ground truth, logs only), "in_hand_shift_m" ((2,) the
-object's slide on the pad along TCP x, y, ground truth, logs only), "slip" (dict or None), "held_yaw_rad" (the
+object's slide on the pad along TCP x, y, ground truth, logs only), "pad_pose_shift_m" ((2,) the object's pose on
+the pad against the canonical grasp as a turn about the pad centre and this shift: the slide, plus (I - R) p for an
+off-centre grasp p, tasks.base.pad_pose_shift_m), "slip" (dict or None), "held_yaw_rad" (the
 held object's world yaw against the canonical grasp's, held_yaw_rad()), "success",
 "failure_reason" ("" while running or on success), "task_error" (task-specific,
 unit in docs/closed_loop_envs.md), plus "held_object", "condition", "poke"
@@ -62,7 +64,7 @@ from equitac_sdk.sim.closed_loop.scene import ENV_DT_S, SUBSTEPS_PER_STEP, build
 from equitac_sdk.sim.closed_loop.tactile_cache import DEFAULT_STEP_DEG, load_or_build
 from equitac_sdk.sim.closed_loop.tasks import TASKS
 from equitac_sdk.sim.closed_loop.tasks.base import (Q_HOME_RAD, R_WORLD_TCP_CANONICAL, SimState, Task,
-                                                     interpolate_keyframes)
+                                                     interpolate_keyframes, pad_pose_shift_m)
 
 TACTILE_HW_PX = (240, 320)
 #: After the poke's push the object coasts; at rest (below this hinge speed) its turn is recorded.
@@ -124,7 +126,9 @@ class EquitacTaskEnv(gym.Env):
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
         self.kinematics = RobotKinematics.ur5(TcpConfig())
-        self.tactile = {name: load_or_build(name, tactile_step_deg) for name in self.task.held_objects}
+        grasp_mm = tuple(1e3 * float(v) for v in self.task.grasp_offset_m)  # TCP x, y = sensor x, y (yaw_sign +1)
+        self.tactile = {name: load_or_build(name, tactile_step_deg, grasp_offset_mm=grasp_mm)
+                        for name in self.task.held_objects}
         self.tactile_noise = bool(tactile_noise)
         self._camera, self._render_hw = camera, tuple(render_hw_px)
         self._renderer = None
@@ -369,6 +373,8 @@ class EquitacTaskEnv(gym.Env):
 
     def _info(self, *, success: bool, reason: str, err: float, ik_ok: bool) -> dict:
         return {"in_hand_yaw_rad": self.in_hand_yaw_rad, "in_hand_shift_m": self.in_hand_shift_m,
+                "pad_pose_shift_m": pad_pose_shift_m(self.task.grasp_offset_m, self.in_hand_shift_m,
+                                                     self.in_hand_yaw_rad),
                 "slip": None if self.slip is None else dict(self.slip), "held_yaw_rad": self.held_yaw_rad(), "success": bool(success), "failure_reason": reason,
                 "task_error": float(err), "held_object": self.layout.held_object, "condition": self.condition.name,
                 "initial_yaw_rad": self.initial_yaw_rad, "poke": None if self.poke is None else dict(self.poke),

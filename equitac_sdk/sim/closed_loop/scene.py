@@ -216,7 +216,7 @@ def build_scene(task) -> Scene:
         spec.worldbody.add_camera(name=name, pos=list(pos), xyaxes=look_at_xyaxes(pos, target))
     tcp_body = _add_arm(spec, TcpConfig())
     h: HingeParams = task.hinge
-    held = tcp_body.add_body(name="held")
+    held = tcp_body.add_body(name="held", pos=[*map(float, task.grasp_offset_m), 0.0])  # the grasp point: the pivot
     sl: SlideParams = getattr(task, "slide", SlideParams())
     for axis_name, axis in (("in_hand_x", [1, 0, 0]), ("in_hand_y", [0, 1, 0])):  # before the hinge: Trans(d) Rot(theta)
         held.add_joint(name=axis_name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis,

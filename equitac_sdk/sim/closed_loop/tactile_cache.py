@@ -76,12 +76,21 @@ def nearest_index(theta_rad: float, yaw_min_rad: float, step_rad: float, n: int)
     return int(min(max(round((float(theta_rad) - yaw_min_rad) / step_rad), 0), n - 1))
 
 
-def _key(spec: ObjectSpec, yaws: np.ndarray, renderer_config: dict) -> str:
+def _key(spec: ObjectSpec, yaws: np.ndarray, renderer_config: dict, grasp_offset_mm=(0.0, 0.0)) -> str:
     payload = {"format": CACHE_FORMAT_VERSION, "spec": spec.to_json(),
                "yaws": hashlib.sha256(np.ascontiguousarray(yaws, "<f8").tobytes()).hexdigest(),
                "sensor_yaw_at_hinge_zero": repr(SENSOR_YAW_AT_HINGE_ZERO_RAD),
                "press_depth_mm": repr(float(spec.press_depth_mm)), "renderer": renderer_config}
+    if any(grasp_offset_mm):  # (a centred grasp keeps the keys, and the files, it always had)
+        payload["grasp_offset_mm"] = [repr(float(v)) for v in grasp_offset_mm]
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def _grasp_offset(grasp_offset_mm) -> np.ndarray:
+    g = np.asarray(grasp_offset_mm, dtype=np.float64)
+    if g.shape != (2,) or not np.all(np.isfinite(g)):
+        raise InputError(f"grasp_offset_mm is {grasp_offset_mm!r}; expected (2,) finite mm (sensor x, y)")
+    return g
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,6 +101,8 @@ class TactileYawCache:
     uniform grid; background: (H, W, 3) uint8 no-contact frame;
     noise_std: std (0..255 levels) of the noise `frame()` adds; meta: JSON-able;
     renderer: the TaximRenderer the frames came from, for `frame(..., shift_mm=)` (the in-hand slip).
+    meta["grasp_offset_mm"] (absent: (0, 0)): where the grasp holds the object on the pad (sensor x, y, mm): the
+    frames show it there, turned about itself; shifts given to frame() / slid_frame() are slides from it.
     """
 
     frames: np.ndarray
@@ -109,6 +120,11 @@ class TactileYawCache:
         bank = rng.normal(0.0, self.noise_std, size=(NOISE_BANK_SIZE,) + self.frames.shape[1:])
         object.__setattr__(self, "_noise", np.rint(bank).astype(np.int16))
         object.__setattr__(self, "_slid", OrderedDict())
+
+    @property
+    def grasp_offset_mm(self) -> np.ndarray:
+        """(2,) mm, sensor x, y: the grasp point the frames are rendered at (0, 0: centred)."""
+        return np.asarray(self.meta.get("grasp_offset_mm", (0.0, 0.0)), dtype=np.float64)
 
     @property
     def step_rad(self) -> float:
@@ -172,9 +188,9 @@ class TactileYawCache:
             memo.move_to_end(key)
             return memo[key]
         spec = get_object(self.meta["object"])
+        d_q = np.array(q, dtype=np.float64) * SHIFT_STEP_MM + self.grasp_offset_mm  # from the pad centre
         hm = sample_height_map(spec, self.renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + float(self.yaws_rad[i]),
-                               np.array(q, dtype=np.float64) * SHIFT_STEP_MM, allow_partial=True)
-        d_q = np.array(q, dtype=np.float64) * SHIFT_STEP_MM
+                               d_q, allow_partial=True)
         # the grip holds its force: the object slid down the dome is pressed as deep into the gel as at the centre
         press = float(self.meta["press_depth_mm"]) + self.renderer.dome_drop_mm(d_q)
         # near the pad's edge the dome falls up to 1.4 mm: no deeper than the object's relief allows (its floor
@@ -191,29 +207,32 @@ class TactileYawCache:
         return frame
 
 
-def cache_file(spec: ObjectSpec, yaws: np.ndarray, renderer, cache_dir=None) -> Path:
-    key = _key(spec, yaws, renderer.config())
+def cache_file(spec: ObjectSpec, yaws: np.ndarray, renderer, cache_dir=None, grasp_offset_mm=(0.0, 0.0)) -> Path:
+    key = _key(spec, yaws, renderer.config(), tuple(grasp_offset_mm))
     d = Path(cache_dir) if cache_dir is not None else default_cache_dir() / "closed_loop"
     return d / f"{spec.name}-yaw{len(yaws)}-{key[:20]}.npz"
 
 
 def load_or_build(object_name, step_deg: float = DEFAULT_STEP_DEG, half_range_deg: float = DEFAULT_HALF_RANGE_DEG,
                   *, noise_std: float = DEFAULT_NOISE_STD, renderer=None, cache_dir=None,
-                  progress: bool = True) -> TactileYawCache:
+                  progress: bool = True, grasp_offset_mm=(0.0, 0.0)) -> TactileYawCache:
     """The cache of one object on the given grid: loaded from disk, or rendered (with progress) and saved.
 
     renderer: a TaximRenderer; None = default_renderer() (GelSight, rendered at
     480x640, 240x320 out: the same sensor the estimator's frames come from).
+    grasp_offset_mm: an off-centre grasp (sensor x, y, mm): the object rendered there, turned about that point,
+    pressed deeper by the dome's drop there (the grip's force held, as slid_frame does); a file of its own.
     """
     spec = get_object(object_name)
     yaws = yaw_grid_rad(step_deg, half_range_deg)
     renderer = default_renderer() if renderer is None else renderer
-    path = cache_file(spec, yaws, renderer, cache_dir)
+    grasp = _grasp_offset(grasp_offset_mm)
+    path = cache_file(spec, yaws, renderer, cache_dir, grasp)
     key = path.stem.rsplit("-", 1)[-1]
     memo = _LOADED.get((str(path), float(noise_std)))
     if memo is not None:
         return memo
-    cache = _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, noise_std, progress)
+    cache = _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, noise_std, progress, grasp)
     _LOADED[(str(path), float(noise_std))] = cache
     return cache
 
@@ -222,7 +241,8 @@ def load_or_build(object_name, step_deg: float = DEFAULT_STEP_DEG, half_range_de
 _LOADED: dict = {}
 
 
-def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, noise_std, progress):
+def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, noise_std, progress,
+                    grasp=np.zeros(2)):
     if path.exists():
         try:
             with np.load(path, allow_pickle=False) as z:
@@ -238,11 +258,17 @@ def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, n
     h, w = renderer.out_hw_px
     frames = np.empty((len(yaws), h, w, 3), np.uint8)
     press = spec.press_depth_mm
+    off_centre = bool(grasp.any())
+    render_press = press + (renderer.dome_drop_mm(grasp) if off_centre else 0.0)
     t0 = time.perf_counter()
     every = max(1, len(yaws) // 10)
     for i, theta in enumerate(yaws):
-        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta)
-        frames[i] = renderer.render(hm, press)
+        if off_centre:
+            hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta, grasp,
+                                   allow_partial=True)
+        else:
+            hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta)
+        frames[i] = renderer.render(hm, render_press)
         if progress and ((i + 1) % every == 0 or i + 1 == len(yaws)):
             dt = time.perf_counter() - t0
             print(f"[equitac closed-loop] rendering {spec.name}: {i + 1}/{len(yaws)} frames, {dt:.0f} s, "
@@ -250,7 +276,9 @@ def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, n
     meta = {"object": spec.name, "spec": spec.to_json(), "press_depth_mm": press, "step_deg": float(step_deg),
             "half_range_deg": float(half_range_deg), "renderer": renderer.config(),
             "sensor_yaw_at_hinge_zero_rad": SENSOR_YAW_AT_HINGE_ZERO_RAD,
-            "key": _key(spec, yaws, renderer.config()), "format": CACHE_FORMAT_VERSION}
+            "key": _key(spec, yaws, renderer.config(), tuple(grasp)), "format": CACHE_FORMAT_VERSION}
+    if off_centre:
+        meta["grasp_offset_mm"] = [float(v) for v in grasp]
     background = renderer.background()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")
@@ -260,12 +288,13 @@ def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, n
 
 
 def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, seed: int = 0,
-                     noise_std: float = DEFAULT_NOISE_STD, renderer=None) -> np.ndarray:
+                     noise_std: float = DEFAULT_NOISE_STD, renderer=None, grasp_offset_mm=(0.0, 0.0)) -> np.ndarray:
     """(n, H, W, 3) uint8: frames of the object at hinge 0 (the demonstrations' grasp), for estimator training.
 
-    Frame 0 is centred; the others have contact offsets uniform in a disc of
-    max_offset_mm; each has its own noise (default_rng((seed, i))). Rendered
-    exactly (not from the grid), with the renderer the cache uses.
+    Frame 0 is at the grasp point (grasp_offset_mm, sensor x, y: the task's off-centre grasp; 0 for a centred
+    one); the others have contact offsets uniform in a disc of max_offset_mm about it; each has its own noise
+    (default_rng((seed, i))). Rendered exactly (not from the grid), with the renderer the cache uses; an
+    off-centre grasp is pressed deeper by the dome's drop there, as the env's frames are (slid_frame).
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise InputError(f"n is {n!r}; expected an int >= 1")
@@ -276,10 +305,14 @@ def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, see
     a = rng.uniform(0, 2 * np.pi, n)
     offsets = np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
     offsets[0] = 0.0
+    grasp = _grasp_offset(grasp_offset_mm)
+    offsets += grasp
+    press = float(spec.press_depth_mm) + (renderer.dome_drop_mm(grasp) if grasp.any() else 0.0)
     out = np.empty((n,) + renderer.out_hw_px + (3,), np.uint8)
     for i in range(n):
-        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD, offsets[i])
-        out[i] = renderer.render(hm, spec.press_depth_mm, noise_std=noise_std, rng=np.random.default_rng([seed, i]))
+        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD, offsets[i],
+                               allow_partial=bool(grasp.any()))
+        out[i] = renderer.render(hm, press, noise_std=noise_std, rng=np.random.default_rng([seed, i]))
     return out
 
 

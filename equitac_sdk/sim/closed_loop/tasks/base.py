@@ -118,6 +118,9 @@ class Task(ABC):
     scene_fields: tuple[str, ...] = ()
     #: Held object variants (tactile objects); a layout picks one.
     held_objects: tuple[str, ...] = ()
+    #: Where the grasp holds the object on the pad, TCP x, y (m): the held body's origin, which is the pivot of
+    #: the in-hand turn (the contact turns about itself, not about the pad centre). (0, 0): a centred grasp.
+    grasp_offset_m: tuple[float, float] = (0.0, 0.0)
 
     @abstractmethod
     def add_held_object(self, body) -> None:
@@ -146,3 +149,18 @@ class Task(ABC):
     def tool_axis_in_held(self) -> np.ndarray:
         """(3,) unit axis of the held object, held-body frame (the object hangs along +y)."""
         return np.array([0.0, 1.0, 0.0])
+
+
+def grasp_offset_world_m(task: "Task", phi_rad: float = 0.0) -> np.ndarray:
+    """(3,) the task's grasp offset in the world, m, for a TCP at the canonical orientation turned by phi_rad."""
+    px, py = task.grasp_offset_m
+    return R_WORLD_TCP_CANONICAL @ rot_tcp_z(phi_rad) @ np.array([px, py, 0.0])
+
+
+def pad_pose_shift_m(grasp_offset_m, slide_m, yaw_rad: float) -> np.ndarray:
+    """(2,) the object's pose on the pad relative to its canonical grasp written as a turn by yaw_rad about the pad
+    centre followed by this shift (TCP x, y, m): p + d - R(yaw) p for a turn about the grasp point p and a
+    slide d. What a correction that turns the chunk about the TCP must also translate (0 = d for p = 0)."""
+    p = np.asarray(grasp_offset_m, dtype=np.float64)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    return p + np.asarray(slide_m, dtype=np.float64) - np.array([c * p[0] - s * p[1], s * p[0] + c * p[1]])

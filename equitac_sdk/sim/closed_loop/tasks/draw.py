@@ -14,7 +14,10 @@ import mujoco
 import numpy as np
 
 from equitac_sdk.sim.closed_loop.scene import HingeParams
-from equitac_sdk.sim.closed_loop.tasks.base import Episode, Keyframe, Layout, Outcome, SimState, Task
+import dataclasses
+
+from equitac_sdk.sim.closed_loop.tasks.base import (Episode, Keyframe, Layout, Outcome, SimState, Task,
+                                                    grasp_offset_world_m)
 from equitac_sdk.sim.closed_loop.tasks.parts import visual
 
 TIP_DISTANCE_M = 0.10
@@ -151,3 +154,24 @@ class _DrawEpisode(Episode):
         if self.n_drawn == 0:
             return "time limit: the brush never reached the paper"
         return f"time limit: {cov:.0%} of the rectangle drawn (need {COVERAGE_FOR_SUCCESS:.0%})"
+
+
+#: Draw off-centre: the brush held 4 mm off the pad centre, across its handle (TCP x)
+OFF_CENTRE_GRASP_M = (0.004, 0.0)
+
+
+class DrawOffCentreTask(DrawTask):
+    """Draw with the brush grasped OFF_CENTRE_GRASP_M off the pad centre (issue 23): its in-hand turn pivots
+    about the grasp, not the TCP, so a turn by theta also moves the brush by (I - R(theta)) p on the pad; the
+    operator's plan puts the tip on the same path (the TCP moved by -p)."""
+
+    name = "draw_off_centre"
+    grasp_offset_m = OFF_CENTRE_GRASP_M
+
+    def sample_layout(self, rng) -> Layout:
+        layout = super().sample_layout(rng)
+        return dataclasses.replace(layout, start_tcp_m=layout.start_tcp_m - grasp_offset_world_m(self))
+
+    def plan(self, layout, start_tcp_m) -> list[Keyframe]:
+        centred = super().plan(layout, np.asarray(start_tcp_m, float) + grasp_offset_world_m(self))
+        return [Keyframe(k.t_s, k.position_m - grasp_offset_world_m(self, k.phi_rad), k.phi_rad) for k in centred]
