@@ -452,3 +452,10 @@ def test_register_yaw_returns_a_wrapped_finite_yaw_on_any_field(yaw_estimator, s
     assert abs(r.offset_rad) <= 2 * math.radians(yaw_estimator.config.yaw_window_deg) + 1e-9
     assert r.refined or (r.alpha_t_rad == alpha_t and r.offset_rad == 0.0)
     assert np.all(np.isfinite(r.matches)) and np.all(r.matches <= 1.0 + 1e-6)
+
+
+def test_the_reference_centroid_is_where_the_canonical_grasp_holds_the_contact():
+    centred = PadShiftEstimator(blob_map().normals[None], MPP)
+    off = PadShiftEstimator(blob_map(0.0, (3.0, -1.0)).normals[None], MPP)
+    np.testing.assert_allclose(off.reference_centroid_mm - centred.reference_centroid_mm, [3.0, -1.0], atol=0.05)
+    assert not off.reference_centroid_mm.flags.writeable

@@ -9,8 +9,8 @@ from hypothesis import given, settings, strategies as st
 
 from equitac_sdk import ActionChunk, CorrectorConfig, TactileCorrector, TactileFrame
 from equitac_sdk.correction.protocols import YawEstimate
-from equitac_sdk.correction.slip import (SlipCorrectionConfig, SlipCorrector, SlipStatus, clamp_shift_step,
-                                         translated_in_tcp)
+from equitac_sdk.correction.slip import (RegisteredYawEstimator, SlipCorrectionConfig, SlipCorrector, SlipStatus,
+                                         clamp_shift_step, translated_in_tcp)
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.estimation.pad_shift import PadShift, sensor_to_tcp_m
 from equitac_sdk.geometry import se3
@@ -353,3 +353,20 @@ def test_the_shipped_key_slid_and_turned_is_read_closer_with_the_yaw_registered(
     # memo around the recentring stage once kept the first answer), and the registration reads it within 1 deg
     assert 2.0 < errors[0] < 3.2 and errors[1] < 1.0, errors
     np.testing.assert_allclose(shifts[1], [0.0025, -0.0015], atol=1e-4)
+
+
+def test_an_off_centre_canonical_grasp_keeps_the_networks_yaw_and_says_why():
+    """The registration turns the canonical field rigidly, which a domed gel allows about its centre only."""
+    clock = Clock()
+    corrector = TactileCorrector(Reconstructor(), Estimator(), CorrectorConfig(max_frame_age_s=10.0), clock=clock)
+    off = RegisteringShifter()
+    off.reference_centroid_mm = np.array([3.8, 0.1])
+    slip = SlipCorrector(corrector, off, {"enabled": True, "register_yaw": True})
+    clock.t += 0.1
+    r = slip.correct(chunk(), frame(clock))
+    assert off.seen == [] and r.alpha_t_rad == pytest.approx(0.3)  # the network's
+    assert "3.8 mm off the pad centre" in slip.yaw_registration
+    near = RegisteringShifter()
+    near.reference_centroid_mm = np.array([0.3, -0.2])
+    slip = SlipCorrector(corrector, near, {"enabled": True, "register_yaw": True, "max_registration_offset_mm": 1.0})
+    assert slip.yaw_registration.startswith("on") and isinstance(slip.estimator, RegisteredYawEstimator)

@@ -70,6 +70,13 @@ class SlipCorrectionConfig(EquitacConfig):
     register_yaw: bool = Field(default=False, description="The yaw stage's alpha_t refined by the (x, y, yaw) "
                                                           "registration (RegisteredYawEstimator; the shifter's "
                                                           "register_yaw, PadShiftConfig.yaw_window_deg > 0).")
+    max_registration_offset_mm: float = Field(
+        default=1.0, gt=0.0, le=10.0,
+        description="register_yaw applies only where the canonical contact's centroid (the shifter's "
+                    "reference_centroid_mm) lies within this of the pad centre, mm: the registration turns the "
+                    "canonical field rigidly, which a domed gel allows about its centre only (a stick grasped "
+                    "2 / 4 mm off centre read 0.3-0.9 / 3-4 deg off; docs/slip.md). Beyond it the network's "
+                    "yaw is kept and yaw_registration says why.")
 
 
 class SlipStatus(str, enum.Enum):
@@ -239,6 +246,7 @@ class SlipCorrector(TactileCorrector):
     shifter: an estimation.pad_shift.PadShiftEstimator on the bundle's canonical normal maps (or any object
         with estimate(normal_map, alpha_t_rad) -> PadShift); its yaw_sign must be the corrector's.
     config: SlipCorrectionConfig (a dict of its fields, or None: the defaults, off).
+    yaw_registration: a line saying whether the yaw stage is registered with the shift, and why not.
     correct() returns a SlipCorrectionResult; commit=False leaves both the yaw's and the shift's state as
     they are (commit(result) adopts both); reset() zeroes the shift too.
     """
@@ -267,11 +275,20 @@ class SlipCorrector(TactileCorrector):
         memoize_stages(self)
         if slip_config.recentre_yaw:
             self.estimator = RecentringEstimator(self.estimator, self._shift_sensor_mm)
+        self.yaw_registration = "off (register_yaw False)"
         if slip_config.register_yaw:
             if not callable(getattr(shifter, "register_yaw", None)) or not getattr(shifter_cfg, "yaw_window_deg", 1.0):
                 raise ConfigError("register_yaw needs a shifter with register_yaw() and PadShiftConfig.yaw_window_deg "
-                                  "> 0; expected e.g. PadShiftConfig(yaw_window_deg=5)")
-            self.estimator = RegisteredYawEstimator(self.estimator, shifter)
+                                  "> 0; expected e.g. PadShiftConfig(yaw_window_deg=4.5)")
+            centroid = np.asarray(getattr(shifter, "reference_centroid_mm", (0.0, 0.0)), dtype=np.float64)
+            off = float(np.hypot(centroid[0], centroid[1]))
+            if off > slip_config.max_registration_offset_mm:
+                self.yaw_registration = (f"off: the canonical contact sits {off:.1f} mm off the pad centre "
+                                         f"(> max_registration_offset_mm {slip_config.max_registration_offset_mm:g}); "
+                                         "the network's yaw is kept")
+            else:
+                self.estimator = RegisteredYawEstimator(self.estimator, shifter)
+                self.yaw_registration = f"on (the canonical contact {off:.1f} mm off the pad centre)"
 
     def _shift_sensor_mm(self) -> np.ndarray:
         """The commanded shift in the sensor frame (mm): what the recentring yaw stage undoes."""

@@ -350,6 +350,9 @@ class PadShiftEstimator:
     (grid_px = P, module docstring step 2); a score surface's index (-y, x) mod P is the shift (x, y up)
     px; max_shift_px = max_shift_mm in grid px. reference_field: (P, P, 2) float32 (nx, ny_up), read-only,
     the averaged anchor on the P grid that frames are registered against (before the window).
+    reference_centroid_mm: (2,) float64, read-only, its energy-weighted centroid (sensor x, y up, mm from the
+    pad centre): where the canonical grasp holds the contact (an off-centre grasp: SlipCorrectionConfig's
+    max_registration_offset_mm).
     """
 
     def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None):
@@ -417,10 +420,22 @@ class PadShiftEstimator:
             aligned.append(cv2.warpAffine(f, m, (S, S), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT))
             shifts.append(s)
         self._set_reference(np.mean(aligned, axis=0).astype(np.float32))
+        self.reference_centroid_mm = _frozen(self._field_centroid_mm(self.reference_field))
         self._yaw_offsets: np.ndarray = np.zeros(0)
         self._yaw_tables: list[_ReferenceTables] = []
         if cfg.yaw_window_deg > 0:
             self._set_yaw_references(refs, shifts)
+
+    def _field_centroid_mm(self, field_xy: np.ndarray) -> np.ndarray:
+        """(2,) the energy-weighted centroid of a (P, P, 2) field, sensor x, y up, mm from the pad centre."""
+        w = np.einsum("ijk,ijk->ij", field_xy.astype(np.float64), field_xy.astype(np.float64))
+        total = float(w.sum())
+        if total <= 0:
+            return np.zeros(2)
+        c = (field_xy.shape[0] - 1) / 2.0
+        idx = np.arange(field_xy.shape[0], dtype=np.float64)
+        return np.array([float(w.sum(axis=0) @ idx) / total - c, c - float(w.sum(axis=1) @ idx) / total]) \
+            * self.grid_mm_per_px
 
     # -- preparation -------------------------------------------------------------------------------------------
     def _coverage(self, side_px: int, window_px: float, taper_px: float) -> tuple[np.ndarray, float]:

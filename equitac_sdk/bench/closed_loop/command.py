@@ -21,7 +21,8 @@ def register(subparsers):
                               description=__doc__.split("\n\n")[0])
     p.add_argument("--json", metavar="PATH", help="write the results (ClosedLoopReport schema) here")
     p.add_argument("--quick", action="store_true", help="smoke run: 1 task, 2 episodes, tiny training")
-    p.add_argument("--tasks", nargs="+", metavar="TASK", help="subset of draw flower straw pour")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", help="subset of draw flower straw pour, or draw_off_centre "
+                   "(the brush grasped 4 mm off the pad centre: its in-hand turn pivots off the TCP, docs/slip.md)")
     p.add_argument("--episodes", type=int, metavar="N", help="episodes per cell (default: the protocol's, 20)")
     p.add_argument("--episode-seed", type=int, metavar="S",
                    help="seed of episode 0 of every cell (default: the protocol's, 1000): a check on other seeds")

@@ -19,6 +19,8 @@ every method, so methods meet the same initial yaws and pokes.
 """
 from __future__ import annotations
 
+import typing
+
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -34,6 +36,8 @@ ABLATIONS: tuple[Method, ...] = ("equitac_no_settle", "equitac_commanded", "equi
                                  "equitac_raw_tactile")
 
 TASKS: tuple[Task, ...] = ("draw", "flower", "straw", "pour")
+#: every task --tasks takes: the paper's, and Draw off-centre (issue 23: an off-centre grasp, its turn off the TCP)
+KNOWN_TASKS: tuple[Task, ...] = typing.get_args(Task)
 CONDITIONS: tuple[Condition, ...] = ("no_var", "var_init", "pert")
 #: issue 23's in-hand slip conditions (not in the paper): a slide of 2-6 mm along the pad, alone or with a poke
 SLIP_CONDITIONS: tuple[Condition, ...] = ("slip", "slip_turn")
@@ -219,9 +223,9 @@ class ClosedLoopProtocol(BaseModel):
                 update["estimator"] = self.estimator.model_copy(update={"slid_frames": SLIP_SLID_FRAMES})
 
         if tasks:
-            bad = [t for t in tasks if t not in TASKS]
+            bad = [t for t in tasks if t not in KNOWN_TASKS]
             if bad:
-                raise ConfigError(f"unknown tasks {bad}; expected some of {list(TASKS)}")
+                raise ConfigError(f"unknown tasks {bad}; expected some of {list(KNOWN_TASKS)}")
             update["tasks"] = tuple(tasks)
             if self.sample_efficiency is not None and self.sample_efficiency.task not in tasks:
                 update["sample_efficiency"] = None

@@ -235,18 +235,23 @@ def time_pad_shift(corrector, frames, repeats, folder=None) -> dict:
     registered before the shift.
 
     References: the bundle's refinement references when it has them, else its first demo frame reconstructed
-    (a stand-in: the time depends on the grid, not on what the reference shows). The frames are reconstructed
-    and estimated once beforehand: only the added stage is timed.
+    (a stand-in: the time depends on the grid, not on what the reference shows; its estimated yaw is taken as
+    the reference yaw, so the registered yaw's search runs about the answer, as on canonical references). The
+    frames are reconstructed and estimated once beforehand: only the added stage is timed.
     """
     from equitac_sdk.estimation.pad_shift import PadShiftEstimator
 
     maps = [corrector.reconstructor.reconstruct(f) for f in frames]
     alphas = [float(corrector.estimator.estimate(nm).alpha_t_rad) for nm in maps]
     refs = np.stack([maps[0].normals])
+    # the stand-in reference is demo frame 0, at its own yaw: the frames' alpha_t are read relative to it, so the
+    # yaw search runs about the answer as it does on canonical references (not a second search past an edge)
+    ref_yaw = float((alphas[0] + np.pi / 2) % np.pi - np.pi / 2)
     if folder is not None and getattr(corrector.provenance, "refinement_file", None) is not None:
         from equitac_sdk.estimation.refinement import load_references
 
         refs = load_references(Path(folder) / corrector.provenance.refinement_file)
+        ref_yaw = 0.0
     from equitac_sdk.bench.closed_loop.runner import SLIP_OPTIONS
 
     def timed(shifter, call) -> dict:
@@ -265,8 +270,8 @@ def time_pad_shift(corrector, frames, repeats, folder=None) -> dict:
     def registered(shifter, nm, alpha):  # what SlipCorrector(register_yaw=True) runs per applied frame
         shifter.estimate(nm, shifter.register_yaw(nm, alpha).alpha_t_rad)
 
-    default = timed(PadShiftEstimator(refs, maps[0].mm_per_px), estimate)
-    far = PadShiftEstimator(refs, maps[0].mm_per_px, SLIP_OPTIONS["pad_shift"])
+    default = timed(PadShiftEstimator(refs, maps[0].mm_per_px, {"reference_yaw_rad": ref_yaw}), estimate)
+    far = PadShiftEstimator(refs, maps[0].mm_per_px, {**SLIP_OPTIONS["pad_shift"], "reference_yaw_rad": ref_yaw})
     window = far.config.yaw_window_deg
     closed_loop = {f"pad shift, closed loop's {far.config.max_shift_mm:g} mm search": timed(far, estimate),
                    f"+ yaw registered (+-{window:g} deg, {len(far._yaw_offsets)} offsets) + pad shift":

@@ -20,7 +20,7 @@ from equitac_sdk.sim.closed_loop.tasks import TASKS  # noqa: E402
 
 #: gymnasium id -> task name
 ENV_IDS = {"equitac/Draw-v0": "draw", "equitac/Flower-v0": "flower", "equitac/Straw-v0": "straw",
-           "equitac/Pour-v0": "pour"}
+           "equitac/Pour-v0": "pour", "equitac/DrawOffCentre-v0": "draw_off_centre"}
 
 for _id, _task in ENV_IDS.items():
     if _id not in gymnasium.registry:
