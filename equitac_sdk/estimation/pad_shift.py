@@ -60,6 +60,12 @@ is trusted when both hold:
 An unobservable direction's component is reported as 0 and flagged; it is never
 guessed. The sub-pixel fit then runs along the observable directions only.
 
+The yaw too (register_yaw, PadShiftConfig.yaw_window_deg > 0): the same search against the reference
+turned by each offset of a small window about the estimate makes an (x, y, yaw) registration; the offset
+of the best match (sub-pixel score values, a parabola through the matches) corrects the network's yaw.
+It assumes the canonical field turns rigidly on the pad, which a domed gel allows about its centre only
+(docs/slip.md, "An off-centre grasp").
+
 Frames: the shift in mm in the sensor frame (x, y up) and in m in the TCP frame:
 d_tcp = R_z(sensor_yaw_in_tcp_rad) @ diag(1, yaw_sign) @ d_sensor * 1e-3 (z = 0).
 yaw_sign = +1: sensor z is TCP z and sensor x, y are TCP x, y (the shipped

@@ -65,12 +65,11 @@ METHOD_LABELS = {
 HUMAN_REACTION_S = 0.25
 #: the paper's demonstration counts (Table III header)
 PAPER_DEMOS = {"draw": 20, "flower": 10, "straw": 40, "pour": 10}
-#: the protocol's demonstrations per task: the paper's, and Draw's for Draw off-centre (not a paper task: issue 23's
-#: off-centre grasp, whose in-hand turn pivots off the TCP)
-DEMOS = {**PAPER_DEMOS, "draw_off_centre": PAPER_DEMOS["draw"]}
-DEMO_DISTURBANCE_M = {"draw": 0.002, "flower": 0.004, "straw": 0.004, "pour": 0.004, "draw_off_centre": 0.002}
-EQUITAC_BASE: dict[str, Literal["fm", "fm_tactile"]] = {"draw": "fm", "flower": "fm", "straw": "fm_tactile", "pour": "fm",
-                                                        "draw_off_centre": "fm"}
+DEMO_DISTURBANCE_M = {"draw": 0.002, "flower": 0.004, "straw": 0.004, "pour": 0.004}
+EQUITAC_BASE: dict[str, Literal["fm", "fm_tactile"]] = {"draw": "fm", "flower": "fm", "straw": "fm_tactile", "pour": "fm"}
+#: tasks beyond the paper's take another task's settings when selected (with_selection): Draw off-centre (issue 23's
+#: off-centre grasp, whose in-hand turn pivots off the TCP) is Draw's
+SETTINGS_OF = {"draw_off_centre": "draw"}
 
 
 class PolicyTraining(BaseModel):
@@ -174,7 +173,7 @@ class ClosedLoopProtocol(BaseModel):
     episodes: int = Field(default=20, ge=1, description="seeded episodes per cell")
     episode_seed: int = Field(default=1000, description="seed of episode 0 of every cell")
     demo_seed: int = Field(default=0, description="seed of the demonstration collection")
-    demos: dict[str, int] = Field(default_factory=lambda: dict(DEMOS),
+    demos: dict[str, int] = Field(default_factory=lambda: dict(PAPER_DEMOS),
                                   description="canonical demonstrations per task")
     replan_every_steps: int = Field(default=3, ge=1, description="base policy period in env steps (3 x 1/30 s = 10 Hz)")
     equitac_base: dict[str, Literal["fm", "fm_tactile"]] = Field(
@@ -227,6 +226,13 @@ class ClosedLoopProtocol(BaseModel):
             if bad:
                 raise ConfigError(f"unknown tasks {bad}; expected some of {list(KNOWN_TASKS)}")
             update["tasks"] = tuple(tasks)
+            for name in ("demos", "equitac_base", "disturbance_m"):  # a non-paper task: its model task's settings
+                table = dict(getattr(self, name))
+                for t in tasks:
+                    if t not in table and SETTINGS_OF.get(t) in table:
+                        table[t] = table[SETTINGS_OF[t]]
+                if table != getattr(self, name):
+                    update[name] = table
             if self.sample_efficiency is not None and self.sample_efficiency.task not in tasks:
                 update["sample_efficiency"] = None
         if episodes is not None:
@@ -255,5 +261,5 @@ QUICK_PROTOCOL = ClosedLoopProtocol(
     estimator=EstimatorTraining(canonical_frames=2, epochs=2, steps_per_epoch=3),
     table_iv_conditions=("pert",), ablation_conditions=("pert",), ablations=("equitac_no_settle",),
     sample_efficiency=SampleEfficiency(demo_counts=(2,), equitac_demos=2, lag_curve_s=(0.5,), lag_curve_demos=2),
-    demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2, "draw_off_centre": 2},
+    demos={"draw": 2, "flower": 2, "straw": 2, "pour": 2},
 )
