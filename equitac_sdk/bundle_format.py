@@ -110,8 +110,10 @@ class BundleManifest(BaseModel):
         default=None, description="The sensor the bundle was made for; checked against the reconstructor's "
                                   "calibration (aspect, mm/px) at load time.")
     refinement_file: str | None = Field(
-        default=None, description="Canonical normal maps (.npz, estimation.refinement.save_references) that the "
-                                  "optional registration refinement matches frames against; None = no refinement.")
+        default=None, description="Canonical normal maps (.npz, estimation.refinement.save_references) of the frames "
+                                  "the estimator was trained on: what the optional registration refinement (when "
+                                  "`refinement` is set) and the slip stage (SlipCorrector.from_bundle) match frames "
+                                  "against; None = not stored.")
     refinement: RefinementConfig | None = Field(
         default=None, description="Settings of the optional refinement of each yaw estimate "
                                   "(estimation.refinement); used only together with refinement_file.")
@@ -462,7 +464,7 @@ def read_png_rgb(path) -> np.ndarray:
 
 
 def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None,
-                 refinement_references=None, estimator_int8_path=None) -> Path:
+                 refinement_references=None, estimator_int8_path=None, refine: bool = True) -> Path:
     """Write a bundle folder: copies both ONNX files next to bundle.json and records their sha256.
 
     background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
@@ -470,6 +472,8 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
     refinement_references: optional (n, H, W, 3) canonical normal maps for the registration
     refinement (estimation.refinement), stored as manifest.refinement_file (default
     refinement.npz); manifest.refinement defaults to RefinementConfig() then. Off otherwise.
+    refine=False stores those maps (canonical_normals.npz) with the refinement off: the slip stage's
+    references (correction.slip.SlipCorrector.from_bundle).
     estimator_int8_path: the int8 copy of the estimator that passed manifest.quantization's gate,
     stored as manifest.estimator_int8_file (default name estimator.int8.onnx).
     The estimator's metadata is checked against the manifest first (check_bundle_consistency:
@@ -484,8 +488,8 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
     if refinement_references is not None:
         from equitac_sdk.estimation.refinement import save_references
 
-        update = {"refinement_file": manifest.refinement_file or "refinement.npz",
-                  "refinement": manifest.refinement or RefinementConfig()}
+        update = {"refinement_file": manifest.refinement_file or ("refinement.npz" if refine else "canonical_normals.npz"),
+                  "refinement": (manifest.refinement or RefinementConfig()) if refine else None}
         manifest = manifest.model_copy(update=update)
         check_file_name(manifest.refinement_file, "refinement_file")
         folder.mkdir(parents=True, exist_ok=True)

@@ -240,3 +240,47 @@ def test_bundle_with_grip_presses_accepts_a_lighter_grasp_that_the_canonical_pre
     assert grip.guard.check(grip.reconstructor.reconstruct(coin)).status == "unknown_object"
     assert main(args[:args.index("--canonical")] + ["--grip-presses", str(grips), "--out", str(tmp_path / "c")]) == 1
     assert "expected --canonical DIR too" in capsys.readouterr().err
+
+
+def test_a_bundle_with_canonical_frames_stores_their_maps_for_the_slip_stage(tmp_path):
+    """`equitac bundle --canonical` stores the canonical normal maps (the refinement off without --refine), and
+    SlipCorrector.from_bundle builds its slip stage on them: no shifter to assemble by hand."""
+    pytest.importorskip("taxim")
+    from equitac_sdk import ActionChunk, TactileFrame
+    from equitac_sdk.correction.slip import SlipCorrector, SlipStatus
+    from equitac_sdk.errors import ConfigError
+    from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, canonical_set, render_object_set
+
+    canonical = canonical_set("key", progress=False)
+    canon = tmp_path / "canon"
+    canon.mkdir()
+    for k, rgb in enumerate(canonical.frames):
+        cv2.imwrite(str(canon / f"key_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
+    cv2.imwrite(str(canon / "background.png"), np.ascontiguousarray(canonical.background[..., ::-1]))
+    assert main(["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
+                 str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
+                 "--canonical", str(canon), "--out", str(tmp_path / "b"),
+                 "--contact-threshold", str(SIM_CONTACT_THRESHOLD_RGB_LEVELS)]) == 0  # the simulated sensor's noise
+    m = read_manifest(tmp_path / "b")[1]
+    assert m.refinement is None and m.refinement_file == "canonical_normals.npz" and m.refinement_file in m.files
+    t = [0.0]
+    slip = SlipCorrector.from_bundle(tmp_path / "b", clock=lambda: t[0], slip_config={"enabled": True})
+    # its slip stage measures what one built by hand on the same frames does (the stored maps are their squares)
+    from equitac_sdk.estimation.pad_shift import PadShiftEstimator
+
+    rec = slip.reconstructor
+    by_hand = PadShiftEstimator(np.stack([rec.reconstruct(f).normals for f in canonical.frames]),
+                                rec.reconstruct(canonical.frames[0]).mm_per_px)
+    nm = rec.reconstruct(render_object_set("key", [0.4], [[1.5, 0.7]], allow_partial=True, progress=False).frames[0])
+    np.testing.assert_allclose(slip.shifter.estimate(nm, -0.4).shift_sensor_mm, [1.5, 0.7], atol=0.05)
+    np.testing.assert_allclose(slip.shifter.estimate(nm, -0.4).shift_sensor_mm, by_hand.estimate(nm, -0.4).shift_sensor_mm,
+                               atol=0.01)
+    # and the corrector applies it
+    image = render_object_set("key", [0.4], [[1.5, 0.7]], allow_partial=True, progress=False).frames[0]
+    for _ in range(30):
+        t[0] += 1 / 30
+        r = slip.correct(ActionChunk.from_matrices(np.eye(4)[None]), TactileFrame(image, t[0]))
+    assert r.slip_status == SlipStatus.APPLIED, (r.status, r.message)
+    np.testing.assert_allclose(r.shift_m, [0.0015, 0.0007], atol=5e-5)
+    with pytest.raises(ConfigError, match="stores no canonical normal maps"):
+        SlipCorrector.from_bundle()  # the shipped bundle predates them

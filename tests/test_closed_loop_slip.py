@@ -174,6 +174,12 @@ def test_draw_off_centre_holds_the_brush_off_the_pad_centre_and_turns_it_about_t
     cols = np.arange(contact.shape[1]) - (contact.shape[1] - 1) / 2
     x_mm = (cols[None, :] * contact).sum() / contact.sum() * cache.renderer.mm_per_px
     assert abs(x_mm - p[0] * 1e3) < 0.6, x_mm  # the contact sits at the grasp (sensor x = TCP x)
+    info = _hold(env, 1)  # the env reports the grasp's turn as the pad-centre shift the bench measures
+    from equitac_sdk.sim.closed_loop.tasks.base import pad_pose_shift_m
+
+    np.testing.assert_allclose(info["pad_pose_shift_m"],
+                               pad_pose_shift_m(p, info["in_hand_shift_m"], info["in_hand_yaw_rad"]), atol=1e-12)
+    assert np.linalg.norm(info["pad_pose_shift_m"]) > 0.001  # (I - R(0.5)) p: 2 mm for p = 4 mm
     env = cl.make_env("draw_off_centre", "no_var", **COARSE)
     result = run_episode(env, make_expert("draw_off_centre"), seed=3)  # the plan puts the tip on the rectangle
     assert result["success"], result["failure_reason"]

@@ -206,12 +206,14 @@ def run(args) -> int:
                       "canonical_frames": [p.name for p in frames],
                       "command": "equitac bundle " + " ".join(shlex.quote(a) for a in sys.argv[2:]),
                       "background": Path(args.background).name})
-        references = np.stack([m.normals for m in maps]) if args.refine else None
+        # the canonical maps are stored whenever there are canonical frames: the refinement's references with
+        # --refine, and always the slip stage's (SlipCorrector.from_bundle)
+        references = np.stack([m.normals for m in maps]) if maps else None
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
             staged = write_bundle(Path(tmp) / "bundle", manifest, args.reconstructor, args.estimator,
-                                  background=background, refinement_references=references)
+                                  background=background, refinement_references=references, refine=bool(args.refine))
             if args.int8:
                 from equitac_sdk.training.quantize_estimator import add_int8_to_bundle
 

@@ -33,6 +33,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from dataclasses import fields as dataclass_fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -296,17 +297,18 @@ class SlipCorrector(TactileCorrector):
 
     @classmethod
     def from_bundle(cls, path=None, clock=None, precision: str | None = None, *, shifter: Any = None,
-                    slip_config: SlipCorrectionConfig | dict | None = None, **overrides) -> "SlipCorrector":
+                    slip_config: SlipCorrectionConfig | dict | None = None, pad_shift: Any = None,
+                    **overrides) -> "SlipCorrector":
         """TactileCorrector.from_bundle(path, clock, precision, **overrides) with the translation mode.
 
-        shifter: the PadShiftEstimator on the bundle's canonical normal maps (required: a bundle does not
-        store them yet).
+        shifter: a PadShiftEstimator, or None: one on the canonical normal maps the bundle stores
+        (`equitac bundle --canonical DIR` writes them, manifest refinement_file), with pad_shift's settings
+        (a PadShiftConfig or a dict of its fields; yaw_sign is the bundle's). ConfigError when neither is there.
         """
+        corrector = TactileCorrector.from_bundle(path, clock=clock, precision=precision, **overrides)
         if shifter is None:
-            raise ConfigError("SlipCorrector.from_bundle needs shifter=PadShiftEstimator(canonical normal maps, "
-                              "mm_per_px); expected the maps of the frames the bundle was trained on")
-        return cls(TactileCorrector.from_bundle(path, clock=clock, precision=precision, **overrides), shifter,
-                   slip_config)
+            shifter = bundle_shifter(path, corrector, pad_shift)
+        return cls(corrector, shifter, slip_config)
 
     @property
     def slip_state(self) -> SlipState:
@@ -412,3 +414,22 @@ class SlipCorrector(TactileCorrector):
         return SlipCorrectionResult(**fields, yaw=yaw, slip_status=status, shift_m=shift,
                                     step_m=step, pad_shift=pad_shift, shift_limited=bool(limited),
                                     slip_message=message, slip_state=slip_state)
+
+
+def bundle_shifter(path, corrector: TactileCorrector, pad_shift: Any = None):
+    """A PadShiftEstimator on the canonical normal maps a bundle stores (its manifest's refinement_file)."""
+    from equitac_sdk.bundle import DEFAULT_BUNDLE
+    from equitac_sdk.estimation.pad_shift import PadShiftConfig, PadShiftEstimator
+    from equitac_sdk.estimation.refinement import load_references
+
+    folder = DEFAULT_BUNDLE if path is None else Path(path)
+    name = getattr(corrector.provenance, "refinement_file", None)
+    if name is None:
+        raise ConfigError(f"bundle {folder} stores no canonical normal maps; expected a bundle made with `equitac "
+                          "bundle --canonical DIR`, or shifter=PadShiftEstimator(canonical normal maps, mm_per_px)")
+    refs = load_references(folder / name)
+    manifest = corrector.provenance
+    probe = corrector.reconstructor.reconstruct(np.zeros(tuple(manifest.frame_hw_px) + (3,), np.uint8))  # its pitch
+    cfg = coerce_config(pad_shift, PadShiftConfig).model_copy(update={"yaw_sign": corrector.config.yaw_sign})
+    h, w = probe.normals.shape[:2]
+    return PadShiftEstimator(refs, probe.mm_per_px, cfg, frame_hw_px=(int(h), int(w)))

@@ -349,6 +349,8 @@ class PadShiftEstimator:
         onto it and averaged, so a shift of 0 means "where the first canonical frame held the object".
     mm_per_px: pixel pitch of the references (and of the frames estimate() accepts), mm.
     config: PadShiftConfig (or a dict of its fields, or None for the defaults).
+    frame_hw_px: (H, W) of the frames' normal maps where the references are their centred squares (as a
+        bundle stores its canonical maps); None: the references' own size.
     Inputs are never modified.
 
     Grids: the frame's centred square is resampled to S x S (S = input_px, grid_mm_per_px mm a grid px),
@@ -361,18 +363,26 @@ class PadShiftEstimator:
     max_registration_offset_mm).
     """
 
-    def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None):
+    def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None,
+                 frame_hw_px: tuple[int, int] | None = None):
         self.config = coerce_config(config, PadShiftConfig)
         refs = np.asarray(references)
         if refs.ndim != 4 or refs.shape[-1] != 3 or refs.shape[0] < 1:
             raise FrameShapeError(f"references have shape {refs.shape}; expected (n, H, W, 3) with n >= 1")
+        hw = (int(refs.shape[1]), int(refs.shape[2]))
+        if frame_hw_px is not None:  # references stored as the frames' centred squares (a bundle's canonical maps)
+            h, w = (int(v) for v in frame_hw_px)
+            if hw not in ((h, w), (min(h, w), min(h, w))):
+                raise FrameShapeError(f"references are {hw} px; expected the frames' {(h, w)} px or their centred "
+                                      f"square {(min(h, w), min(h, w))}")
+            hw = (h, w)
         if not np.issubdtype(refs.dtype, np.floating) or not np.all(np.isfinite(refs)):
             raise NonFiniteError("references must be finite float unit normals")
         mpp = float(mm_per_px)
         if not math.isfinite(mpp) or mpp <= 0:
             raise InputError(f"mm_per_px is {mm_per_px!r}; expected a finite pitch > 0 mm")
         self.mm_per_px = mpp
-        self.reference_hw_px = (int(refs.shape[1]), int(refs.shape[2]))
+        self.reference_hw_px = hw
         cfg = self.config
         S = cfg.input_px
         self.grid_mm_per_px = mpp * min(self.reference_hw_px) / S
