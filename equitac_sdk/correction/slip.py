@@ -196,7 +196,7 @@ class RecentringEstimator:
 class RegisteredYawEstimator:
     """The yaw stage followed by the shifter's (x, y, yaw) registration (PadShiftEstimator.register_yaw): the
     network's alpha_t moved to where the frame matches the canonical grasp best. Why: the network reads a slid
-    contact a few degrees off (a brush slid 4-6 mm: 2.2 deg mean, registered 1.2; docs/slip.md), and at a tool
+    contact a few degrees off (a brush slid 4-6 mm: 2.2 deg mean, registered 0.9; docs/slip.md), and at a tool
     0.1 m from the TCP each degree is 1.7 mm. The confidence is the network's. Other attributes are the inner
     estimator's."""
 
