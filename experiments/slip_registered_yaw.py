@@ -8,7 +8,8 @@ frames of the env's tactile cache (Taxim renders, the grip's force held) at in-h
 and slides uniform in 0-6 mm, reconstructed by the task's bundle; the task's network on the map recentred by
 the slip estimated at its yaw (what RecentringEstimator does once the shift has converged) against that
 yaw registered with the shift (PadShiftEstimator.register_yaw, the closed loop's SLIP_OPTIONS). Prints the
-mean |yaw error| (deg) per slide range and the registration's p50 time.
+mean |yaw error| (deg) per slide range, the registration's p50 time, and how far the canonical contact sits off
+the pad centre (PadShiftEstimator.reference_centroid_mm).
 """
 from __future__ import annotations
 
@@ -37,12 +38,12 @@ def main() -> None:
     print("per task: slide range, mean |yaw error| (deg) of the network (recentred) -> registered with the shift")
     for task_dir in sorted(Path(args.models_dir).iterdir()):
         task = TASKS.get(task_dir.name)
-        if task is None or len(task.held_objects) != 1 or any(task.grasp_offset_m):
+        if task is None or len(task.held_objects) != 1:
             continue
         obj = task.held_objects[0]
         corrector = TactileCorrector.from_bundle(task_dir / "bundle_normals", clock=lambda: 0.0)
         rec, est = corrector.reconstructor, corrector.estimator
-        cache = load_or_build(obj, progress=False)
+        cache = load_or_build(obj, progress=False, grasp_offset_mm=tuple(1e3 * float(v) for v in task.grasp_offset_m))
         refs = np.stack([np.load(f) for f in sorted((task_dir / "frames_normals").glob("canonical_*.npy"))])
         shifter = PadShiftEstimator(refs, rec.reconstruct(cache.clean_frame(0.0)).mm_per_px,
                                     {**SLIP_OPTIONS["pad_shift"], "yaw_sign": corrector.config.yaw_sign})
@@ -58,7 +59,9 @@ def main() -> None:
             times.append(time.perf_counter() - t0)
             rows.append([r] + [abs(math.degrees(float(wrap_to_half_pi(x + theta)))) for x in (alpha, registered)])
         rows_a = np.array(rows)
-        print(f"{task_dir.name} ({obj}), {args.frames} frames, register_yaw p50 {1e3 * np.median(times):.2f} ms")
+        off = float(np.hypot(*shifter.reference_centroid_mm))
+        print(f"{task_dir.name} ({obj}), {args.frames} frames, register_yaw p50 {1e3 * np.median(times):.2f} ms; "
+              f"the canonical contact {off:.2f} mm off the pad centre (max_registration_offset_mm: 1)")
         for lo, hi in ((0, 2), (2, 4), (4, 6)):
             m = (rows_a[:, 0] >= lo) & (rows_a[:, 0] < hi)
             if m.any():

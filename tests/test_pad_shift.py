@@ -459,3 +459,34 @@ def test_the_reference_centroid_is_where_the_canonical_grasp_holds_the_contact()
     off = PadShiftEstimator(blob_map(0.0, (3.0, -1.0)).normals[None], MPP)
     np.testing.assert_allclose(off.reference_centroid_mm - centred.reference_centroid_mm, [3.0, -1.0], atol=0.05)
     assert not off.reference_centroid_mm.flags.writeable
+
+
+def test_a_map_registered_then_estimated_is_prepared_once(yaw_estimator, monkeypatch):
+    """SlipCorrector runs register_yaw, then estimate() at the registered yaw, on one NormalMap: its square is
+    prepared once; another map object is prepared afresh (never a stale field)."""
+    calls = []
+    original = yaw_estimator._field
+    monkeypatch.setattr(yaw_estimator, "_field", lambda sq: calls.append(1) or original(sq))
+    nm = blob_map(0.3, (1.0, -0.5))
+    r = yaw_estimator.register_yaw(nm, float(wrap_to_half_pi(-0.3 + 0.04)))
+    a = yaw_estimator.estimate(nm, r.alpha_t_rad)
+    assert len(calls) == 1
+    other = blob_map(0.3, (-2.0, 1.0))
+    np.testing.assert_allclose(yaw_estimator.estimate(other, r.alpha_t_rad).shift_sensor_mm, [-2.0, 1.0], atol=0.05)
+    assert len(calls) == 2 and np.allclose(a.shift_sensor_mm, [1.0, -0.5], atol=0.05)
+
+
+def test_refine_is_register_yaw_in_the_refiner_interface(yaw_estimator):
+    """PadShiftEstimator.refine (what RefinedYawEstimator calls in the slip corrector's yaw stage): the registered
+    alpha_t, the network's confidence; a non-finite estimate passes through for the corrector to refuse."""
+    from equitac_sdk.correction.protocols import YawEstimate
+    from equitac_sdk.geometry.so2 import encode_double_angle
+
+    nm = blob_map(0.3, (1.0, -0.5))
+    guess = float(wrap_to_half_pi(-0.3 + 0.05))
+    est = YawEstimate(double_angle=encode_double_angle(guess) * 0.8, alpha_t_rad=guess, confidence=0.8)
+    r = yaw_estimator.refine(nm, est)
+    assert r.alpha_t_rad == yaw_estimator.register_yaw(nm, guess).alpha_t_rad and r.confidence == 0.8
+    np.testing.assert_allclose(r.double_angle, encode_double_angle(r.alpha_t_rad) * 0.8)
+    bad = YawEstimate(double_angle=np.array([np.nan, np.nan]), alpha_t_rad=float("nan"), confidence=0.0)
+    assert yaw_estimator.refine(nm, bad) is bad

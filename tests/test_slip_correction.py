@@ -9,8 +9,9 @@ from hypothesis import given, settings, strategies as st
 
 from equitac_sdk import ActionChunk, CorrectorConfig, TactileCorrector, TactileFrame
 from equitac_sdk.correction.protocols import YawEstimate
-from equitac_sdk.correction.slip import (RegisteredYawEstimator, SlipCorrectionConfig, SlipCorrector, SlipStatus,
-                                         clamp_shift_step, translated_in_tcp)
+from equitac_sdk.correction.slip import (SlipCorrectionConfig, SlipCorrector, SlipStatus, clamp_shift_step,
+                                         translated_in_tcp)
+from equitac_sdk.estimation.refinement import RefinedYawEstimator
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.estimation.pad_shift import PadShift, sensor_to_tcp_m
 from equitac_sdk.geometry import se3
@@ -304,11 +305,11 @@ class RegisteringShifter(Shifter):
         super().__init__()
         self.seen = []
 
-    def register_yaw(self, normal_map, alpha_t_rad):
-        from equitac_sdk.estimation.pad_shift import YawRegistration
-
-        self.seen.append(alpha_t_rad)
-        return YawRegistration(alpha_t_rad + 0.05, -0.05, True, np.zeros(1), np.zeros(1))
+    def refine(self, normal_map, estimate):  # PadShiftEstimator.refine's interface: the registered estimate
+        self.seen.append(estimate.alpha_t_rad)
+        a = estimate.alpha_t_rad + 0.05
+        return YawEstimate(double_angle=np.array([math.cos(-2 * a), math.sin(-2 * a)]) * estimate.confidence,
+                           alpha_t_rad=a, confidence=estimate.confidence)
 
 
 def test_register_yaw_sends_the_registered_alpha_to_the_yaw_stage():
@@ -323,7 +324,7 @@ def test_register_yaw_sends_the_registered_alpha_to_the_yaw_stage():
     assert b.alpha_t_rad == pytest.approx(a.alpha_t_rad + 0.05)
     assert b.estimate.confidence == a.estimate.confidence
     with pytest.raises(ConfigError, match="register_yaw"):
-        SlipCorrector(corrector, Shifter(), {"enabled": True, "register_yaw": True})  # no register_yaw()
+        SlipCorrector(corrector, Shifter(), {"enabled": True, "register_yaw": True})  # no refine()
 
 
 def test_the_shipped_key_slid_and_turned_is_read_closer_with_the_yaw_registered():
@@ -369,4 +370,4 @@ def test_an_off_centre_canonical_grasp_keeps_the_networks_yaw_and_says_why():
     near = RegisteringShifter()
     near.reference_centroid_mm = np.array([0.3, -0.2])
     slip = SlipCorrector(corrector, near, {"enabled": True, "register_yaw": True, "max_registration_offset_mm": 1.0})
-    assert slip.yaw_registration.startswith("on") and isinstance(slip.estimator, RegisteredYawEstimator)
+    assert slip.yaw_registration.startswith("on") and isinstance(slip.estimator, RefinedYawEstimator)

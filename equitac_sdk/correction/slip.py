@@ -43,10 +43,9 @@ from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.correction.corrector import CorrectionResult, TactileCorrector
 from equitac_sdk.correction.frame_memo import memoize_stages
-from equitac_sdk.correction.protocols import YawEstimate
 from equitac_sdk.errors import ConfigError
 from equitac_sdk.estimation.pad_shift import PadShift
-from equitac_sdk.geometry.so2 import encode_double_angle
+from equitac_sdk.estimation.refinement import RefinedYawEstimator
 from equitac_sdk.tactile import NormalMap, TactileFrame
 
 
@@ -69,8 +68,8 @@ class SlipCorrectionConfig(EquitacConfig):
                                                         "commanded shift (RecentringEstimator); with the mode off "
                                                         "the shift is 0 and nothing changes.")
     register_yaw: bool = Field(default=False, description="The yaw stage's alpha_t refined by the (x, y, yaw) "
-                                                          "registration (RegisteredYawEstimator; the shifter's "
-                                                          "register_yaw, PadShiftConfig.yaw_window_deg > 0).")
+                                                          "registration (refinement.RefinedYawEstimator with the "
+                                                          "shifter's refine(), PadShiftConfig.yaw_window_deg > 0).")
     max_registration_offset_mm: float = Field(
         default=1.0, gt=0.0, le=10.0,
         description="register_yaw applies only where the canonical contact's centroid (the shifter's "
@@ -193,29 +192,6 @@ class RecentringEstimator:
         return getattr(self.__dict__["inner"], name)
 
 
-class RegisteredYawEstimator:
-    """The yaw stage followed by the shifter's (x, y, yaw) registration (PadShiftEstimator.register_yaw): the
-    network's alpha_t moved to where the frame matches the canonical grasp best. Why: the network reads a slid
-    contact a few degrees off (a brush slid 4-6 mm: 2.2 deg mean, registered 0.9; docs/slip.md), and at a tool
-    0.1 m from the TCP each degree is 1.7 mm. The confidence is the network's. Other attributes are the inner
-    estimator's."""
-
-    def __init__(self, inner: Any, shifter: Any):
-        self.__dict__["inner"] = inner
-        self.__dict__["shifter"] = shifter
-
-    def estimate(self, normal_map: NormalMap) -> YawEstimate:
-        estimate = self.inner.estimate(normal_map)
-        if not math.isfinite(float(estimate.alpha_t_rad)):
-            return estimate  # the corrector refuses it as it is
-        alpha_t = float(self.shifter.register_yaw(normal_map, float(estimate.alpha_t_rad)).alpha_t_rad)
-        return YawEstimate(double_angle=encode_double_angle(alpha_t) * max(float(estimate.confidence), 0.0),
-                           alpha_t_rad=alpha_t, confidence=estimate.confidence)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self.__dict__["inner"], name)
-
-
 def tcp_to_sensor_mm(shift_tcp_m, yaw_sign: int, sensor_yaw_in_tcp_rad: float) -> np.ndarray:
     """(2,) TCP-frame shift, m -> (2,) sensor-frame shift, mm: the inverse of pad_shift.sensor_to_tcp_m."""
     c, s = math.cos(sensor_yaw_in_tcp_rad), math.sin(sensor_yaw_in_tcp_rad)
@@ -278,9 +254,10 @@ class SlipCorrector(TactileCorrector):
             self.estimator = RecentringEstimator(self.estimator, self._shift_sensor_mm)
         self.yaw_registration = "off (register_yaw False)"
         if slip_config.register_yaw:
-            if not callable(getattr(shifter, "register_yaw", None)) or not getattr(shifter_cfg, "yaw_window_deg", 1.0):
-                raise ConfigError("register_yaw needs a shifter with register_yaw() and PadShiftConfig.yaw_window_deg "
-                                  "> 0; expected e.g. PadShiftConfig(yaw_window_deg=4.5)")
+            if not callable(getattr(shifter, "refine", None)) or not getattr(shifter_cfg, "yaw_window_deg", 1.0):
+                raise ConfigError("register_yaw needs a shifter with refine() (PadShiftEstimator's: the yaw registered "
+                                  "with the shift) and PadShiftConfig.yaw_window_deg > 0; expected e.g. "
+                                  "PadShiftConfig(yaw_window_deg=4.5)")
             centroid = np.asarray(getattr(shifter, "reference_centroid_mm", (0.0, 0.0)), dtype=np.float64)
             off = float(np.hypot(centroid[0], centroid[1]))
             if off > slip_config.max_registration_offset_mm:
@@ -288,7 +265,7 @@ class SlipCorrector(TactileCorrector):
                                          f"(> max_registration_offset_mm {slip_config.max_registration_offset_mm:g}); "
                                          "the network's yaw is kept")
             else:
-                self.estimator = RegisteredYawEstimator(self.estimator, shifter)
+                self.estimator = RefinedYawEstimator(self.estimator, shifter)  # the network, then the registration
                 self.yaw_registration = f"on (the canonical contact {off:.1f} mm off the pad centre)"
 
     def _shift_sensor_mm(self) -> np.ndarray:

@@ -84,11 +84,12 @@ import numpy as np
 from pydantic import ConfigDict, Field, model_validator
 
 from equitac_sdk.configuration import EquitacConfig, coerce_config
+from equitac_sdk.correction.protocols import YawEstimate
 from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
 from equitac_sdk.estimation.preprocess import center_square
 from equitac_sdk.estimation.refinement import SUPERSAMPLE, quadratic_peak, remove_mean_tilt
 from equitac_sdk.geometry.contact_axes import axis_of_moments, mask_moments
-from equitac_sdk.geometry.so2 import rot2
+from equitac_sdk.geometry.so2 import encode_double_angle, rot2
 from equitac_sdk.tactile import NormalMap
 
 
@@ -271,6 +272,15 @@ def quadratic_fit_3x3(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.array([gx, gy]), np.array([[hxx, hxy], [hxy, hyy]])
 
 
+def _vertex_step(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """(gradient, Hessian, step to the vertex clipped to +-1 px, or None where the 3 x 3 quadratic of a score
+    block (quadratic_fit_3x3) has no maximum)."""
+    g, h = quadratic_fit_3x3(block)
+    if not np.all(np.linalg.eigvalsh(h) < 0):
+        return g, h, None
+    return g, h, np.clip(-np.linalg.solve(h, g), -1.0, 1.0)
+
+
 def _bilinear_wrapped(surface: np.ndarray, x: np.ndarray, y_up: np.ndarray) -> np.ndarray:
     """(n,) float64 samples of a (P, P) circular correlation (index (-y, x) mod P) at shifts (x, y up) px."""
     S = surface.shape[0]
@@ -437,6 +447,7 @@ class PadShiftEstimator:
             shifts.append(s)
         self._set_reference(np.mean(aligned, axis=0).astype(np.float32))
         self.reference_centroid_mm = _frozen(self._field_centroid_mm(self.reference_field))
+        self._last_field: tuple[NormalMap, np.ndarray] | None = None  # _frame_field's memo
         self._yaw_offsets: np.ndarray = np.zeros(0)
         self._yaw_tables: list[_ReferenceTables] = []
         if cfg.yaw_window_deg > 0:
@@ -600,21 +611,28 @@ class PadShiftEstimator:
         """The score's maximum over the searched shifts, the 3 x 3 quadratic's vertex value where it has one:
         the integer peak alone would jump with the slip's sub-pixel part from one yaw offset to the next."""
         value, _, block = self._peak(surface)
-        g, h = quadratic_fit_3x3(block)
-        det = h[0, 0] * h[1, 1] - h[0, 1] * h[1, 0]
-        if h[0, 0] < 0 and det > 0:
-            step = np.clip(-np.linalg.solve(h, g), -1.0, 1.0)
-            value += float(g @ step + 0.5 * step @ h @ step)
-        return value
+        g, h, step = _vertex_step(block)
+        return value if step is None else value + float(g @ step + 0.5 * step @ h @ step)
 
     def _register(self, f_xy: np.ndarray) -> np.ndarray:
         """(P, P, 2) field on the disc -> its shift (x, y up) px from the reference, every direction (sub-pixel)."""
         (surface,), _ = self._scores(f_xy, 0.0, halves=1)
         _, shift, block = self._peak(surface)
-        g, h = quadratic_fit_3x3(block)
-        if np.all(np.linalg.eigvalsh(h) < 0):
-            shift = shift + np.clip(-np.linalg.solve(h, g), -1.0, 1.0)
-        return shift
+        step = _vertex_step(block)[2]
+        return shift if step is None else shift + step
+
+    def _frame_field(self, normal_map: NormalMap) -> np.ndarray:
+        """(S, S, 2) read-only in-plane field of a frame's centred square (_field), kept for the last NormalMap
+        object: register_yaw and then estimate() on the same map (what SlipCorrector runs per applied frame)
+        prepare it once. Keyed on the object, as the corrector's frame memo is (a map's arrays are not
+        expected to change once made)."""
+        last = self._last_field
+        if last is not None and last[0] is normal_map:
+            return last[1]
+        field = self._field(_area_square(normal_map.normals, self.config.input_px))
+        field.setflags(write=False)
+        self._last_field = (normal_map, field)  # one assignment: a reader on another thread sees a pair
+        return field
 
     # -- estimation --------------------------------------------------------------------------------------------
     def turned_back(self, normal_map: NormalMap, in_hand_yaw_rad: float) -> np.ndarray:
@@ -646,7 +664,7 @@ class PadShiftEstimator:
             raise ConfigError("register_yaw needs PadShiftConfig.yaw_window_deg > 0; expected a search window")
         theta = self._theta(normal_map, alpha_t_rad)
         a = float(alpha_t_rad)
-        square = self._field(_area_square(normal_map.normals, self.config.input_px))
+        square = self._frame_field(normal_map)
         offsets = self._yaw_offsets
         centre = 0.0
         matches = self._yaw_matches(square, theta)
@@ -661,6 +679,16 @@ class PadShiftEstimator:
         # the frame turned back by theta matches the reference turned by d: the in-hand yaw is theta + d
         d += centre
         return YawRegistration(_wrap_half_turn(a - d), float(d), True, found, m)
+
+    def refine(self, normal_map: NormalMap, estimate: YawEstimate) -> YawEstimate:
+        """The estimate with alpha_t registered with the shift (register_yaw), confidence kept: the refiner
+        interface of estimation.refinement.RefinedYawEstimator. A non-finite alpha_t is returned as it is (the
+        corrector refuses it)."""
+        if not math.isfinite(float(estimate.alpha_t_rad)):
+            return estimate
+        alpha_t = float(self.register_yaw(normal_map, float(estimate.alpha_t_rad)).alpha_t_rad)
+        return YawEstimate(double_angle=encode_double_angle(alpha_t) * max(float(estimate.confidence), 0.0),
+                           alpha_t_rad=alpha_t, confidence=estimate.confidence)
 
     def _yaw_matches(self, square_xy: np.ndarray, theta: float) -> np.ndarray:
         """(m,) the best match (1 - E / C, sub-pixel) of the (S, S, 2) field turned back by theta against the
@@ -697,7 +725,7 @@ class PadShiftEstimator:
         of another size or pitch than the references'). The normal map is not modified.
         """
         theta = self._theta(normal_map, alpha_t_rad)
-        field = self._on_disc(self._field(_area_square(normal_map.normals, self.config.input_px)), theta)
+        field = self._on_disc(self._frame_field(normal_map), theta)
         surfaces, energy = self._scores(field, -theta, halves=1 if self.config.near_half_only else 2)
         # the half turn: D_theta matching R(pi) c(-q) shifted by s means yaw theta + pi and, again, d = R(theta) s
         peaks = [self._peak(sf) for sf in surfaces]

@@ -227,9 +227,11 @@ class RegistrationRefiner:
 
 
 class RefinedYawEstimator:
-    """A YawEstimator (estimate(NormalMap) -> YawEstimate) followed by a RegistrationRefiner."""
+    """A YawEstimator (estimate(NormalMap) -> YawEstimate) followed by a refiner (refine(NormalMap, YawEstimate)
+    -> YawEstimate): a RegistrationRefiner, or a PadShiftEstimator (the yaw registered with the shift, the
+    translation mode's register_yaw)."""
 
-    def __init__(self, estimator, refiner: RegistrationRefiner):
+    def __init__(self, estimator, refiner):
         self.estimator = estimator
         self.refiner = refiner
 

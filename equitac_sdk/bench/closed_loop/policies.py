@@ -30,11 +30,11 @@ TACTILE_IMAGE = "observation.images.tactile"
 SCENE_WORLD = "observation.scene_world"
 
 
-def observation_batch(obs: dict, q_reference_xyzw, axes) -> dict:
+def observation_batch(obs: dict, q_reference_xyzw) -> dict:
     """One env observation -> a B = 1 batch (numpy): state (1, 9), the scene in the world (1, k), tactile (1, H, W, 3).
 
-    axes: features.scene_axes of the env's scene fields (unused here: the policy takes the scene relative to the
-    TCP position in the state it is given, scene_features, so a wrapper that shows it another pose moves both).
+    The scene stays in the world: the policy takes it relative to the TCP position in the state it is given
+    (scene_features), so a wrapper that shows it another pose moves both.
     """
     state = state_vector(obs["tcp_pose"], obs["gripper"], obs["time_s"], q_reference_xyzw)
     return {STATE: state[None], SCENE_WORLD: np.asarray(obs["scene"], np.float64)[None],

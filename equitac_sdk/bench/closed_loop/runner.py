@@ -250,7 +250,7 @@ EQUITAC_OPTIONS: dict = {"tactile_view": "canonical",
 #: estimator's (estimation.pad_shift.PadShiftConfig) for the closed loop's slips of up to 6 mm: a search of
 #: 6.5 mm (docs/slip.md: 1.2 ms a frame against 0.97 ms at the default 3.2 mm), the canonical half only (the yaw
 #: stage's own +-90 deg range), a commanded shift of up to 7 mm, and the yaw registered with the shift
-#: (+-4.5 deg about the network's in 1.5 deg steps, once more about an edge: RegisteredYawEstimator)
+#: (+-4.5 deg about the network's in 1.5 deg steps, once more about an edge: PadShiftEstimator.refine)
 SLIP_OPTIONS: dict = {"correction": {"enabled": True, "max_shift_m": 0.007, "register_yaw": True},
                       "pad_shift": {"max_shift_mm": 6.5, "near_half_only": True, "yaw_window_deg": 4.5}}
 #: method -> (proprioception mode or None for the default, adapter options replacing EQUITAC_OPTIONS' keys)
@@ -321,10 +321,10 @@ def make_runner(env, base_policy, replan_every_steps: int, bundle=None,
     from equitac_sdk.bench.closed_loop.estimator import load_corrector
     from equitac_sdk.bench.closed_loop.policies import observation_batch
 
-    q_ref, axes = base_policy.q_reference_xyzw, base_policy.scene_axes
+    q_ref = base_policy.q_reference_xyzw
 
     def batch_fn(obs):
-        return {**observation_batch(obs, q_ref, axes), "obs": obs}
+        return {**observation_batch(obs, q_ref), "obs": obs}
 
     if bundle is None:
         return ClosedLoopRunner(env, base_policy, batch_fn, replan_every_steps=replan_every_steps,

@@ -240,13 +240,14 @@ def time_pad_shift(corrector, frames, repeats, folder=None) -> dict:
     frames are reconstructed and estimated once beforehand: only the added stage is timed.
     """
     from equitac_sdk.estimation.pad_shift import PadShiftEstimator
+    from equitac_sdk.geometry.so2 import wrap_to_half_pi
 
     maps = [corrector.reconstructor.reconstruct(f) for f in frames]
     alphas = [float(corrector.estimator.estimate(nm).alpha_t_rad) for nm in maps]
     refs = np.stack([maps[0].normals])
     # the stand-in reference is demo frame 0, at its own yaw: the frames' alpha_t are read relative to it, so the
     # yaw search runs about the answer as it does on canonical references (not a second search past an edge)
-    ref_yaw = float((alphas[0] + np.pi / 2) % np.pi - np.pi / 2)
+    ref_yaw = float(wrap_to_half_pi(alphas[0]))
     if folder is not None and getattr(corrector.provenance, "refinement_file", None) is not None:
         from equitac_sdk.estimation.refinement import load_references
 

@@ -86,6 +86,12 @@ def _key(spec: ObjectSpec, yaws: np.ndarray, renderer_config: dict, grasp_offset
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
+def _grip_press_mm(spec: ObjectSpec, renderer, grasp: np.ndarray) -> float:
+    """The press of an object held at the grasp point (mm): its own, deeper by the dome's drop there for a grasp
+    off the pad centre (the grip's force held, as slid_frame presses a slid object); a centred grasp keeps its own."""
+    return float(spec.press_depth_mm) + (renderer.dome_drop_mm(grasp) if grasp.any() else 0.0)
+
+
 def _grasp_offset(grasp_offset_mm) -> np.ndarray:
     g = np.asarray(grasp_offset_mm, dtype=np.float64)
     if g.shape != (2,) or not np.all(np.isfinite(g)):
@@ -259,15 +265,12 @@ def _load_or_render(spec, yaws, renderer, path, key, step_deg, half_range_deg, n
     frames = np.empty((len(yaws), h, w, 3), np.uint8)
     press = spec.press_depth_mm
     off_centre = bool(grasp.any())
-    render_press = press + (renderer.dome_drop_mm(grasp) if off_centre else 0.0)
+    render_press = _grip_press_mm(spec, renderer, grasp)
     t0 = time.perf_counter()
     every = max(1, len(yaws) // 10)
     for i, theta in enumerate(yaws):
-        if off_centre:
-            hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta, grasp,
-                                   allow_partial=True)
-        else:
-            hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta)
+        hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD + theta, grasp,
+                               allow_partial=off_centre)
         frames[i] = renderer.render(hm, render_press)
         if progress and ((i + 1) % every == 0 or i + 1 == len(yaws)):
             dt = time.perf_counter() - t0
@@ -307,7 +310,7 @@ def canonical_frames(object_name, n: int = 5, *, max_offset_mm: float = 0.3, see
     offsets[0] = 0.0
     grasp = _grasp_offset(grasp_offset_mm)
     offsets += grasp
-    press = float(spec.press_depth_mm) + (renderer.dome_drop_mm(grasp) if grasp.any() else 0.0)
+    press = _grip_press_mm(spec, renderer, grasp)
     out = np.empty((n,) + renderer.out_hw_px + (3,), np.uint8)
     for i in range(n):
         hm = sample_height_map(spec, renderer.render_grid, SENSOR_YAW_AT_HINGE_ZERO_RAD, offsets[i],
