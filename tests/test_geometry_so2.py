@@ -5,7 +5,7 @@ import numpy as np
 from hypothesis import given, strategies as st
 
 from equitac_sdk.geometry.so2 import (decode_double_angle, encode_double_angle, rot2, rotate_vectors,
-                                      wrap_to_half_pi, wrap_to_pi)
+                                      wrap_to_half_pi, wrap_to_half_pi_float, wrap_to_pi, wrap_to_pi_float)
 
 angles = st.floats(-50.0, 50.0, allow_nan=False)
 
@@ -23,6 +23,13 @@ def test_wrap_to_half_pi_is_half_open_and_pi_periodic(a):
     assert -math.pi / 2 <= w < math.pi / 2
     assert math.isclose(math.cos(2 * w), math.cos(2 * a), abs_tol=1e-9)
     assert math.isclose(math.sin(2 * w), math.sin(2 * a), abs_tol=1e-9)
+
+
+@given(st.one_of(angles, st.sampled_from([math.pi, -math.pi, math.pi / 2, -math.pi / 2, 3 * math.pi, 0.0, -0.0])))
+def test_the_float_wraps_are_the_array_wraps(a):
+    assert wrap_to_pi_float(a) == float(wrap_to_pi(a))
+    assert wrap_to_half_pi_float(a) == float(wrap_to_half_pi(a))
+    assert isinstance(wrap_to_pi_float(a), float) and isinstance(wrap_to_half_pi_float(a), float)
 
 
 def test_decoding_range_is_exactly_minus_half_pi_to_half_pi_at_the_boundary():

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
-from equitac_sdk.estimation.pad_shift import (PadShiftConfig, PadShiftEstimator, quadratic_fit_3x3, round_window,
-                                              second_peak_ratio, sensor_to_tcp_m)
+from equitac_sdk.estimation.pad_shift import (PadShiftConfig, PadShiftEstimator, _vertex_step, quadratic_fit_3x3,
+                                              round_window, second_peak_ratio, second_peak_ratios, sensor_to_tcp_m)
 from equitac_sdk.geometry.so2 import rot2, wrap_to_half_pi, wrap_to_pi
 from equitac_sdk.tactile import NormalMap
 
@@ -176,6 +176,43 @@ def test_the_3x3_fit_returns_a_quadratics_gradient_and_hessian(c, gx, gy, hxx, h
     g, h = quadratic_fit_3x3(z)
     np.testing.assert_allclose(g, [gx, gy], atol=1e-9)
     np.testing.assert_allclose(h, [[hxx, hxy], [hxy, hyy]], atol=1e-9)
+
+
+@settings(max_examples=60)
+@given(hxx=st.floats(-5, 5), hyy=st.floats(-5, 5), hxy=st.floats(-5, 5), gx=st.floats(-5, 5), gy=st.floats(-5, 5))
+def test_the_vertex_step_is_the_quadratics_maximum_where_it_has_one(hxx, hyy, hxy, gx, gy):
+    x, y = np.meshgrid([-1.0, 0.0, 1.0], [1.0, 0.0, -1.0])
+    z = gx * x + gy * y + 0.5 * (hxx * x * x + 2 * hxy * x * y + hyy * y * y)
+    h = np.array([[hxx, hxy], [hxy, hyy]])
+    _, _, step = _vertex_step(z)
+    eig = np.linalg.eigvalsh(h)
+    if np.all(eig < -1e-6):
+        np.testing.assert_allclose(step, np.clip(-np.linalg.solve(h, [gx, gy]), -1.0, 1.0), atol=1e-6)
+    elif np.any(eig > 1e-6):
+        assert step is None
+
+
+def _second_peak_one_side_at_a_time(profile, peak):  # the definition, written as a loop
+    k = (len(profile) - 1) // 2
+    if peak <= 0:
+        return 1.0
+    best = -np.inf
+    for side in (profile[k:], profile[k::-1]):
+        rising = np.flatnonzero(np.diff(side) >= 0)
+        if rising.size:
+            best = max(best, float(side[int(rising[0]) + 1:].max()))
+    return float(np.clip(best / peak, 0.0, 1.0)) if np.isfinite(best) else 0.0
+
+
+@settings(max_examples=60)
+@given(seed=st.integers(0, 2 ** 31 - 1), k=st.integers(1, 30), peak=st.floats(-1.0, 3.0), smooth=st.booleans())
+def test_second_peak_ratios_of_many_profiles_are_each_profiles_own(seed, k, peak, smooth):
+    rng = np.random.default_rng(seed)
+    profiles = rng.normal(size=(3, 2 * k + 1))
+    if smooth:  # a lobe about the centre, as a score profile has
+        profiles = np.cumsum(profiles, axis=1) - 0.3 * np.abs(np.arange(-k, k + 1))[None]
+    got = second_peak_ratios(profiles, peak)
+    assert got == pytest.approx([_second_peak_one_side_at_a_time(p, peak) for p in profiles], abs=1e-12)
 
 
 def test_second_peak_ratio_sees_a_period_and_not_a_single_peak():

@@ -86,10 +86,10 @@ from pydantic import ConfigDict, Field, model_validator
 from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.correction.protocols import YawEstimate
 from equitac_sdk.errors import ConfigError, FrameShapeError, InputError, NonFiniteError
-from equitac_sdk.estimation.preprocess import center_square
+from equitac_sdk.estimation.preprocess import area_blocks, center_square
 from equitac_sdk.estimation.refinement import SUPERSAMPLE, quadratic_peak, remove_mean_tilt
 from equitac_sdk.geometry.contact_axes import axis_of_moments, mask_moments
-from equitac_sdk.geometry.so2 import encode_double_angle, rot2
+from equitac_sdk.geometry.so2 import encode_double_angle, rot2, wrap_to_half_pi_float, wrap_to_pi_float
 from equitac_sdk.tactile import NormalMap
 
 
@@ -147,18 +147,6 @@ class PadShiftConfig(EquitacConfig):
             raise ConfigError(f"yaw_step_deg {self.yaw_step_deg} exceeds yaw_window_deg {self.yaw_window_deg}; "
                               "expected at least one offset on each side of the yaw estimate")
         return self
-
-
-def _wrap_half_turn(angle_rad: float) -> float:
-    """A float angle wrapped to [-pi/2, pi/2) (geometry.so2.wrap_to_half_pi for one Python float)."""
-    a = (angle_rad + math.pi / 2) % math.pi - math.pi / 2
-    return a if a < math.pi / 2 else a - math.pi
-
-
-def _wrap_turn(angle_rad: float) -> float:
-    """A float angle wrapped to [-pi, pi) (geometry.so2.wrap_to_pi for one Python float)."""
-    a = (angle_rad + math.pi) % (2 * math.pi) - math.pi
-    return a if a < math.pi else a - 2 * math.pi
 
 
 def _frozen(a) -> np.ndarray:
@@ -264,21 +252,32 @@ def quadratic_fit_3x3(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     Central differences of the 3 x 3 block: the least-squares quadratic through it.
     """
-    gx = 0.5 * (z[1, 2] - z[1, 0])
-    gy = -0.5 * (z[2, 1] - z[0, 1])  # y up: rows grow downwards
-    hxx = z[1, 2] - 2.0 * z[1, 1] + z[1, 0]
-    hyy = z[0, 1] - 2.0 * z[1, 1] + z[2, 1]
-    hxy = -0.25 * (z[2, 2] - z[2, 0] - z[0, 2] + z[0, 0])
+    gx, gy, hxx, hxy, hyy = _quadratic_terms(z)
     return np.array([gx, gy]), np.array([[hxx, hxy], [hxy, hyy]])
+
+
+def _quadratic_terms(z: np.ndarray) -> tuple[float, float, float, float, float]:
+    """quadratic_fit_3x3's (gx, gy, hxx, hxy, hyy) as Python floats (the per-offset path: no small arrays)."""
+    (z00, z01, z02), (z10, z11, z12), (z20, z21, z22) = np.asarray(z, dtype=np.float64).tolist()
+    return (0.5 * (z12 - z10), -0.5 * (z21 - z01),  # y up: rows grow downwards
+            z12 - 2.0 * z11 + z10, -0.25 * (z22 - z20 - z02 + z00), z01 - 2.0 * z11 + z21)
 
 
 def _vertex_step(block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """(gradient, Hessian, step to the vertex clipped to +-1 px, or None where the 3 x 3 quadratic of a score
     block (quadratic_fit_3x3) has no maximum)."""
-    g, h = quadratic_fit_3x3(block)
-    if not np.all(np.linalg.eigvalsh(h) < 0):
-        return g, h, None
-    return g, h, np.clip(-np.linalg.solve(h, g), -1.0, 1.0)
+    gx, gy, hxx, hxy, hyy = _quadratic_terms(block)
+    g, h = np.array([gx, gy]), np.array([[hxx, hxy], [hxy, hyy]])
+    step = _vertex_offset(gx, gy, hxx, hxy, hyy)
+    return g, h, None if step is None else np.array(step)
+
+
+def _vertex_offset(gx: float, gy: float, hxx: float, hxy: float, hyy: float) -> tuple[float, float] | None:
+    """-h^-1 g clipped to +-1 px per axis, or None where h is not negative definite (no maximum)."""
+    det = hxx * hyy - hxy * hxy
+    if not (hxx < 0 and hyy < 0 and det > 0):  # both eigenvalues of the symmetric 2 x 2 below 0
+        return None
+    return (min(max((hxy * gy - hyy * gx) / det, -1.0), 1.0), min(max((hxy * gx - hxx * gy) / det, -1.0), 1.0))
 
 
 def _bilinear_wrapped(surface: np.ndarray, x: np.ndarray, y_up: np.ndarray) -> np.ndarray:
@@ -289,21 +288,28 @@ def _bilinear_wrapped(surface: np.ndarray, x: np.ndarray, y_up: np.ndarray) -> n
     return cv2.remap(surface, cols, rows, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)[0].astype(np.float64)
 
 
-def second_peak_ratio(profile: np.ndarray, peak: float) -> float:
-    """Highest maximum of a 1-D profile beyond its main lobe, as a share of the peak (0 if none or peak <= 0).
+def second_peak_ratios(profiles: np.ndarray, peak: float) -> np.ndarray:
+    """(m,) highest maximum of each 1-D profile beyond its main lobe, as a share of the peak (0 if none; all 1
+    if peak <= 0).
 
-    profile: (2k + 1,) samples at -k..k px from the peak (index k). The main lobe ends where the profile
-    first stops falling on each side.
+    profiles: (m, 2k + 1) samples at -k..k px from the peak (index k). The main lobe ends where a profile
+    first stops falling on each side. One pass over every profile's two sides at once.
     """
-    k = (len(profile) - 1) // 2
+    profiles = np.atleast_2d(np.asarray(profiles, dtype=np.float64))
+    m, k = profiles.shape[0], (profiles.shape[1] - 1) // 2
     if peak <= 0:
-        return 1.0
-    best = -np.inf
-    for side in (profile[k:], profile[k::-1]):
-        rising = np.flatnonzero(np.diff(side) >= 0)  # the main lobe ends at the first sample that does not fall
-        if rising.size:
-            best = max(best, float(side[int(rising[0]) + 1:].max()))
-    return float(np.clip(best / peak, 0.0, 1.0)) if np.isfinite(best) else 0.0
+        return np.ones(m)
+    sides = np.concatenate([profiles[:, k:], profiles[:, k::-1]])  # (2m, k + 1), outwards from the peak
+    rising = np.diff(sides, axis=1) >= 0
+    first = np.argmax(rising, axis=1)  # sample first + 1 is the first that does not fall (where any)
+    beyond = (np.arange(k + 1)[None, :] >= first[:, None] + 1) & rising.any(axis=1)[:, None]
+    best = np.where(beyond, sides, -np.inf).max(axis=1).reshape(2, m).max(axis=0)
+    return np.where(np.isfinite(best), np.clip(best / peak, 0.0, 1.0), 0.0)
+
+
+def second_peak_ratio(profile: np.ndarray, peak: float) -> float:
+    """second_peak_ratios of one (2k + 1,) profile."""
+    return float(second_peak_ratios(np.asarray(profile)[None], peak)[0])
 
 
 def _area_square(normals: np.ndarray, side_px: int) -> np.ndarray:
@@ -316,6 +322,30 @@ def _area_square(normals: np.ndarray, side_px: int) -> np.ndarray:
     if sq.shape[0] == side_px:
         return np.array(sq)
     return cv2.resize(sq, (side_px, side_px), interpolation=cv2.INTER_AREA)
+
+
+def _frame_square(normal_map: NormalMap, side_px: int) -> np.ndarray:
+    """_area_square of a NormalMap's normals; of the contact's block-aligned box only where the map is flat
+    outside its contact (preprocess.area_blocks: the same values, the in-plane channels 0 elsewhere, which is
+    all the registration reads; a press's box is a fraction of the square)."""
+    normals = normal_map.normals
+    side = min(normals.shape[:2])
+    blocks = area_blocks(side, side_px) if normal_map.flat_outside_contact else None
+    if blocks is None:
+        return _area_square(normals, side_px)
+    p, q = blocks
+    x, y, bw, bh = cv2.boundingRect(np.ascontiguousarray(center_square(normal_map.contact_mask)).view(np.uint8))
+    out = np.zeros((side_px, side_px, 3), dtype=np.float32)
+    if bw == 0 or bh == 0:
+        out[..., 2] = 1.0
+        return out
+    x0, y0 = (x // p) * p, (y // p) * p
+    x1, y1 = -(-(x + bw) // p) * p, -(-(y + bh) // p) * p
+    block = np.ascontiguousarray(center_square(normals)[y0:y1, x0:x1], dtype=np.float32)
+    oy, ox = y0 // p * q, x0 // p * q
+    out[oy:oy + (y1 - y0) // p * q, ox:ox + (x1 - x0) // p * q] = cv2.resize(
+        block, ((x1 - x0) // p * q, (y1 - y0) // p * q), interpolation=cv2.INTER_AREA)
+    return out
 
 
 def _dft_size(at_least: float, parity_of: int) -> int:
@@ -428,7 +458,10 @@ class PadShiftEstimator:
         edge = min(exact, P / 2.0 - 2.0)
         in_box = (np.abs(cols) <= edge) & (np.abs(rows) <= edge)
         covered = coverage >= cfg.min_coverage - 1e-6
-        self._valid_idx = np.flatnonzero((covered & in_box & (np.hypot(cols, rows) <= self.max_shift_px)).ravel())
+        valid = covered & in_box & (np.hypot(cols, rows) <= self.max_shift_px)
+        self._valid_idx = np.flatnonzero(valid.ravel())
+        # added to a surface before its argmax: the searched shifts only, one pass (a gather was twice the cost)
+        self._outside_searched = np.where(valid, 0.0, -np.inf).astype(np.float32)
         # scored: the covered shifts and a 1 px rim (the 3 x 3 fit's), without wrap-around; elsewhere the score
         # is a constant below any score (_set_reference), so a profile (_result) stops where the score does
         rim = covered.copy()
@@ -479,14 +512,15 @@ class PadShiftEstimator:
         The mean tilt as estimation.refinement.remove_mean_tilt removes it, on the two in-plane channels
         only (nz does not enter the correlation): a sixth of its cost on every frame.
         """
-        x, y = square[..., 0], square[..., 1]
+        x, y = cv2.split(np.asarray(square, dtype=np.float32))[:2]  # contiguous channels (a strided copy: 5 x)
         if self.config.remove_mean_tilt:
-            m = ((x * x + y * y) > 1e-6).astype(np.float32)
-            count = float(m.sum())
+            m = (x * x + y * y) > 1e-6
+            count = np.count_nonzero(m)
             if count:  # ndarray.sum, not a BLAS dot: it stays on the caller's core (refinement.py's note)
-                x = x - np.float32(float((x * m).sum()) / count) * m
-                y = y - np.float32(float((y * m).sum()) / count) * m
-        return np.stack([x, y], -1)
+                mf = m.astype(np.float32)
+                x = x - np.float32(float((x * mf).sum()) / count) * mf
+                y = y - np.float32(float((y * mf).sum()) / count) * mf
+        return cv2.merge([x, y])
 
     def _on_disc(self, xy: np.ndarray, in_hand_yaw_rad: float) -> np.ndarray:
         """(S, S, 2) field -> (P, P, 2) float32: its grid turned back by -in_hand_yaw_rad about the centre,
@@ -516,6 +550,8 @@ class PadShiftEstimator:
         # real DFTs (OpenCV's packed CCS layout) of the windowed field's channels, nx and ny_up
         spectra = tuple(tuple(cv2.dft(np.ascontiguousarray(r[..., j] * w)) for j in (0, 1))
                         for r in (ref, half_turned))
+        # doubled once here (exact in floating point) for the 2 B of every frame's score (_surfaces)
+        spectra = tuple(tuple(2.0 * sp for sp in half) for half in spectra)
         w64 = w.astype(np.float64)
         ref_energy = float(np.einsum("ij,ijk,ijk->", w64, ref, ref))
         # score = P - E P / C = (2 Re(e^{i turn} B) - A) P / C(s), per half: a gain per shift. Outside the scored
@@ -574,9 +610,8 @@ class PadShiftEstimator:
 
     def _frame_spectra(self, f_xy: np.ndarray, turn_rad: float):
         """((DFT of R(turn) f's x, of its y, of |f|^2 correlated with the window), (P, P) float32 |f|^2)."""
-        f = np.ascontiguousarray(f_xy, dtype=np.float32)
-        x, y = f[..., 0], f[..., 1]
-        energy = np.asarray(x * x + y * y, dtype=np.float32)  # (einsum is 4x slower on this small a field)
+        x, y = cv2.split(np.asarray(f_xy, dtype=np.float32))  # contiguous channels for the arithmetic below
+        energy = x * x + y * y  # float32 (einsum is 4x slower on this small a field)
         c, s = np.float32(math.cos(turn_rad)), np.float32(math.sin(turn_rad))
         turned_x, turned_y = cv2.dft(c * x - s * y), cv2.dft(s * x + c * y)
         a_spectrum = cv2.mulSpectrums(cv2.dft(energy), self._window_spectrum, 0, conjB=True)
@@ -584,26 +619,31 @@ class PadShiftEstimator:
 
     @staticmethod
     def _surfaces(frame_spectra, ref_spectra, gains, offsets, halves: int) -> list[np.ndarray]:
-        """[(P, P) float32 score surface per half] of a frame's spectra against one reference's tables."""
+        """[(P, P) float32 score surface per half] of a frame's spectra against one reference's tables (its
+        spectra doubled: 2 B). offsets None: the floor outside the scored shifts is left out (0 there), for a
+        caller that reads the peak and its 3 x 3 block only (both on scored shifts)."""
         turned_x, turned_y, a_spectrum = frame_spectra
         out = []
-        for (ref_x, ref_y), gain, offset in zip(ref_spectra[:halves], gains, offsets):
+        for j, ((ref_x, ref_y), gain) in enumerate(zip(ref_spectra[:halves], gains)):
             spectrum: np.ndarray = cv2.mulSpectrums(turned_x, ref_x, 0, conjB=True)
             spectrum += cv2.mulSpectrums(turned_y, ref_y, 0, conjB=True)
-            spectrum *= 2.0
             spectrum -= a_spectrum
             score: np.ndarray = cv2.idft(spectrum, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)  # 2 Re(e^{i turn} B) - A
             score *= gain
-            score += offset
+            if offsets is not None:
+                score += offsets[j]
             out.append(score)
         return out
 
     def _peak(self, surface: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
         """(peak value, integer shift (x, y up) px, (3, 3) float64 block around it) over the searched shifts."""
         P = self.grid_px
-        flat = int(self._valid_idx[int(np.argmax(surface.ravel()[self._valid_idx]))])
+        flat = int(np.argmax(surface + self._outside_searched))
         r, col = divmod(flat, P)
-        block = surface[np.ix_((r + np.arange(-1, 2)) % P, (col + np.arange(-1, 2)) % P)].astype(np.float64)
+        if 0 < r < P - 1 and 0 < col < P - 1:
+            block = surface[r - 1:r + 2, col - 1:col + 2].astype(np.float64)
+        else:  # the neighbourhood wraps (a shift of 0 sits at index 0)
+            block = surface[np.ix_((r + np.arange(-1, 2)) % P, (col + np.arange(-1, 2)) % P)].astype(np.float64)
         shift = np.array([float(col if col <= P // 2 else col - P), float(-(r if r <= P // 2 else r - P))])
         return float(surface[r, col]), shift, block
 
@@ -611,8 +651,12 @@ class PadShiftEstimator:
         """The score's maximum over the searched shifts, the 3 x 3 quadratic's vertex value where it has one:
         the integer peak alone would jump with the slip's sub-pixel part from one yaw offset to the next."""
         value, _, block = self._peak(surface)
-        g, h, step = _vertex_step(block)
-        return value if step is None else value + float(g @ step + 0.5 * step @ h @ step)
+        gx, gy, hxx, hxy, hyy = _quadratic_terms(block)
+        step = _vertex_offset(gx, gy, hxx, hxy, hyy)
+        if step is None:
+            return value
+        dx, dy = step
+        return value + gx * dx + gy * dy + 0.5 * (hxx * dx * dx + 2.0 * hxy * dx * dy + hyy * dy * dy)
 
     def _register(self, f_xy: np.ndarray) -> np.ndarray:
         """(P, P, 2) field on the disc -> its shift (x, y up) px from the reference, every direction (sub-pixel)."""
@@ -629,7 +673,7 @@ class PadShiftEstimator:
         last = self._last_field
         if last is not None and last[0] is normal_map:
             return last[1]
-        field = self._field(_area_square(normal_map.normals, self.config.input_px))
+        field = self._field(_frame_square(normal_map, self.config.input_px))
         field.setflags(write=False)
         self._last_field = (normal_map, field)  # one assignment: a reader on another thread sees a pair
         return field
@@ -678,7 +722,7 @@ class PadShiftEstimator:
             return YawRegistration(a, 0.0, False, found, m)
         # the frame turned back by theta matches the reference turned by d: the in-hand yaw is theta + d
         d += centre
-        return YawRegistration(_wrap_half_turn(a - d), float(d), True, found, m)
+        return YawRegistration(wrap_to_half_pi_float(a - d), float(d), True, found, m)
 
     def refine(self, normal_map: NormalMap, estimate: YawEstimate) -> YawEstimate:
         """The estimate with alpha_t registered with the shift (register_yaw), confidence kept: the refiner
@@ -698,7 +742,7 @@ class PadShiftEstimator:
         halves = 1 if self.config.near_half_only else 2
         matches = np.empty(len(self._yaw_tables))
         for i, t in enumerate(self._yaw_tables):
-            surfaces = self._surfaces(spectra, t.spectra, t.gains, t.offsets, halves)
+            surfaces = self._surfaces(spectra, t.spectra, t.gains, None, halves)
             matches[i] = max(self._subpixel_peak_value(sf) for sf in surfaces) / max(t.energy, 1e-30)
         return matches
 
@@ -716,7 +760,7 @@ class PadShiftEstimator:
                 float(normal_map.mm_per_px), self.mm_per_px, rel_tol=1e-6):
             raise FrameShapeError(f"normal map is {normal_map.normals.shape[:2]} px at {normal_map.mm_per_px} mm/px; "
                                   f"expected {self.reference_hw_px} px at {self.mm_per_px} mm/px (the references')")
-        return _wrap_half_turn(-(a - self.config.reference_yaw_rad))
+        return wrap_to_half_pi_float(-(a - self.config.reference_yaw_rad))
 
     def estimate(self, normal_map: NormalMap, alpha_t_rad: float) -> PadShift:
         """PadShift of one frame, given the yaw estimator's alpha_t for it (rad, sensor frame, [-pi/2, pi/2)).
@@ -735,53 +779,57 @@ class PadShiftEstimator:
 
     def _result(self, peak: float, integer: np.ndarray, block: np.ndarray, theta: float, half: int,
                 energy: np.ndarray, surface: np.ndarray) -> PadShift:
-        """PadShift from the better half's score: integer peak (theta's object frame, px) and its 3 x 3 block."""
+        """PadShift from the better half's score: integer peak (theta's object frame, px) and its 3 x 3 block.
+
+        The 2 x 2 algebra in Python floats: on arrays this small numpy's per-call cost was most of the stage's.
+        """
         cfg = self.config
-        g, h = quadratic_fit_3x3(block)
+        gx, gy, hxx, hxy, hyy = _quadratic_terms(block)
         # the contact's principal axes, read off the turned-back field (the contact the registration sees):
         # in theta's object frame; the sensor frame's are those turned by theta (axes are mod pi)
         S, p = cfg.input_px, self._pad  # the contact lies on the disc, inside the S square of the P grid
         n, sxx, syy, sxy = mask_moments(energy[p:p + S, p:p + S] > 1e-8)
         major, _ = axis_of_moments(n, sxx, syy, sxy)
         major = 0.0 if not math.isfinite(major) else major
-        axes_obj = np.array([major, major + math.pi / 2])
-        u = np.stack([np.cos(axes_obj), np.sin(axes_obj)], -1)  # (2, 2) rows = unit directions
-        curv = -np.einsum("ai,ij,aj->a", u, h, u)
+        axes_obj = (major, major + math.pi / 2)
+        u = [(math.cos(a), math.sin(a)) for a in axes_obj]  # unit directions of the axes
+        hu = [[ux * (hxx * vx + hxy * vy) + uy * (hxy * vx + hyy * vy) for vx, vy in u] for ux, uy in u]
+        gu = [ux * gx + uy * gy for ux, uy in u]
         p_energy = max(self._ref_energy, 1e-30)  # P: the score of a perfect match
-        width_px = np.where(curv > 1e-9 * p_energy, np.sqrt(p_energy / np.maximum(curv, 1e-300)), np.inf)
+        width_px = [math.sqrt(p_energy / -hu[j][j]) if -hu[j][j] > 1e-9 * p_energy else math.inf for j in (0, 1)]
         k = int(math.ceil(2.0 * self.max_shift_px))
         t = np.arange(-k, k + 1, dtype=np.float64)
         # unwrapped shifts: past P / 2 - 1 a sample is one where the score is not defined (its floor, _set_reference)
         lim = self.grid_px / 2.0 - 1.0
-        px = np.clip((integer[0] + np.outer(u[:, 0], t)).ravel(), -lim, lim)
-        py = np.clip((integer[1] + np.outer(u[:, 1], t)).ravel(), -lim, lim)
-        profiles = _bilinear_wrapped(surface, px, py).reshape(2, -1)
-        ambiguity = np.array([second_peak_ratio(profile, peak) for profile in profiles])
-        observable = (width_px * self.grid_mm_per_px <= cfg.max_width_mm) & (ambiguity < cfg.max_ambiguity) & (peak > 0)
+        ua = np.array(u)
+        px = np.minimum(np.maximum(integer[0] + np.outer(ua[:, 0], t).ravel(), -lim), lim)
+        py = np.minimum(np.maximum(integer[1] + np.outer(ua[:, 1], t).ravel(), -lim), lim)
+        ambiguity = second_peak_ratios(_bilinear_wrapped(surface, px, py).reshape(2, -1), peak)
+        observable = [w * self.grid_mm_per_px <= cfg.max_width_mm and float(a) < cfg.max_ambiguity and peak > 0
+                      for w, a in zip(width_px, ambiguity)]
         # sub-pixel step along the observable axes only (the quadratic in the axes' basis)
-        gu, hu = u @ g, u @ h @ u.T
-        step = np.zeros(2)
-        det = hu[0, 0] * hu[1, 1] - hu[0, 1] ** 2
-        if observable.all() and hu[0, 0] < 0 and det > 0:  # -hu^-1 gu, the 2 x 2 inverse written out
-            step = -np.array([hu[1, 1] * gu[0] - hu[0, 1] * gu[1], hu[0, 0] * gu[1] - hu[0, 1] * gu[0]]) / det
+        step = [0.0, 0.0]
+        det = hu[0][0] * hu[1][1] - hu[0][1] ** 2
+        if all(observable) and hu[0][0] < 0 and det > 0:  # -hu^-1 gu, the 2 x 2 inverse written out
+            step = [-(hu[1][1] * gu[0] - hu[0][1] * gu[1]) / det, -(hu[0][0] * gu[1] - hu[0][1] * gu[0]) / det]
         else:
-            for j in np.flatnonzero(observable):
-                if hu[j, j] < 0:
-                    step[j] = -gu[j] / hu[j, j]
-        along_obj = np.where(observable, u @ integer + np.clip(step, -1.0, 1.0), 0.0) * self.grid_mm_per_px
-        sx, sy = u.T @ along_obj  # the object frame, mm; then turned by theta into the sensor frame
+            step = [-gu[j] / hu[j][j] if observable[j] and hu[j][j] < 0 else 0.0 for j in (0, 1)]
+        ix, iy = float(integer[0]), float(integer[1])
+        along_obj = [(ux * ix + uy * iy + min(max(st, -1.0), 1.0)) * self.grid_mm_per_px if ok else 0.0
+                     for (ux, uy), st, ok in zip(u, step, observable)]
+        sx = u[0][0] * along_obj[0] + u[1][0] * along_obj[1]  # the object frame, mm; then turned by theta
+        sy = u[0][1] * along_obj[0] + u[1][1] * along_obj[1]
         c, s = math.cos(theta), math.sin(theta)
-        shift_sensor_mm = np.array([c * sx - s * sy, s * sx + c * sy])
-        axes = np.array([_wrap_half_turn(a + theta) for a in axes_obj])
+        dx, dy = c * sx - s * sy, s * sx + c * sy  # the sensor frame, mm
+        axes = [wrap_to_half_pi_float(a + theta) for a in axes_obj]
         # the components along the sensor-frame axes (the wrap may reverse an axis: the sign follows it)
-        along_mm = np.where(observable, np.cos(axes) * shift_sensor_mm[0] + np.sin(axes) * shift_sensor_mm[1], 0.0)
+        along_mm = [math.cos(a) * dx + math.sin(a) * dy if ok else 0.0 for a, ok in zip(axes, observable)]
         ct, st = math.cos(cfg.sensor_yaw_in_tcp_rad), math.sin(cfg.sensor_yaw_in_tcp_rad)
-        fy = cfg.yaw_sign * shift_sensor_mm[1]  # sensor_to_tcp_m, written out
-        shift_tcp_m = np.array([(ct * shift_sensor_mm[0] - st * fy) * 1e-3, (st * shift_sensor_mm[0] + ct * fy) * 1e-3,
-                                0.0])
-        return PadShift(shift_sensor_mm=_frozen(shift_sensor_mm),
-                        shift_tcp_m=_frozen(shift_tcp_m),
+        fy = cfg.yaw_sign * dy  # sensor_to_tcp_m, written out
+        return PadShift(shift_sensor_mm=_frozen((dx, dy)),
+                        shift_tcp_m=_frozen(((ct * dx - st * fy) * 1e-3, (st * dx + ct * fy) * 1e-3, 0.0)),
                         axes_rad=_frozen(axes), observable=_frozen_bool(observable),
-                        shift_along_axes_mm=_frozen(along_mm), width_mm=_frozen(width_px * self.grid_mm_per_px),
-                        ambiguity=_frozen(ambiguity), in_hand_yaw_rad=_wrap_turn(theta + half * math.pi),
-                        match=float(np.clip(peak / p_energy, -1.0, 1.0)))
+                        shift_along_axes_mm=_frozen(along_mm),
+                        width_mm=_frozen([w * self.grid_mm_per_px for w in width_px]),
+                        ambiguity=_frozen(ambiguity), in_hand_yaw_rad=wrap_to_pi_float(theta + half * math.pi),
+                        match=min(max(peak / p_energy, -1.0), 1.0))

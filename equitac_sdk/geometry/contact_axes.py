@@ -12,10 +12,12 @@ Both turn by theta when the contact turns by theta: the properties the tests che
 """
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
-from equitac_sdk.geometry.so2 import wrap_to_half_pi
+from equitac_sdk.geometry.so2 import wrap_to_half_pi_float
 
 
 def normal_axis(normals, mask) -> tuple[float, float]:
@@ -45,7 +47,7 @@ def in_plane_axis(nx: np.ndarray, ny: np.ndarray) -> tuple[float, float]:
     inv = 1.0 / np.maximum(w, 1e-12)
     c = float(np.einsum("i,i->", nx * nx - ny * ny, inv))
     s = float(np.einsum("i,i->", 2.0 * nx * ny, inv))
-    return float(wrap_to_half_pi(0.5 * np.arctan2(s, c))), float(np.hypot(c, s) / total)
+    return wrap_to_half_pi_float(0.5 * math.atan2(s, c)), math.hypot(c, s) / total
 
 
 def mask_moments(mask) -> tuple[int, float, float, float]:
@@ -74,8 +76,8 @@ def axis_of_moments(n: int, sxx: float, syy: float, sxy: float) -> tuple[float, 
     """(principal axis rad, elongation) from mask_moments (see mask_axis)."""
     if n < 3:
         return float("nan"), 0.0
-    angle = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)
-    spread = np.hypot(0.5 * (sxx - syy), sxy)
+    angle = 0.5 * math.atan2(2.0 * sxy, sxx - syy)  # math, not numpy: scalars, on every frame
+    spread = math.hypot(0.5 * (sxx - syy), sxy)
     major, minor = 0.5 * (sxx + syy) + spread, max(0.5 * (sxx + syy) - spread, 0.0)
-    elongation = 1.0 - np.sqrt(minor / major) if major > 0 else 0.0
-    return float(wrap_to_half_pi(angle)), float(elongation)
+    elongation = 1.0 - math.sqrt(minor / major) if major > 0 else 0.0
+    return wrap_to_half_pi_float(angle), float(elongation)

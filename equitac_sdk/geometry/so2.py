@@ -25,6 +25,18 @@ def wrap_to_half_pi(angle_rad):
     return np.where(a >= HALF_PI, a - np.pi, a)
 
 
+def wrap_to_pi_float(angle_rad: float) -> float:
+    """wrap_to_pi of one Python float, without numpy's per-call cost (per-frame scalar code)."""
+    a = (float(angle_rad) + np.pi) % TWO_PI - np.pi
+    return a if a < np.pi else a - TWO_PI
+
+
+def wrap_to_half_pi_float(angle_rad: float) -> float:
+    """wrap_to_half_pi of one Python float, without numpy's per-call cost (per-frame scalar code)."""
+    a = (float(angle_rad) + HALF_PI) % np.pi - HALF_PI
+    return a if a < HALF_PI else a - np.pi
+
+
 def rot2(angle_rad):
     """(..., 2, 2) rotation matrices R(theta) = [[c, -s], [s, c]]."""
     a = np.asarray(angle_rad, dtype=np.float64)
