@@ -34,6 +34,7 @@ from equitac_sdk.correction.protocols import YawEstimator
 from equitac_sdk.errors import ModelFileError, ModelMetadataError
 from equitac_sdk.estimation.precision import PRECISIONS, Precision, QuantizationRecord
 from equitac_sdk.estimation.refinement import RefinementConfig
+from equitac_sdk.guards.layout import LayoutGuardConfig
 from equitac_sdk.guards.unknown_object import ObjectSignature
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
 from equitac_sdk.reconstruction.sensor import SensorModel
@@ -114,6 +115,14 @@ class BundleManifest(BaseModel):
                                   "the estimator was trained on: what the optional registration refinement (when "
                                   "`refinement` is set) and the slip stage (SlipCorrector.from_bundle) match frames "
                                   "against; None = not stored.")
+    grip_press_file: str | None = Field(
+        default=None, description="Normal maps (.npz, as refinement_file) of the object at the canonical yaw pressed "
+                                  "from the lightest to the firmest grip (`equitac bundle --grip-presses`): the "
+                                  "layout guard's references beside the canonical maps; None = not stored.")
+    layout_guard: LayoutGuardConfig | None = Field(
+        default=None, description="The layout guard's settings (guards.layout: the frame turned back by its yaw "
+                                  "estimate against the canonical maps in refinement_file and the grip presses); "
+                                  "None = no layout guard. Needs refinement_file.")
     refinement: RefinementConfig | None = Field(
         default=None, description="Settings of the optional refinement of each yaw estimate "
                                   "(estimation.refinement); used only together with refinement_file.")
@@ -132,6 +141,16 @@ class BundleManifest(BaseModel):
         if self.estimator_precision == "int8" and self.estimator_int8_file is None:
             raise ValueError("estimator_precision is 'int8' but there is no estimator_int8_file; expected 'fp32', "
                              "or an int8 estimator that passed the accuracy gate")
+        return self
+
+    @model_validator(mode="after")
+    def _check_layout_references(self):
+        if self.layout_guard is not None and self.refinement_file is None:
+            raise ValueError("layout_guard is set but the bundle stores no canonical normal maps (refinement_file "
+                             "None); expected both, as `equitac bundle --canonical DIR` writes them")
+        if self.grip_press_file is not None and self.refinement_file is None:
+            raise ValueError("grip_press_file is set without refinement_file; expected the canonical normal maps "
+                             "beside the grip presses")
         return self
 
     @model_validator(mode="after")
@@ -159,6 +178,8 @@ class BundleManifest(BaseModel):
             fields["background_file"] = self.background_file
         if self.refinement_file is not None:
             fields["refinement_file"] = self.refinement_file
+        if self.grip_press_file is not None:
+            fields["grip_press_file"] = self.grip_press_file
         return fields
 
     def file_names(self) -> list[str]:
@@ -317,7 +338,7 @@ def bundle_parts(path=None, clock=None, precision: str | None = None, **correcto
         estimator = RefinedYawEstimator.on_references(network, load_references(paths["refinement_file"]),
                                                       manifest.refinement)
     parts: dict = {"reconstructor": reconstructor, "estimator": estimator, "config": config, "provenance": manifest,
-             "guard": bundle_guard(manifest, reconstructor)}
+             "guard": bundle_guard(manifest, reconstructor, paths)}
     if clock is not None:
         parts["clock"] = clock
     return parts
@@ -439,14 +460,33 @@ def check_bundle_consistency(estimator_metadata: dict, manifest: BundleManifest,
             f"signature: {missing or 'none'}. Expected the folder given to train-estimator --frames")
 
 
-def bundle_guard(manifest: BundleManifest, reconstructor):
-    """The frame guards a bundle runs: background checks always, the unknown-object guard if it has a signature."""
-    from equitac_sdk.guards import BackgroundCheckGuard, FrameGuards, UnknownObjectGuard, WholeFrameContactGuard
+def bundle_guard(manifest: BundleManifest, reconstructor, paths: dict | None = None):
+    """The frame guards a bundle runs: background checks always, the unknown-object guard if it has a signature,
+    the layout guard if it has one (paths: verify_bundle_files' field -> checked file, for its normal maps)."""
+    from equitac_sdk.guards import (BackgroundCheckGuard, FrameGuards, LayoutGuard, UnknownObjectGuard,
+                                    WholeFrameContactGuard)
 
     guards = [WholeFrameContactGuard(), BackgroundCheckGuard(reconstructor)]
     if manifest.object_signature is not None:
         guards.append(UnknownObjectGuard(manifest.object_signature))
+    if manifest.layout_guard is not None and paths is not None:
+        from equitac_sdk.estimation.refinement import load_references
+
+        grips = load_references(paths["grip_press_file"]) if manifest.grip_press_file is not None else None
+        hw = manifest.runtime_reconstruct_hw_px
+        trained_on = (manifest.object_signature.trained_on if manifest.object_signature is not None
+                      else str(manifest.training.get("object", "unnamed")))
+        cfg = manifest.layout_guard.model_copy(update={"reference_yaw_rad": manifest.corrector.reference_yaw_rad})
+        guards.append(LayoutGuard(load_references(paths["refinement_file"]), maps_mm_per_px(reconstructor, hw), cfg,
+                                  grip_presses=grips, frame_hw_px=hw, trained_on=trained_on))
     return FrameGuards(guards)
+
+
+def maps_mm_per_px(reconstructor, hw_px) -> float:
+    """The pitch (mm/px) of the normal maps a reconstructor returns at (H, W) hw_px."""
+    from equitac_sdk.reconstruction.resolution import mm_per_px_at
+
+    return mm_per_px_at(hw_px, reconstructor.input_hw_px, reconstructor.mm_per_px)
 
 
 def _same_aspect(a, b) -> bool:
@@ -464,7 +504,8 @@ def read_png_rgb(path) -> np.ndarray:
 
 
 def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator_path, background=None,
-                 refinement_references=None, estimator_int8_path=None, refine: bool = True) -> Path:
+                 refinement_references=None, estimator_int8_path=None, refine: bool = True,
+                 grip_press_references=None) -> Path:
     """Write a bundle folder: copies both ONNX files next to bundle.json and records their sha256.
 
     background: optional (H, W, 3) uint8 RGB no-contact frame, stored as
@@ -473,7 +514,9 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
     refinement (estimation.refinement), stored as manifest.refinement_file (default
     refinement.npz); manifest.refinement defaults to RefinementConfig() then. Off otherwise.
     refine=False stores those maps (canonical_normals.npz) with the refinement off: the slip stage's
-    references (correction.slip.SlipCorrector.from_bundle).
+    references (correction.slip.SlipCorrector.from_bundle) and the layout guard's (manifest.layout_guard).
+    grip_press_references: optional (m, H, W, 3) normal maps of the grip presses, lightest first, stored as
+    manifest.grip_press_file (default grip_presses.npz; needs refinement_references).
     estimator_int8_path: the int8 copy of the estimator that passed manifest.quantization's gate,
     stored as manifest.estimator_int8_file (default name estimator.int8.onnx).
     The estimator's metadata is checked against the manifest first (check_bundle_consistency:
@@ -494,6 +537,15 @@ def write_bundle(folder, manifest: BundleManifest, reconstructor_path, estimator
         check_file_name(manifest.refinement_file, "refinement_file")
         folder.mkdir(parents=True, exist_ok=True)
         save_references(folder / manifest.refinement_file, refinement_references)
+    if grip_press_references is not None and len(grip_press_references):
+        from equitac_sdk.estimation.refinement import save_references
+
+        if refinement_references is None:
+            raise ModelMetadataError("grip_press_references given without refinement_references; expected the "
+                                     "canonical normal maps beside the grip presses")
+        manifest = manifest.model_copy(update={"grip_press_file": manifest.grip_press_file or "grip_presses.npz"})
+        check_file_name(manifest.grip_press_file, "grip_press_file")
+        save_references(folder / manifest.grip_press_file, grip_press_references)
     for name in manifest.file_names():
         check_file_name(name, "file")
     folder.mkdir(parents=True, exist_ok=True)

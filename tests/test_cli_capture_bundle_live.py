@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from equitac_sdk.bundle import DEFAULT_BUNDLE, read_manifest
+from equitac_sdk.chunk import ActionChunk
 from equitac_sdk.cli import main
 from equitac_sdk.cli.sensor_spec import parse_sensor_spec
 from equitac_sdk.errors import ConfigError
@@ -76,17 +77,38 @@ def test_capture_waits_for_enter_and_says_so(recordings, tmp_path, capsys, monke
 
 
 def key_canonical_frames(folder, n=2):
-    """The default bundle's stored key frames as canonical PNGs, with its background: what its estimator knows.
+    """The default bundle's training object at its canonical yaw (sim.dataset.canonical_set, rendered as the shipped
+    estimator's training frames were, pressed 0.8 mm) as canonical PNGs, with the renderer's background.
 
     `equitac bundle` writes only a bundle whose estimator is the signature's object and whose own corrector
     applies every canonical frame, so a fast test bundles the shipped key estimator with key frames (a real
     stick estimator is trained in test_gelsight_mini_real.py).
     """
+    pytest.importorskip("taxim")
+    from equitac_sdk.sim.dataset import canonical_set
+
+    canonical = canonical_set("key", n_frames=n, progress=False)
     folder.mkdir()
-    for k, rgb in enumerate(np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][:n]):
+    for k, rgb in enumerate(canonical.frames):
         cv2.imwrite(str(folder / f"key_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
-    shutil.copy(DEFAULT_BUNDLE / "background.png", folder / "background.png")
+    cv2.imwrite(str(folder / "background.png"), np.ascontiguousarray(canonical.background[..., ::-1]))
     return folder
+
+
+def test_bundle_refuses_canonical_frames_that_are_not_at_the_canonical_yaw(tmp_path, capsys):
+    """The shipped demo frames are the key at 12 yaws: as canonical frames the layout guard (which turns each frame
+    back by its yaw estimate onto the canonical maps) does not apply them, so nothing is written."""
+    canon = tmp_path / "canon"
+    canon.mkdir()
+    for k, rgb in enumerate(np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][:3]):  # at +80, 0 and -39 deg
+        cv2.imwrite(str(canon / f"key_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
+    shutil.copy(DEFAULT_BUNDLE / "background.png", canon / "background.png")
+    rc = main(["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
+               str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
+               "--canonical", str(canon), "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "not applied by this bundle's own corrector" in err and "layout" in err, err
+    assert not (tmp_path / "b").exists()
 
 
 def test_bundle_and_live_without_python(recordings, tmp_path, capsys):
@@ -235,6 +257,10 @@ def test_bundle_with_grip_presses_accepts_a_lighter_grasp_that_the_canonical_pre
     plain, grip = load_bundle(tmp_path / "plain"), load_bundle(tmp_path / "grip")
     assert plain.guard.check(plain.reconstructor.reconstruct(light)).status == "unknown_object"
     assert grip.guard.check(grip.reconstructor.reconstruct(light)) is None
+    m = read_manifest(tmp_path / "grip")[1]  # the grip presses' maps stored for the layout guard, and it applies
+    assert m.grip_press_file == "grip_presses.npz" and m.layout_guard is not None
+    assert sum(type(g).__name__ == "LayoutGuard" for g in grip.guard.guards) == 1
+    assert grip.correct(ActionChunk.from_matrices(np.eye(4)[None]), light, commit=False).status.applied
     # another object is still refused with grip presses
     coin = render_object_set("coin", np.zeros(1), np.zeros((1, 2)), seed=5, progress=False).frames[0]
     assert grip.guard.check(grip.reconstructor.reconstruct(coin)).status == "unknown_object"

@@ -13,7 +13,10 @@ maps cannot be used here: the bundle's guards and its corrector run on what
 the camera delivers, so the check below needs the frames themselves). Their
 normal maps, turned over a full circle, become the bundle's object
 signature, and correct() refuses frames unlike them as `unknown_object`.
-Without it the bundle has no unknown-object guard (one line says so).
+Without it the bundle has no unknown-object guard (one line says so). With it
+the bundle also runs the layout guard (guards.layout: each frame, turned back
+by its yaw estimate, against the canonical normal maps and the grip presses;
+--min-similarity, --no-layout-guard).
 
 The object is the estimator's training object (its ONNX metadata); the
 signature is made for it, and the frames must be those the estimator was
@@ -38,6 +41,7 @@ from equitac_sdk.cli.help_format import RealDefaultsHelpFormatter
 
 
 def register(subparsers):
+    from equitac_sdk.guards.layout import LayoutGuardConfig
     from equitac_sdk.guards.unknown_object import DEFAULT_THRESHOLD
 
     p = subparsers.add_parser("bundle", help="write a corrector bundle from your reconstructor, estimator, background",
@@ -65,6 +69,11 @@ def register(subparsers):
                         "gelsight_mini_processed, digit; default: none, no sensor check)")
     p.add_argument("--signature-threshold", type=float, default=DEFAULT_THRESHOLD,
                    help="unknown-object score limit")
+    p.add_argument("--min-similarity", type=float, default=LayoutGuardConfig().min_similarity,
+                   help="layout guard: frames whose best correlation with the canonical maps and grip presses is "
+                        "below this are refused (guards.layout; with --canonical)")
+    p.add_argument("--no-layout-guard", action="store_true",
+                   help="leave the layout guard out (the signature alone then tells objects apart)")
     p.add_argument("--refine", action="store_true",
                    help="store the canonical frames' normal maps and turn on the registration refinement of "
                         "each estimate (estimation.refinement; needs --canonical; off when not given)")
@@ -136,7 +145,7 @@ def run(args) -> int:
     from equitac_sdk.correction.config import CorrectorConfig
     from equitac_sdk.errors import CanonicalFrameError, ConfigError, EquitacError
     from equitac_sdk.estimation import OnnxYawEstimator
-    from equitac_sdk.guards import fit_signature
+    from equitac_sdk.guards import LayoutGuardConfig, fit_signature
     from equitac_sdk.reconstruction import OnnxNormalReconstructor
     from equitac_sdk.reconstruction.sensor import SENSOR_PRESETS
     from equitac_sdk.training.canonical_frames import check_canonical_frames
@@ -170,14 +179,13 @@ def run(args) -> int:
                                       contact_config=contact)
         obj = str(estimator.metadata.get("training_object", "unnamed"))
         name = args.name or obj
-        signature, frames, maps, records = None, [], [], None
+        signature, frames, maps, records, grip_maps = None, [], [], None, []
         if args.canonical:
             frames = canonical_pngs(args.canonical)
             maps = [rec.reconstruct(read_png_rgb(p)) for p in frames]
             check_canonical_frames([p.name for p in frames], np.stack([m.normals for m in maps]),
                                    [m.contact_fraction for m in maps],
                                    ["the reconstructor's contact mask"] * len(maps), where=str(args.canonical))
-            grip_maps = []
             if args.grip_presses:
                 grip_files = canonical_pngs(args.grip_presses)
                 grip_maps = [rec.reconstruct(read_png_rgb(p)) for p in grip_files]
@@ -197,6 +205,9 @@ def run(args) -> int:
             name=name, frame_hw_px=(background.shape[0], background.shape[1]), reconstruct_hw_px=rec_hw,
             contact_mask=contact,
             corrector=CorrectorConfig(), object_signature=signature, sensor=sensor, canonical_frames=records,
+            refinement_file=("refinement.npz" if args.refine else "canonical_normals.npz") if maps else None,
+            layout_guard=(LayoutGuardConfig(min_similarity=args.min_similarity)
+                          if maps and not args.no_layout_guard else None),
             training={"object": obj, "estimator": Path(args.estimator).name,
                       "estimator_training": {k: estimator.metadata.get(k)
                                              for k in ("preset", "variant", "seed", "check")
@@ -213,7 +224,8 @@ def run(args) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
             staged = write_bundle(Path(tmp) / "bundle", manifest, args.reconstructor, args.estimator,
-                                  background=background, refinement_references=references, refine=bool(args.refine))
+                                  background=background, refinement_references=references, refine=bool(args.refine),
+                                  grip_press_references=np.stack([m.normals for m in grip_maps]) if grip_maps else None)
             if args.int8:
                 from equitac_sdk.training.quantize_estimator import add_int8_to_bundle
 

@@ -173,7 +173,9 @@ class TactileCorrector:
     and on_hold_expired="reset", which the caller chose). Thread-safe: correct() serialises
     its callers with `lock` (an RLock; hold it to make a sequence of calls atomic).
     guard: optional equitac_sdk.guards object (unknown object, background mismatch),
-    run after the contact checks; its refusal is a status of its own (the correction held).
+    run after the contact checks (its check_estimate, where it has one, after the estimate's
+    confidence check: the layout guard needs the yaw); its refusal is a status of its own (the
+    correction held).
     """
 
     def __init__(self, reconstructor: NormalReconstructor, estimator: YawEstimator,
@@ -199,7 +201,8 @@ class TactileCorrector:
         self.provenance = provenance  # e.g. the BundleManifest it was loaded from
         self.lock = threading.RLock()
         self._state = CorrectorState()
-        # optional frame guard (equitac_sdk.guards): check(normal_map) -> GuardVerdict | None
+        # optional frame guard (equitac_sdk.guards): check(normal_map) -> GuardVerdict | None, and optionally
+        # check_estimate(normal_map, estimate) -> GuardVerdict | None once the yaw is read
         self.guard = guard
 
     @classmethod
@@ -375,6 +378,15 @@ class TactileCorrector:
             return refuse(CorrectionStatus.LOW_CONFIDENCE,
                           f"confidence {estimate.confidence:.2f} < min_confidence {cfg.min_confidence:.2f}",
                           confidence=float(estimate.confidence), **seen)
+
+        check_estimate = getattr(self.guard, "check_estimate", None)  # a guard that needs the yaw (guards.layout)
+        if check_estimate is not None:
+            t = time.perf_counter()
+            verdict = check_estimate(normal_map, estimate)
+            timings["guard"] = timings.get("guard", 0.0) + (time.perf_counter() - t) * 1e3
+            if verdict is not None:
+                return refuse(CorrectionStatus(verdict.status), verdict.message,
+                              confidence=float(estimate.confidence), **seen)
 
         t = time.perf_counter()
         alpha_t = float(cfg.yaw_sign * wrap_to_half_pi(estimate.alpha_t_rad - cfg.reference_yaw_rad))

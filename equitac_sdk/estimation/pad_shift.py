@@ -170,6 +170,7 @@ class _ReferenceTables:
     energy: float           # P = sum w |r|^2, the score of a perfect match
     gains: list             # per half, (P, P) float32 P / C(s) on the scored shifts, 0 elsewhere
     offsets: list           # per half, (P, P) float32 0 on the scored shifts, a floor below any score elsewhere
+    inv_root_seen: list     # per half, (P, P) float32 1 / sqrt(C(s)) on the scored shifts, 0 elsewhere (similarity)
 
 
 @dataclass(frozen=True)
@@ -404,7 +405,7 @@ class PadShiftEstimator:
     """
 
     def __init__(self, references: np.ndarray, mm_per_px: float, config: PadShiftConfig | dict | None = None,
-                 frame_hw_px: tuple[int, int] | None = None):
+                 frame_hw_px: tuple[int, int] | None = None, alternates: np.ndarray | None = None):
         self.config = coerce_config(config, PadShiftConfig)
         refs = np.asarray(references)
         if refs.ndim != 4 or refs.shape[-1] != 3 or refs.shape[0] < 1:
@@ -485,6 +486,15 @@ class PadShiftEstimator:
         self._yaw_tables: list[_ReferenceTables] = []
         if cfg.yaw_window_deg > 0:
             self._set_yaw_references(refs, shifts)
+        self._alternate_tables: list[_ReferenceTables] = []
+        if alternates is not None:
+            alt = np.asarray(alternates)
+            if alt.ndim != 4 or alt.shape[1:] != refs.shape[1:]:
+                raise FrameShapeError(f"alternates have shape {alt.shape}; expected (m, *{refs.shape[1:]}), the "
+                                      "references' frame shape")
+            if not np.issubdtype(alt.dtype, np.floating) or not np.all(np.isfinite(alt)):
+                raise NonFiniteError("alternates must be finite float unit normals")
+            self._alternate_tables = [self._reference_tables(self._field(_area_square(a, S))) for a in alt]
 
     def _field_centroid_mm(self, field_xy: np.ndarray) -> np.ndarray:
         """(2,) the energy-weighted centroid of a (P, P, 2) field, sensor x, y up, mm from the pad centre."""
@@ -535,7 +545,7 @@ class PadShiftEstimator:
 
     def _set_reference(self, ref_xy: np.ndarray) -> None:
         """Precompute the main reference's tables (_reference_tables); reference_field is its P grid field."""
-        t = self._reference_tables(ref_xy)
+        t = self._main_tables = self._reference_tables(ref_xy)
         self.reference_field = t.field  # (P, P, 2) float32, the averaged anchor on the P grid (not windowed)
         self._ref_spectra, self._ref_energy, self._gains, self._offsets = t.spectra, t.energy, t.gains, t.offsets
 
@@ -558,14 +568,15 @@ class PadShiftEstimator:
         # shifts gain 0 and an offset below any score: E <= 2 (A + C) with A <= 4 W (|f| <= 2 once the mean
         # tilt is off), so every scored shift scores at least -P - 8 W P / C_min
         energy = float(max(ref_energy, 1e-30))
-        gains, offsets = [], []
+        gains, offsets, inv_root_seen = [], [], []
         for r in (ref, half_turned):
             wr2 = w64 * np.einsum("ijk,ijk->ij", r.astype(np.float64), r.astype(np.float64))
             c = np.maximum(_correlate(self._disc, cv2.dft(wr2, flags=cv2.DFT_COMPLEX_OUTPUT)), 1e-3 * energy)
             floor = -2.0 * (energy + 8.0 * self._window_sum * energy / float(c[self._scored].min()) + 1.0)
             gains.append(np.where(self._scored, energy / c, 0.0).astype(np.float32))
             offsets.append(np.where(self._scored, 0.0, floor).astype(np.float32))
-        return _ReferenceTables(ref, spectra, ref_energy, gains, offsets)
+            inv_root_seen.append(np.where(self._scored, 1.0 / np.sqrt(c), 0.0).astype(np.float32))
+        return _ReferenceTables(ref, spectra, ref_energy, gains, offsets, inv_root_seen)
 
     def _set_yaw_references(self, refs: np.ndarray, shifts_px: list[np.ndarray]) -> None:
         """The reference turned by every offset of the yaw search (register_yaw): each canonical map's field
@@ -733,6 +744,40 @@ class PadShiftEstimator:
         alpha_t = float(self.register_yaw(normal_map, float(estimate.alpha_t_rad)).alpha_t_rad)
         return YawEstimate(double_angle=encode_double_angle(alpha_t) * max(float(estimate.confidence), 0.0),
                            alpha_t_rad=alpha_t, confidence=estimate.confidence)
+
+    def similarity(self, normal_map: NormalMap, alpha_t_rad: float, stop_at: float | None = None) -> float:
+        """How alike the frame turned back by its yaw and the canonical field are, whatever the press depth.
+
+        The normalised correlation B(s) / sqrt((A(s) + 1e-3 P) C(s)) (module docstring step 3's sums: the frame's
+        and the reference's energy in the window, on the disc) at the best searched shift, both halves (the
+        reference's only with near_half_only), against the reference and each of `alternates` (presses at
+        other grip forces, registered each on its own): -1..1, 1 for the reference itself. Why not the score's
+        match: the misfit grows with the press (a deeper press has steeper normals over a wider contact: a
+        key pressed 0.4 mm deeper matched -1), the correlation of the layout much less (docs/gelsight_mini.md).
+        stop_at: return as soon as a reference reaches it (a guard's threshold: an accepted frame costs one
+        reference). Checks and errors as estimate(); the normal map is not modified.
+        """
+        theta = self._theta(normal_map, alpha_t_rad)
+        field = self._on_disc(self._frame_field(normal_map), theta)
+        (turned_x, turned_y, a_spectrum), _ = self._frame_spectra(field, -theta)
+        a = cv2.idft(a_spectrum, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)
+        np.maximum(a, 0.0, out=a)
+        a += np.float32(1e-3 * max(self._ref_energy, 1e-30))
+        inv_root_a = 1.0 / np.sqrt(a)
+        halves = 1 if self.config.near_half_only else 2
+        best = -1.0
+        for t in (self._main_tables, *self._alternate_tables):
+            for (ref_x, ref_y), inv_root_c in zip(t.spectra[:halves], t.inv_root_seen):
+                spectrum: np.ndarray = cv2.mulSpectrums(turned_x, ref_x, 0, conjB=True)
+                spectrum += cv2.mulSpectrums(turned_y, ref_y, 0, conjB=True)
+                corr: np.ndarray = cv2.idft(spectrum, flags=cv2.DFT_SCALE | cv2.DFT_REAL_OUTPUT)  # 2 B: doubled spectra
+                corr *= inv_root_c
+                corr *= inv_root_a
+                corr += self._outside_searched  # -inf where not searched
+                best = max(best, 0.5 * float(corr.max()))
+            if stop_at is not None and best >= stop_at:
+                break
+        return min(max(best, -1.0), 1.0)
 
     def _yaw_matches(self, square_xy: np.ndarray, theta: float) -> np.ndarray:
         """(m,) the best match (1 - E / C, sub-pixel) of the (S, S, 2) field turned back by theta against the

@@ -220,3 +220,12 @@ class FrameGuards:
             if verdict is not None:
                 return verdict
         return None
+
+    def check_estimate(self, normal_map, estimate) -> GuardVerdict | None:
+        """The second pass, once the yaw is known: the first refusal of the guards that have check_estimate."""
+        for g in self.guards:
+            check = getattr(g, "check_estimate", None)
+            verdict = None if check is None else check(normal_map, estimate)
+            if verdict is not None:
+                return verdict
+        return None

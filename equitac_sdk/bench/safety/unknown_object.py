@@ -20,6 +20,22 @@ at yaw 0 pressed at those depths, lightest first (sim.dataset.grip_press_set;
 depths the object cannot take are left out), as a user captures grip presses
 for `equitac bundle --grip-presses`; run the sweep with and without to compare.
 
+Layout guard (--layout, guards.layout): every signature also gets a LayoutGuard on
+the same canonical maps (and grip presses), and the sweep is scored by it and by
+both guards together (a frame is applied only if neither refuses). The guard
+needs the estimator's yaw; no network is trained here, so an own frame is checked
+as estimated at its true yaw and at +-layout_yaw_error_deg from it (the guard
+searching its own yaw window about each) and counts as refused if any of the
+three is (the estimators' mean errors on these objects are 0.3-2.3 deg,
+docs/angle_tables.md), and another object's frame, whose yaw an estimator of
+another object reads as anything, at every yaw on a grid of the guard's
+yaw_step_deg and counts as refused only if it is refused at every one.
+
+Unseen objects (--unseen): variants of every family that no signature, threshold
+or floor was set on (UNSEEN_OBJECTS: a slimmer brush, other screws, a thinner
+stem, a narrower straw and teacup handle, a smaller coin, a shorter key), swept
+like the library's and scored by every library object's guards (refused %).
+
 Real data: the GelSight Mini stick frames (tests/data/gelsight_mini) through
 the imported gs_sdk calibration: a signature fitted on two of them scores the
 third and all three turned by 24 angles (false refusals), and the default
@@ -34,6 +50,23 @@ from pathlib import Path
 import numpy as np
 
 REAL_DATA = Path(__file__).resolve().parents[3] / "tests" / "data" / "gelsight_mini"
+
+
+def unseen_objects() -> dict:
+    """{name: ObjectSpec}: one variant per family, none of them in the library (sim.objects.OBJECTS)."""
+    from equitac_sdk.sim.objects import BrushSpec, CoinSpec, KeySpec, ScrewSpec, StemSpec, StrawSpec, TeacupHandleSpec
+
+    return {
+        "brush_slim": BrushSpec(handle_diameter_mm=3.6, ferrule_diameter_mm=4.0, ferrule_width_mm=2.4, length_mm=11.0),
+        "screw_m3x0.6": ScrewSpec(pitch_mm=0.6),
+        "screw_m3.5x0.6": ScrewSpec(major_diameter_mm=3.5, pitch_mm=0.6, head_diameter_mm=3.8),
+        "stem_thin": StemSpec(stem_diameter_mm=3.0, node_x_mm=-1.8, node_diameter_mm=3.6, thorn_x_mm=2.4,
+                              thorn_y_mm=-0.5),
+        "straw_narrow": StrawSpec(diameter_mm=4.2, texture_pitch_mm=0.8),
+        "teacup_narrow": TeacupHandleSpec(width_mm=3.6, half_length_mm=4.5),
+        "coin_small": CoinSpec(diameter_mm=10.0, relief_height_mm=0.12),
+        "key_short": KeySpec(blade_width_mm=2.2, bow_diameter_mm=4.4),
+    }
 REAL_FRAMES = ("000000.png", "000003.png", "000005.png")
 
 
@@ -52,6 +85,19 @@ def register(subparsers):
     p.add_argument("--grip-depths", type=float, nargs="+", default=None, metavar="MM",
                    help="also fit each signature on grip presses at these depths (mm, lightest first), e.g. "
                         "0.5 0.6 0.7 0.8 0.9 1.0 1.1 1.2 (default: none, the canonical press only)")
+    p.add_argument("--layout", action="store_true",
+                   help="also score the sweep with the layout guard (guards.layout) and with both guards together "
+                        "(needs --depths)")
+    p.add_argument("--layout-yaw-error-deg", type=float, default=3.0, metavar="DEG",
+                   help="own frames are scored at their true yaw and this far either side of it (default 3)")
+    p.add_argument("--layout-yaw-step-deg", type=float, default=None, metavar="DEG",
+                   help="other objects' frames are scored at every yaw on a grid this fine (default: the guard's "
+                        "yaw_step_deg, 3)")
+    p.add_argument("--min-similarity", type=float, default=None,
+                   help="layout guard threshold (default: the guard's, LayoutGuardConfig.min_similarity)")
+    p.add_argument("--unseen", action="store_true",
+                   help="also sweep objects outside the library (UNSEEN_OBJECTS) and score them with every "
+                        "library object's guards (needs --depths)")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
@@ -70,10 +116,18 @@ def sweep_maps(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
 
     Depths the object cannot be pressed to (its floor would touch the gel) are left out.
     """
+    return {d: maps for d, (maps, _) in sweep_sets(name, depths, offsets_mm, n_yaws, reconstructor).items()}
+
+
+def sweep_sets(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
+    """{depth: ([NormalMap], (n,) in-hand yaws rad)}: sweep_maps with the yaw each frame was rendered at.
+
+    name: a library name or an ObjectSpec (its seed from its JSON then).
+    """
     from equitac_sdk.errors import InputError
     from equitac_sdk.sim.dataset import render_object_set
 
-    rng = np.random.default_rng(sum(map(ord, name)))
+    rng = np.random.default_rng(sum(map(ord, name if isinstance(name, str) else name.model_dump_json())))
     out = {}
     for d in depths:
         yaws = rng.uniform(-np.pi, np.pi, n_yaws * len(offsets_mm))
@@ -84,7 +138,7 @@ def sweep_maps(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
             frames = render_object_set(name, yaws, offsets, press_depth_mm=float(d), seed=7, progress=False).frames
         except InputError:
             continue
-        out[float(d)] = [reconstructor.reconstruct(f) for f in frames]
+        out[float(d)] = ([reconstructor.reconstruct(f) for f in frames], yaws)
     return out
 
 
@@ -110,6 +164,68 @@ def sweep_rows(sigs, sweeps) -> dict:
     others = {a: float(np.mean([refusal_rate(sigs[a], maps)[0] for b in sigs if b != a
                                 for maps in sweeps[b].values()])) for a in sigs if len(sigs) > 1}
     return {"own_false_refusal": own, "others_refused": others}
+
+
+def layout_refuses_own(guard, normal_map, yaw_rad: float, error_deg: float) -> bool:
+    """The layout guard refuses an own frame estimated at its true yaw or at +-error_deg from it (module
+    docstring); the guard searches its own yaw window about each."""
+    from equitac_sdk.correction.protocols import YawEstimate
+    from equitac_sdk.geometry.so2 import encode_double_angle, wrap_to_half_pi_float
+
+    if not normal_map.contact_mask.any():
+        return True
+    for e in (0.0, -error_deg, error_deg):
+        a = wrap_to_half_pi_float(-yaw_rad + math.radians(e))
+        if guard.check_estimate(normal_map, YawEstimate(encode_double_angle(a), a, 1.0)) is not None:
+            return True
+    return False
+
+
+def layout_refuses_other(guard, normal_map, step_deg: float) -> bool:
+    """The layout guard refuses another object's frame at every yaw of a step_deg grid (module docstring): with
+    step_deg the guard's yaw_step_deg, every estimate on that grid is refused (its window lies on the grid)."""
+    if not normal_map.contact_mask.any():
+        return True
+    floor = guard.config.min_similarity
+    for a in np.radians(np.arange(-90.0, 90.0, step_deg)):
+        if guard.registration.similarity(normal_map, float(a), stop_at=floor) >= floor:
+            return False
+    return True
+
+
+def guarded_rows(sigs, layouts, sweeps, error_deg: float, step_deg: float, unseen=None) -> dict:
+    """Per signature: own false refusal (signature, layout, both; % of frames over every depth and offset) and
+    other objects' sweep frames refused (the same three), and unseen objects' frames refused where given.
+
+    sweeps / unseen: {object: {depth: ([NormalMap], yaws)}}.
+    """
+    def own(a):
+        rows = [(sigs[a].score(m)[0] > sigs[a].threshold if m.contact_mask.any() else True,
+                 layout_refuses_own(layouts[a], m, float(y), error_deg))
+                for maps, yaws in sweeps[a].values() for m, y in zip(maps, yaws)]
+        return rows
+
+    def other(a, sets):  # {object b: [(signature refuses, layout refuses)] of b's frames}
+        return {b: [(sigs[a].score(m)[0] > sigs[a].threshold if m.contact_mask.any() else True,
+                     layout_refuses_other(layouts[a], m, step_deg))
+                    for maps, _ in by_depth.values() for m in maps] for b, by_depth in sets.items() if b != a}
+
+    def rates(rows):
+        r = np.array(rows, dtype=bool).reshape(-1, 2)
+        return {"signature": float(r[:, 0].mean()), "layout": float(r[:, 1].mean()),
+                "both": float((r[:, 0] | r[:, 1]).mean()), "frames": int(len(r))}
+
+    out = {}
+    for k, a in enumerate(sigs):
+        print(f"[bench unknown-object] layout {k + 1}/{len(sigs)} {a}", file=sys.stderr, flush=True)
+        others = other(a, sweeps)
+        out[a] = {"own_false_refusal": rates(own(a)), "others_refused": rates([r for v in others.values() for r in v]),
+                  "others_refused_by_object": {b: rates(v) for b, v in others.items()}}
+        if unseen:
+            seen_not = other(a, unseen)
+            out[a]["unseen_refused"] = rates([r for v in seen_not.values() for r in v])
+            out[a]["unseen_refused_by_object"] = {b: rates(v) for b, v in seen_not.items()}
+    return out
 
 
 def refusal_rate(signature, maps) -> tuple[float, list]:
@@ -151,7 +267,7 @@ def real_rows(folder, threshold, default_signature):
 def run(args) -> int:
     from equitac_sdk.bench.report import print_table, write_json
     from equitac_sdk.bundle import read_manifest
-    from equitac_sdk.errors import EquitacError
+    from equitac_sdk.errors import ConfigError, EquitacError
     from equitac_sdk.guards import fit_signature
     from equitac_sdk.reconstruction import OnnxNormalReconstructor, default_reconstructor_path
     from equitac_sdk.sim.dataset import SIM_CONTACT_THRESHOLD_RGB_LEVELS, default_renderer
@@ -201,10 +317,17 @@ def run(args) -> int:
             print(f"\npress-depth sweep: own false refusal mean {100 * np.mean(all_own):.1f} %, max "
                   f"{100 * np.max(all_own):.1f} %; other objects refused mean "
                   f"{100 * np.mean(list(sweep['others_refused'].values()) or [float('nan')]):.1f} %")
+        if (args.layout or args.unseen) and not args.depths:
+            raise ConfigError("--layout and --unseen score the press-depth sweep; expected --depths too")
+        if args.layout:
+            layout = run_layout(args, names, data, grips, sigs, rec)
+            payload_layout = layout
         payload = {"protocol": {"objects": names, "test_frames": args.test_frames,
                                 "canonical_frames": args.canonical_frames, "threshold": sigs[names[0]].threshold,
                                 "grip_depths_mm": {n: grips[n][1] for n in names}},
                    "refusal_matrix": matrix}
+        if args.layout:
+            payload["layout"] = payload_layout
         if args.depths:
             payload["depth_sweep"] = {"depths_mm": list(args.depths), "offsets_mm": list(args.offsets_mm),
                                       "yaws_per_offset": args.sweep_yaws,
@@ -236,3 +359,63 @@ def run(args) -> int:
         print(f"equitac bench unknown-object: {exc}", file=sys.stderr)
         return 1
     return 0
+
+
+def run_layout(args, names, data, grips, sigs, rec) -> dict:
+    """The --layout (and --unseen) part of run(): prints its tables, returns the JSON's "layout" entry."""
+    from equitac_sdk.bench.report import print_table
+    from equitac_sdk.guards import LayoutGuard, LayoutGuardConfig
+
+    cfg = LayoutGuardConfig() if args.min_similarity is None else LayoutGuardConfig(min_similarity=args.min_similarity)
+    if args.layout_yaw_step_deg is None:
+        args.layout_yaw_step_deg = cfg.yaw_step_deg
+    layouts = {n: LayoutGuard(np.stack([m.normals for m in data[n][0]]), data[n][0][0].mm_per_px, cfg,
+                              grip_presses=[m.normals for m in grips[n][0]] or None, trained_on=n) for n in names}
+    sweeps = {}
+    for k, n in enumerate(names):  # the renders are cached: the same frames as the depth sweep's
+        sweeps[n] = sweep_sets(n, args.depths, args.offsets_mm, args.sweep_yaws, rec)
+    unseen = {}
+    if args.unseen:
+        for k, (n, spec) in enumerate(unseen_objects().items()):
+            print(f"[bench unknown-object] unseen {k + 1}/{len(unseen_objects())} {n}: depths {args.depths} mm",
+                  file=sys.stderr, flush=True)
+            unseen[n] = sweep_sets(spec, args.depths, args.offsets_mm, args.sweep_yaws, rec)
+    rows = guarded_rows(sigs, layouts, sweeps, args.layout_yaw_error_deg, args.layout_yaw_step_deg, unseen or None)
+    kinds = ("signature", "layout", "both")
+    cols = ["signature"] + [f"own {k}" for k in kinds] + [f"others {k}" for k in kinds]
+    cols += [f"unseen {k}" for k in kinds] if unseen else []
+    table = [[a] + [100.0 * rows[a]["own_false_refusal"][k] for k in kinds]
+             + [100.0 * rows[a]["others_refused"][k] for k in kinds]
+             + ([100.0 * rows[a]["unseen_refused"][k] for k in kinds] if unseen else []) for a in names]
+    grip_note = " with grip presses" if any(grips[n][0] for n in names) else ""
+    print_table(f"layout guard (min_similarity {cfg.min_similarity:g}{grip_note}): own frames falsely refused % and "
+                f"other objects' frames refused % over the sweep (depths {list(args.depths)} mm, offsets "
+                f"{list(args.offsets_mm)} mm), by the signature, the layout guard and both; own at the true yaw "
+                f"+-{args.layout_yaw_error_deg:g} deg, others at every {args.layout_yaw_step_deg:g} deg", cols, table)
+    for key, what in (("others_refused_by_object", "library objects"), ("unseen_refused_by_object", "unseen objects")):
+        if key not in rows[names[0]]:
+            continue
+        objs = list(rows[names[0]][key]) if len(names) == 1 else sorted({b for a in names for b in rows[a][key]})
+        print_table(f"both guards: {what}' sweep frames refused % (rows: signature of, columns: frames of)",
+                    ["signature"] + objs, [[a] + [100.0 * rows[a][key][b]["both"] if b in rows[a][key] else "-"
+                                                 for b in objs] for a in names])
+    summary = {k: {"own_false_refusal": float(np.mean([rows[a]["own_false_refusal"][k] for a in names])),
+                   "own_false_refusal_max": float(np.max([rows[a]["own_false_refusal"][k] for a in names])),
+                   "others_refused": float(np.mean([rows[a]["others_refused"][k] for a in names])),
+                   "others_refused_min": float(np.min([rows[a]["others_refused"][k] for a in names]))}
+               for k in kinds}
+    for k in kinds:
+        if unseen:
+            summary[k]["unseen_refused"] = float(np.mean([rows[a]["unseen_refused"][k] for a in names]))
+            summary[k]["unseen_refused_min"] = float(np.min([rows[a]["unseen_refused"][k] for a in names]))
+        line = (f"{k}: own false refusal mean {100 * summary[k]['own_false_refusal']:.1f} %, max "
+                f"{100 * summary[k]['own_false_refusal_max']:.1f} %; others refused mean "
+                f"{100 * summary[k]['others_refused']:.1f} %, min {100 * summary[k]['others_refused_min']:.1f} %")
+        if unseen:
+            line += (f"; unseen objects refused mean {100 * summary[k]['unseen_refused']:.1f} %, min "
+                     f"{100 * summary[k]['unseen_refused_min']:.1f} %")
+        print(line)
+    return {"min_similarity": cfg.min_similarity, "max_shift_mm": cfg.max_shift_mm,
+            "yaw_error_deg": args.layout_yaw_error_deg, "yaw_step_deg": args.layout_yaw_step_deg,
+            "unseen_objects": {n: s.model_dump(mode="json") | {"kind": s.kind} for n, s in unseen_objects().items()}
+            if unseen else {}, "rows": rows, "summary": summary}
