@@ -1,7 +1,8 @@
 """`equitac bundle` writes only a bundle that works: its parts agree and its corrector applies every canonical frame.
 
-Real parts: the shipped bundle's reconstructor, estimator (trained on the simulated key) and background, and
-its stored key frames written as PNG, the way `equitac capture --frames` writes canonical frames.
+Real parts: the shipped bundle's reconstructor and estimator (trained on the simulated key), and the key rendered
+at its canonical yaw as that estimator's training frames were (sim.dataset.canonical_set, with the renderer's
+background), written as PNG the way `equitac capture --frames` writes canonical frames.
 """
 from __future__ import annotations
 
@@ -16,16 +17,17 @@ import pytest
 from equitac_sdk.bundle import DEFAULT_BUNDLE, load_bundle, read_manifest
 from equitac_sdk.cli import main
 
-FRAMES = np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][:3]  # (3, 240, 320, 3) uint8 RGB, the key
-
-
 @pytest.fixture
 def canon(tmp_path):
+    pytest.importorskip("taxim")
+    from equitac_sdk.sim.dataset import canonical_set
+
+    canonical = canonical_set("key", n_frames=3, progress=False)  # (3, 240, 320, 3) uint8 RGB at yaw 0
     d = tmp_path / "canon"
     d.mkdir()
-    for k, rgb in enumerate(FRAMES):
+    for k, rgb in enumerate(canonical.frames):
         cv2.imwrite(str(d / f"frame_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
-    shutil.copy(DEFAULT_BUNDLE / "background.png", d / "background.png")
+    cv2.imwrite(str(d / "background.png"), np.ascontiguousarray(canonical.background[..., ::-1]))
     return d
 
 

@@ -64,6 +64,7 @@ from equitac_sdk.correction.slip import SlipCorrectionConfig, SlipCorrector, Sli
 from equitac_sdk.errors import (ArgumentTypeError, ChunkError, ChunkIndexError, ChunkIndexTypeError, ClockError,
                                 EquitacError, FormatTypeError, InputError, NonFiniteError, UnknownFormatError)
 from equitac_sdk.estimation.pad_shift import PadShift, PadShiftConfig, sensor_to_tcp_m
+from equitac_sdk.guards.layout import LayoutGuardConfig
 from equitac_sdk.reconstruction.contact import ContactMaskConfig
 from equitac_sdk.tactile import NormalMap
 from fault_fixtures import BACKGROUND, DEMO_FRAMES, Clock, FaultyClock, base_chunk, chunk_yaw_offset_rad
@@ -433,7 +434,8 @@ def test_chunk_calls(m, op, data):
 NASTY = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**30, 10**30), st.booleans(),
                   st.none(), st.text(max_size=5), st.lists(st.floats(-1, 1), max_size=2),
                   st.sampled_from(["no", "true", "1", "decay", "hold", "reset"]))
-CONFIG_MODELS = [CorrectorConfig, RunnerConfig, ContactMaskConfig, JointSpaceConfig, SlipCorrectionConfig]
+CONFIG_MODELS = [CorrectorConfig, RunnerConfig, ContactMaskConfig, JointSpaceConfig, SlipCorrectionConfig, PadShiftConfig,
+                 LayoutGuardConfig]
 
 
 @fuzz_settings("configs")

@@ -60,6 +60,10 @@ is trusted when both hold:
 An unobservable direction's component is reported as 0 and flagged; it is never
 guessed. The sub-pixel fit then runs along the observable directions only.
 
+The same sums at the best shift give a normalised correlation B / sqrt(A C) of the turned-back frame with
+the reference (similarity, and with `alternates`, each registered on its own): what the layout guard
+(guards.layout) reads, since it tolerates a deeper or lighter press that the misfit does not.
+
 The yaw too (register_yaw, PadShiftConfig.yaw_window_deg > 0): the same search against the reference
 turned by each offset of a small window about the estimate makes an (x, y, yaw) registration; the offset
 of the best match (sub-pixel score values, a parabola through the matches) corrects the network's yaw.

@@ -110,7 +110,7 @@ class LayoutGuard:
             return None
         refs = f"{self.references} canonical maps" + (f" and {self.grip_presses} grip presses"
                                                       if self.grip_presses else "")
-        near = f" +-{self.config.yaw_window_deg:g} deg" if self.config.yaw_window_deg > 0 else ""
+        near = f" +-{self.config.yaw_window_deg:g}" if self.config.yaw_window_deg > 0 else ""
         return GuardVerdict(self.status, f"contact's layout does not look like {self.trained_on!r} at the estimated "
                                          f"yaw {math.degrees(alpha):+.1f}{near} deg (best correlation with its {refs} "
                                          f"{similarity:.2f} < min_similarity {floor:.2f})", similarity)

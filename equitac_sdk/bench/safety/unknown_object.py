@@ -371,9 +371,8 @@ def run_layout(args, names, data, grips, sigs, rec) -> dict:
         args.layout_yaw_step_deg = cfg.yaw_step_deg
     layouts = {n: LayoutGuard(np.stack([m.normals for m in data[n][0]]), data[n][0][0].mm_per_px, cfg,
                               grip_presses=[m.normals for m in grips[n][0]] or None, trained_on=n) for n in names}
-    sweeps = {}
-    for k, n in enumerate(names):  # the renders are cached: the same frames as the depth sweep's
-        sweeps[n] = sweep_sets(n, args.depths, args.offsets_mm, args.sweep_yaws, rec)
+    # the renders are cached: the same frames as the depth sweep's
+    sweeps = {n: sweep_sets(n, args.depths, args.offsets_mm, args.sweep_yaws, rec) for n in names}
     unseen = {}
     if args.unseen:
         for k, (n, spec) in enumerate(unseen_objects().items()):
@@ -399,21 +398,24 @@ def run_layout(args, names, data, grips, sigs, rec) -> dict:
         print_table(f"both guards: {what}' sweep frames refused % (rows: signature of, columns: frames of)",
                     ["signature"] + objs, [[a] + [100.0 * rows[a][key][b]["both"] if b in rows[a][key] else "-"
                                                  for b in objs] for a in names])
-    summary = {k: {"own_false_refusal": float(np.mean([rows[a]["own_false_refusal"][k] for a in names])),
-                   "own_false_refusal_max": float(np.max([rows[a]["own_false_refusal"][k] for a in names])),
-                   "others_refused": float(np.mean([rows[a]["others_refused"][k] for a in names])),
-                   "others_refused_min": float(np.min([rows[a]["others_refused"][k] for a in names]))}
-               for k in kinds}
-    for k in kinds:
+    def over_signatures(fn, key, kind):
+        return float(fn([rows[a][key][kind] for a in names]))
+
+    summary = {kind: {"own_false_refusal": over_signatures(np.mean, "own_false_refusal", kind),
+                      "own_false_refusal_max": over_signatures(np.max, "own_false_refusal", kind),
+                      "others_refused": over_signatures(np.mean, "others_refused", kind),
+                      "others_refused_min": over_signatures(np.min, "others_refused", kind)} for kind in kinds}
+    for kind in kinds:
         if unseen:
-            summary[k]["unseen_refused"] = float(np.mean([rows[a]["unseen_refused"][k] for a in names]))
-            summary[k]["unseen_refused_min"] = float(np.min([rows[a]["unseen_refused"][k] for a in names]))
-        line = (f"{k}: own false refusal mean {100 * summary[k]['own_false_refusal']:.1f} %, max "
-                f"{100 * summary[k]['own_false_refusal_max']:.1f} %; others refused mean "
-                f"{100 * summary[k]['others_refused']:.1f} %, min {100 * summary[k]['others_refused_min']:.1f} %")
+            summary[kind]["unseen_refused"] = over_signatures(np.mean, "unseen_refused", kind)
+            summary[kind]["unseen_refused_min"] = over_signatures(np.min, "unseen_refused", kind)
+        line = (f"{kind}: own false refusal mean {100 * summary[kind]['own_false_refusal']:.1f} %, max "
+                f"{100 * summary[kind]['own_false_refusal_max']:.1f} %; others refused mean "
+                f"{100 * summary[kind]['others_refused']:.1f} %, min "
+                f"{100 * summary[kind]['others_refused_min']:.1f} %")
         if unseen:
-            line += (f"; unseen objects refused mean {100 * summary[k]['unseen_refused']:.1f} %, min "
-                     f"{100 * summary[k]['unseen_refused_min']:.1f} %")
+            line += (f"; unseen objects refused mean {100 * summary[kind]['unseen_refused']:.1f} %, min "
+                     f"{100 * summary[kind]['unseen_refused_min']:.1f} %")
         print(line)
     return {"min_similarity": cfg.min_similarity, "max_shift_mm": cfg.max_shift_mm,
             "yaw_error_deg": args.layout_yaw_error_deg, "yaw_step_deg": args.layout_yaw_step_deg,
