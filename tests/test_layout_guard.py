@@ -155,3 +155,34 @@ def test_the_guard_asks_which_object_not_how_exact_the_yaw_is(guard):
     windowed = LayoutGuard(bumps(CLUSTER).normals[None], MPP, {"min_similarity": 0.985})
     assert strict.check_estimate(nm, yaw_estimate(off)) is not None
     assert windowed.check_estimate(nm, yaw_estimate(off)) is None
+
+
+def test_the_translation_mode_widens_the_layout_guard_to_the_slides_it_corrects(guard):
+    """A 4.5 mm slide lies beyond the guard's default 3.2 mm search (refused); SlipCorrector with the mode on
+    searches as far as its shifter does, so the slid frame of the object is applied."""
+    from equitac_sdk.correction.slip import SlipCorrector
+    from equitac_sdk.estimation.pad_shift import PadShiftEstimator
+
+    slid = bumps(CLUSTER, 0.4, (4.5, 1.0))
+    alpha = float(wrap_to_half_pi(-0.4))
+    assert guard.check_estimate(slid, yaw_estimate(alpha)) is not None
+    wide = guard.widened(6.5)
+    assert wide.config.max_shift_mm == 6.5 and wide.check_estimate(slid, yaw_estimate(alpha)) is None
+    assert guard.widened(2.0) is guard
+
+    class Rec:
+        def reconstruct(self, image):
+            return slid
+
+    class Est:
+        def estimate(self, normal_map):
+            return yaw_estimate(alpha)
+
+    base = TactileCorrector(Rec(), Est(), guard=FrameGuards([guard]))
+    shifter = PadShiftEstimator(bumps(CLUSTER).normals[None], MPP, {"max_shift_mm": 6.5})
+    off = SlipCorrector(base, shifter)  # the mode off: the guard as it is
+    on = SlipCorrector(base, shifter, {"enabled": True, "max_shift_m": 0.007})
+    assert off.guard is base.guard and on.guard.guards[0].config.max_shift_mm == 6.5
+    chunk, frame = ActionChunk.from_matrices(np.eye(4)[None]), np.zeros((H, W, 3), np.uint8)
+    assert off.correct(chunk, frame).status is CorrectionStatus.UNKNOWN_OBJECT
+    assert on.correct(chunk, frame).status is CorrectionStatus.APPLIED

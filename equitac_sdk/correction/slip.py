@@ -239,8 +239,14 @@ class SlipCorrector(TactileCorrector):
         if yaw_sign != corrector.config.yaw_sign:
             raise ConfigError(f"the shifter's yaw_sign {yaw_sign} differs from the corrector's "
                               f"{corrector.config.yaw_sign}; expected one sensor mount")
+        guard = corrector.guard
+        reach = getattr(shifter_cfg, "max_shift_mm", None)
+        if slip_config.enabled and reach is not None:  # a layout guard must accept the slides the mode corrects
+            from equitac_sdk.guards.layout import widen_layout_guards
+
+            guard = widen_layout_guards(guard, float(reach))
         super().__init__(corrector.reconstructor, corrector.estimator, corrector.config, corrector.residual_policy,
-                         corrector._clock, corrector.provenance, corrector.guard)
+                         corrector._clock, corrector.provenance, guard)
         self._state = corrector.state
         self.slip_config = slip_config
         self._yaw_sign = yaw_sign

@@ -73,6 +73,7 @@ class LayoutGuard:
         self.config = coerce_config(config, LayoutGuardConfig)
         refs = np.asarray(references)
         grips = None if grip_presses is None or len(grip_presses) == 0 else np.asarray(grip_presses)
+        self._parts = (refs, float(mm_per_px), grips, frame_hw_px)  # widened() rebuilds the registration from them
         self.registration = PadShiftEstimator(
             refs, mm_per_px, {"max_shift_mm": self.config.max_shift_mm,
                               "reference_yaw_rad": self.config.reference_yaw_rad},
@@ -81,6 +82,16 @@ class LayoutGuard:
         self.grip_presses = 0 if grips is None else int(grips.shape[0])
         self.trained_on = str(trained_on)
         self._offsets = tuple(float(d) for d in self.config.yaw_offsets_rad())
+
+    def widened(self, max_shift_mm: float) -> "LayoutGuard":
+        """This guard searching slides up to max_shift_mm (itself where it already does): the translation mode's
+        slides (2-6 mm) reach past the yaw-only default, and a frame slid beyond the search is matched on
+        what of it is still in reach (a 4.5 mm slide correlated 0.15 at 3.2 mm, 0.99 at 6.5)."""
+        if max_shift_mm <= self.config.max_shift_mm:
+            return self
+        refs, mm_per_px, grips, hw = self._parts
+        return LayoutGuard(refs, mm_per_px, self.config.model_copy(update={"max_shift_mm": float(max_shift_mm)}),
+                           grip_presses=grips, frame_hw_px=hw, trained_on=self.trained_on)
 
     def similarity(self, normal_map, alpha_t_rad: float) -> float:
         """The best correlation over the yaw offsets about alpha_t_rad (config), stopping at the first that passes."""
@@ -115,3 +126,16 @@ class LayoutGuard:
                                          f"yaw {math.degrees(alpha):+.1f}{near} deg (best correlation with its {refs} "
                                          f"{similarity:.2f} < min_similarity {floor:.2f})", similarity)
 
+
+
+def widen_layout_guards(guard, max_shift_mm: float):
+    """The guard (a LayoutGuard, FrameGuards of guards, anything else) with every layout guard searching slides up
+    to max_shift_mm (LayoutGuard.widened); other guards as they are. A new FrameGuards where one changed."""
+    from equitac_sdk.guards.unknown_object import FrameGuards
+
+    if isinstance(guard, LayoutGuard):
+        return guard.widened(max_shift_mm)
+    if isinstance(guard, FrameGuards):
+        members = tuple(widen_layout_guards(g, max_shift_mm) for g in guard.guards)
+        return guard if all(a is b for a, b in zip(members, guard.guards)) else FrameGuards(members)
+    return guard
