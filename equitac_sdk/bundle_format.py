@@ -477,8 +477,14 @@ def bundle_guard(manifest: BundleManifest, reconstructor, paths: dict | None = N
         trained_on = (manifest.object_signature.trained_on if manifest.object_signature is not None
                       else str(manifest.training.get("object", "unnamed")))
         cfg = manifest.layout_guard.model_copy(update={"reference_yaw_rad": manifest.corrector.reference_yaw_rad})
-        guards.append(LayoutGuard(load_references(paths["refinement_file"]), maps_mm_per_px(reconstructor, hw), cfg,
-                                  grip_presses=grips, frame_hw_px=hw, trained_on=trained_on))
+        refs = load_references(paths["refinement_file"])
+        if manifest.canonical_frames is not None and len(refs) != len(manifest.canonical_frames):
+            raise ModelMetadataError(
+                f"bundle parts disagree about the canonical frames: {manifest.refinement_file} holds {len(refs)} "
+                f"normal maps but the manifest lists {len(manifest.canonical_frames)} canonical_frames; expected "
+                "the maps of those frames (the layout guard's references)")
+        guards.append(LayoutGuard(refs, maps_mm_per_px(reconstructor, hw), cfg, grip_presses=grips, frame_hw_px=hw,
+                                  trained_on=trained_on))
     return FrameGuards(guards)
 
 

@@ -268,6 +268,40 @@ def test_bundle_with_grip_presses_accepts_a_lighter_grasp_that_the_canonical_pre
     assert "expected --canonical DIR too" in capsys.readouterr().err
 
 
+def test_a_bundle_without_a_signature_lets_the_layout_guard_alone_tell_objects_apart(tmp_path, capsys):
+    """--no-signature: no grip presses, yet a lighter grasp at another yaw and place is applied (the signature of
+    the canonical press refuses it), and a coin is refused by the layout guard; the reference count is checked."""
+    from equitac_sdk.bundle import load_bundle, rehash_bundle
+    from equitac_sdk.errors import ModelMetadataError
+    from equitac_sdk.estimation.refinement import load_references, save_references
+    from equitac_sdk.sim.dataset import render_object_set
+
+    canon = key_canonical_frames(tmp_path / "canon")
+    args = ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
+            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
+            "--canonical", str(canon), "--out", str(tmp_path / "b"), "--no-signature"]
+    assert main(args) == 0
+    assert "no object signature (--no-signature)" in capsys.readouterr().out
+    m = read_manifest(tmp_path / "b")[1]
+    assert m.object_signature is None and m.layout_guard is not None
+    c = load_bundle(tmp_path / "b")
+    chunk = ActionChunk.from_matrices(np.eye(4)[None])
+    light = render_object_set("key", np.radians([35.0]), np.array([[0.3, -0.25]]), press_depth_mm=0.6, seed=5,
+                              progress=False).frames[0]
+    assert c.correct(chunk, light, commit=False).status.applied
+    coin = render_object_set("coin", np.zeros(1), np.zeros((1, 2)), seed=5, progress=False).frames[0]
+    trusting = load_bundle(tmp_path / "b", min_confidence=0.0)  # past the confidence check, to the layout guard
+    r = trusting.correct(chunk, coin, commit=False)
+    assert r.status.value == "unknown_object" and "layout" in r.message, r.message
+    assert main(args[:-1] + ["--no-signature", "--no-layout-guard", "--out", str(tmp_path / "c")]) == 1
+    assert "--no-signature leaves the layout guard" in capsys.readouterr().err
+    refs = load_references(tmp_path / "b" / m.refinement_file)  # one map dropped, files rehashed: refused
+    save_references(tmp_path / "b" / m.refinement_file, refs[:1])
+    rehash_bundle(tmp_path / "b")
+    with pytest.raises(ModelMetadataError, match="holds 1 normal maps but the manifest lists 2"):
+        load_bundle(tmp_path / "b")
+
+
 def test_a_bundle_with_canonical_frames_stores_their_maps_for_the_slip_stage(tmp_path):
     """`equitac bundle --canonical` stores the canonical normal maps (the refinement off without --refine), and
     SlipCorrector.from_bundle builds its slip stage on them: no shifter to assemble by hand."""

@@ -16,7 +16,8 @@ signature, and correct() refuses frames unlike them as `unknown_object`.
 Without it the bundle has no unknown-object guard (one line says so). With it
 the bundle also runs the layout guard (guards.layout: each frame, turned back
 by its yaw estimate, against the canonical normal maps and the grip presses;
---min-similarity, --no-layout-guard).
+--min-similarity, --no-layout-guard; --no-signature leaves the contact-feature
+signature out, so the layout guard alone refuses other objects).
 
 The object is the estimator's training object (its ONNX metadata); the
 signature is made for it, and the frames must be those the estimator was
@@ -74,6 +75,10 @@ def register(subparsers):
                         "below this are refused (guards.layout; with --canonical)")
     p.add_argument("--no-layout-guard", action="store_true",
                    help="leave the layout guard out (the signature alone then tells objects apart)")
+    p.add_argument("--no-signature", action="store_true",
+                   help="no contact-feature signature: the layout guard alone refuses other objects (fewer false "
+                        "refusals at other grip forces without --grip-presses; docs/gelsight_mini.md, \"The layout "
+                        "guard\"; needs --canonical)")
     p.add_argument("--refine", action="store_true",
                    help="store the canonical frames' normal maps and turn on the registration refinement of "
                         "each estimate (estimation.refinement; needs --canonical; off when not given)")
@@ -169,6 +174,9 @@ def run(args) -> int:
         if args.grip_presses and not args.canonical:
             raise ConfigError("--grip-presses extends the signature of the canonical frames; expected --canonical "
                               "DIR too")
+        if args.no_signature and (args.no_layout_guard or not args.canonical):
+            raise ConfigError("--no-signature leaves the layout guard as the only unknown-object guard; expected "
+                              "--canonical DIR and no --no-layout-guard")
         if args.refine and not args.canonical:
             raise ConfigError("--refine registers frames against the canonical ones; expected --canonical DIR too")
         background = read_png_rgb(args.background)
@@ -193,11 +201,16 @@ def run(args) -> int:
                                        [m.contact_fraction for m in grip_maps],
                                        ["the reconstructor's contact mask"] * len(grip_maps),
                                        where=str(args.grip_presses))
-            signature = fit_signature(maps, trained_on=obj, threshold=args.signature_threshold, grip_maps=grip_maps)
             records = tuple(CanonicalFrameRecord(name=p.name, sha256=file_record(p).sha256) for p in frames)
             grip_note = f" and {len(grip_maps)} grip presses" if grip_maps else ""
-            print(f"object signature of {obj!r} from {len(maps)} canonical frames{grip_note} x {signature.rotations} "
-                  f"turns (threshold {signature.threshold})")
+            if args.no_signature:
+                print(f"no object signature (--no-signature): the layout guard alone tells {obj!r} from other "
+                      f"objects, on {len(maps)} canonical frames{grip_note}")
+            else:
+                signature = fit_signature(maps, trained_on=obj, threshold=args.signature_threshold,
+                                          grip_maps=grip_maps)
+                print(f"object signature of {obj!r} from {len(maps)} canonical frames{grip_note} x "
+                      f"{signature.rotations} turns (threshold {signature.threshold})")
         else:
             print("warning: no --canonical frames: the bundle has no unknown-object guard and will correct for any "
                   "object (give --canonical DIR, the frames the estimator was trained on)", file=sys.stderr)
