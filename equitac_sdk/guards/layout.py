@@ -25,6 +25,7 @@ from pydantic import ConfigDict, Field
 from equitac_sdk.configuration import EquitacConfig, coerce_config
 from equitac_sdk.estimation.pad_shift import PadShiftEstimator
 from equitac_sdk.geometry.so2 import wrap_to_half_pi_float
+from equitac_sdk.guards.unknown_object import FrameGuards
 from equitac_sdk.guards.verdict import GuardVerdict
 
 
@@ -32,8 +33,9 @@ class LayoutGuardConfig(EquitacConfig):
     """Settings of LayoutGuard (stored in a bundle's manifest as `layout_guard`).
 
     min_similarity: a frame whose best normalised correlation with the canonical (or a grip press's) field is
-        below this is refused (-1..1). The default is the library sweep's (docs/gelsight_mini.md): every own frame
-        over 0.5-1.2 mm presses, offsets up to 1 mm and all yaws kept with grip presses, others refused.
+        below this is refused (-1..1). The default is from exploratory runs on the library objects; `equitac bench
+        unknown-object --layout` with grip presses: no own frame refused over 0.5-1.2 mm presses, offsets up to
+        1 mm and all yaws, 96.8 % of other objects' frames refused (docs/gelsight_mini.md).
     max_shift_mm: the largest slide of the contact on the pad the registration searches, mm (a slide further than
         this is matched on what of it is still in reach; estimation.pad_shift.PadShiftConfig.max_shift_mm).
     reference_yaw_rad: the estimator's alpha_t that means "as in the canonical frames" (CorrectorConfig's).
@@ -86,7 +88,7 @@ class LayoutGuard:
     def widened(self, max_shift_mm: float) -> "LayoutGuard":
         """This guard searching slides up to max_shift_mm (itself where it already does): the translation mode's
         slides (2-6 mm) reach past the yaw-only default, and a frame slid beyond the search is matched on
-        what of it is still in reach (a 4.5 mm slide correlated 0.15 at 3.2 mm, 0.99 at 6.5)."""
+        what of it is still in reach (the simulated key slid 4.5 mm correlated 0.24 at 3.2 mm, 0.89 at 6.5)."""
         if max_shift_mm <= self.config.max_shift_mm:
             return self
         refs, mm_per_px, grips, hw = self._parts
@@ -127,12 +129,9 @@ class LayoutGuard:
                                          f"{similarity:.2f} < min_similarity {floor:.2f})", similarity)
 
 
-
 def widen_layout_guards(guard, max_shift_mm: float):
     """The guard (a LayoutGuard, FrameGuards of guards, anything else) with every layout guard searching slides up
     to max_shift_mm (LayoutGuard.widened); other guards as they are. A new FrameGuards where one changed."""
-    from equitac_sdk.guards.unknown_object import FrameGuards
-
     if isinstance(guard, LayoutGuard):
         return guard.widened(max_shift_mm)
     if isinstance(guard, FrameGuards):
