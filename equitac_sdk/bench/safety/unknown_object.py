@@ -32,7 +32,7 @@ another object reads as anything, at every yaw on a grid of the guard's
 yaw_step_deg and counts as refused only if it is refused at every one.
 
 Unseen objects (--unseen): variants of every family that no signature, threshold
-or floor was set on (UNSEEN_OBJECTS: a slimmer brush, other screws, a thinner
+or floor was set on (unseen_objects(): a slimmer brush, other screws, a thinner
 stem, a narrower straw and teacup handle, a smaller coin, a shorter key), swept
 like the library's and scored by every library object's guards (refused %).
 
@@ -94,10 +94,10 @@ def register(subparsers):
                    help="other objects' frames are scored at every yaw on a grid this fine (default: the guard's "
                         "yaw_step_deg, 3)")
     p.add_argument("--min-similarity", type=float, default=None,
-                   help="layout guard threshold (default: the guard's, LayoutGuardConfig.min_similarity)")
+                   help="layout guard threshold (default: the guard's, LayoutGuardConfig.min_similarity 0.75)")
     p.add_argument("--unseen", action="store_true",
-                   help="also sweep objects outside the library (UNSEEN_OBJECTS) and score them with every "
-                        "library object's guards (needs --depths)")
+                   help="also sweep objects outside the library (unseen_objects(): a variant of every family) and "
+                        "score them with every library object's guards (needs --depths)")
     p.add_argument("--json", default=None)
     p.set_defaults(func=run)
 
