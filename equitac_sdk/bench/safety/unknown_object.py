@@ -254,7 +254,20 @@ def real_rows(folder, threshold, default_signature):
     own_all, s_all = refusal_rate(sig, turned)
     own_held, s_held = refusal_rate(sig, held)
     key_all, s_key = refusal_rate(default_signature, turned)
+    # the layout guard of the two frames on the held-out one, each turn estimated at its own yaw
+    from equitac_sdk.correction.protocols import YawEstimate
+    from equitac_sdk.geometry.so2 import encode_double_angle, wrap_to_half_pi_float
+    from equitac_sdk.guards import LayoutGuard
+
+    layout = LayoutGuard(np.stack([m.normals for m in maps[:2]]), maps[0].mm_per_px, trained_on="stick")
+    alphas = [wrap_to_half_pi_float(-float(a)) for a in angles]
+    layout_scores = [layout.similarity(nm, a) for nm, a in zip(held, alphas)]
+    layout_refused = [layout.check_estimate(nm, YawEstimate(encode_double_angle(a), a, 1.0)) is not None
+                      for nm, a in zip(held, alphas)]
     return {
+        "layout_guard_on_held_out_turned_24x": {"false_refusal": float(np.mean(layout_refused)),
+                                                "min_similarity": float(np.min(layout_scores)),
+                                                "threshold": layout.config.min_similarity},
         "stick_signature_from": list(REAL_FRAMES[:2]),
         "held_out_frame_turned_24x": {"false_refusal": own_held, "max_score": float(np.max(s_held))},
         "all_three_turned_24x": {"false_refusal": own_all, "max_score": float(np.max(s_all))},
@@ -275,6 +288,8 @@ def run(args) -> int:
 
     try:
         names = list(args.objects or OBJECTS)
+        if (args.layout or args.unseen) and not args.depths:
+            raise ConfigError("--layout and --unseen score the press-depth sweep; expected --depths too")
         path = default_reconstructor_path()
         contact = OnnxNormalReconstructor(path).contact_config.model_copy(
             update={"threshold_rgb_levels": SIM_CONTACT_THRESHOLD_RGB_LEVELS})
@@ -295,10 +310,12 @@ def run(args) -> int:
                     f"threshold {sigs[names[0]].threshold})", ["signature"] + names, rows)
         own = [matrix[a][a] for a in names]
         others = [matrix[a][b] for a in names for b in names if a != b]
+        other_note = (f"refusal of other objects: mean {100 * np.mean(others):.1f} %, min "
+                      f"{100 * np.min(others):.1f} %; pairs refused >= 99 %: {sum(v >= 0.99 for v in others)}/"
+                      f"{len(others)}" if others
+                      else "no other object to refuse (one object)")
         print(f"\nfalse refusal on own frames: mean {100 * np.mean(own):.1f} %, max {100 * np.max(own):.1f} % "
-              f"({names[int(np.argmax(own))]}); refusal of other objects: mean {100 * np.mean(others):.1f} %, "
-              f"min {100 * np.min(others):.1f} %; pairs refused >= 99 %: {sum(v >= 0.99 for v in others)}/"
-              f"{len(others)}")
+              f"({names[int(np.argmax(own))]}); {other_note}")
         if args.depths:
             sweeps = {}
             for k, n in enumerate(names):
@@ -317,8 +334,6 @@ def run(args) -> int:
             print(f"\npress-depth sweep: own false refusal mean {100 * np.mean(all_own):.1f} %, max "
                   f"{100 * np.max(all_own):.1f} %; other objects refused mean "
                   f"{100 * np.mean(list(sweep['others_refused'].values()) or [float('nan')]):.1f} %")
-        if (args.layout or args.unseen) and not args.depths:
-            raise ConfigError("--layout and --unseen score the press-depth sweep; expected --depths too")
         if args.layout:
             layout = run_layout(args, names, data, grips, sigs, rec)
             payload_layout = layout
@@ -352,7 +367,10 @@ def run(args) -> int:
                  100 * real["all_three_turned_24x"]["false_refusal"], real["all_three_turned_24x"]["max_score"]],
                 [f"default bundle ({default_sig.trained_on}) signature on the stick x72: refusal",
                  100 * real["default_bundle_signature_on_stick"]["refusal"],
-                 real["default_bundle_signature_on_stick"]["min_score"]]])
+                 real["default_bundle_signature_on_stick"]["min_score"]],
+                ["stick layout guard (2 frames) on held-out frame x24 turns: false refusal (min correlation)",
+                 100 * real["layout_guard_on_held_out_turned_24x"]["false_refusal"],
+                 real["layout_guard_on_held_out_turned_24x"]["min_similarity"]]])
             payload["real_gelsight_mini"] = real
         write_json(args.json, payload)
     except EquitacError as exc:
