@@ -17,16 +17,10 @@ import sys
 import numpy as np
 
 from equitac_sdk.bench.closed_loop.estimator import _reconstructor
-from equitac_sdk.correction.protocols import YawEstimate
-from equitac_sdk.geometry.so2 import encode_double_angle, wrap_to_half_pi_float
+from equitac_sdk.bench.safety.unknown_object import layout_refuses_own
 from equitac_sdk.guards import LayoutGuard
 from equitac_sdk.sim.closed_loop.tactile_cache import canonical_frames, load_or_build
 from equitac_sdk.sim.objects import CLOSED_LOOP_OBJECTS
-
-
-def refused(guard, normal_map, theta_rad: float, error_deg: float) -> bool:
-    a = wrap_to_half_pi_float(-theta_rad + math.radians(error_deg))  # alpha_t relative to the canonical grasp
-    return guard.check_estimate(normal_map, YawEstimate(encode_double_angle(a), a, 1.0)) is not None
 
 
 def main(objects) -> None:
@@ -38,15 +32,14 @@ def main(objects) -> None:
         guard = LayoutGuard(np.stack([m.normals for m in maps]), maps[0].mm_per_px, trained_on=obj)
         wide = guard.widened(6.5)
         thetas = np.radians(np.arange(-88.0, 89.0, 8.0))
-        grid = [any(refused(guard, rec.reconstruct(cache.frame(float(t), rng)), float(t), e)
-                    for e in (0.0, -3.0, 3.0)) for t in thetas]
+        grid = [layout_refuses_own(guard, rec.reconstruct(cache.frame(float(t), rng)), float(t), 3.0) for t in thetas]
         slid = {}
         for r in (2.0, 4.0, 6.0):
             hits = []
             for ang in np.radians([0.0, 120.0, 240.0]):
                 t = float(rng.uniform(-0.5, 0.5))
                 nm = rec.reconstruct(cache.slid_frame(t, (r * math.cos(ang), r * math.sin(ang))))
-                hits.append(refused(wide, nm, t, 0.0))
+                hits.append(layout_refuses_own(wide, nm, t, 0.0))
             slid[r] = 100.0 * float(np.mean(hits))
         print(f"{obj:14s} hinge -88..88 deg ({len(thetas)} yaws, noise, +-3 deg): refused {100 * np.mean(grid):.1f} % | "
               "slid, guard widened to 6.5 mm: " + ", ".join(f"{r:g} mm {v:.0f} %" for r, v in slid.items()), flush=True)

@@ -95,6 +95,13 @@ def key_canonical_frames(folder, n=2):
     return folder
 
 
+def key_bundle_args(canon, *extra):
+    """`equitac bundle` argv of the shipped key reconstructor and estimator on the canonical folder canon."""
+    return ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
+            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
+            "--canonical", str(canon), *extra]
+
+
 def test_bundle_refuses_canonical_frames_that_are_not_at_the_canonical_yaw(tmp_path, capsys):
     """The shipped demo frames are the key at 12 yaws: as canonical frames the layout guard (which turns each frame
     back by its yaw estimate onto the canonical maps) does not apply them, so nothing is written."""
@@ -103,9 +110,7 @@ def test_bundle_refuses_canonical_frames_that_are_not_at_the_canonical_yaw(tmp_p
     for k, rgb in enumerate(np.load(DEFAULT_BUNDLE / "demo_frames.npz")["frames"][:3]):  # at +80, 0 and -39 deg
         cv2.imwrite(str(canon / f"key_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
     shutil.copy(DEFAULT_BUNDLE / "background.png", canon / "background.png")
-    rc = main(["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
-               str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-               "--canonical", str(canon), "--out", str(tmp_path / "b")])
+    rc = main(key_bundle_args(canon, "--out", str(tmp_path / "b")))
     err = capsys.readouterr().err
     assert rc == 1 and "not applied by this bundle's own corrector" in err and "layout" in err, err
     assert not (tmp_path / "b").exists()
@@ -115,9 +120,7 @@ def test_bundle_and_live_without_python(recordings, tmp_path, capsys):
     _, press = recordings
     canon = key_canonical_frames(tmp_path / "canon")
     out = tmp_path / "bundle"
-    rc = main(["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
-               str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-               "--canonical", str(canon), "--out", str(out), "--name", "my_key"])
+    rc = main(key_bundle_args(canon, "--out", str(out), "--name", "my_key"))
     text = capsys.readouterr().out
     assert rc == 0, text
     m = read_manifest(out)[1]
@@ -154,9 +157,7 @@ def test_bundle_with_refine_stores_the_canonical_maps_and_loads_a_refining_corre
     from equitac_sdk.estimation.refinement import RefinedYawEstimator, load_references
 
     canon = key_canonical_frames(tmp_path / "canon")
-    args = ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
-            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-            "--canonical", str(canon), "--out", str(tmp_path / "b"), "--refine"]
+    args = key_bundle_args(canon, "--out", str(tmp_path / "b"), "--refine")
     assert main(args) == 0
     assert "registration refinement on" in capsys.readouterr().out
     m = read_manifest(tmp_path / "b")[1]
@@ -243,9 +244,7 @@ def test_bundle_with_grip_presses_accepts_a_lighter_grasp_that_the_canonical_pre
     grips.mkdir()
     for k, rgb in enumerate(grip_press_set("key", [0.5, 0.6, 0.7, 0.8], progress=False).frames):  # lightest first
         cv2.imwrite(str(grips / f"grip_{k}.png"), np.ascontiguousarray(rgb[..., ::-1]))
-    args = ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
-            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-            "--canonical", str(canon)]
+    args = key_bundle_args(canon)
     assert main(args + ["--out", str(tmp_path / "plain")]) == 0
     assert main(args + ["--grip-presses", str(grips), "--out", str(tmp_path / "grip")]) == 0
     assert "and 4 grip presses" in capsys.readouterr().out
@@ -277,10 +276,7 @@ def test_a_bundle_without_a_signature_lets_the_layout_guard_alone_tell_objects_a
     from equitac_sdk.sim.dataset import render_object_set
 
     canon = key_canonical_frames(tmp_path / "canon")
-    args = ["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
-            str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-            "--canonical", str(canon), "--out", str(tmp_path / "b"), "--no-signature"]
-    assert main(args) == 0
+    assert main(key_bundle_args(canon, "--out", str(tmp_path / "b"), "--no-signature")) == 0
     assert "no object signature (--no-signature)" in capsys.readouterr().out
     m = read_manifest(tmp_path / "b")[1]
     assert m.object_signature is None and m.layout_guard is not None
@@ -293,7 +289,7 @@ def test_a_bundle_without_a_signature_lets_the_layout_guard_alone_tell_objects_a
     trusting = load_bundle(tmp_path / "b", min_confidence=0.0)  # past the confidence check, to the layout guard
     r = trusting.correct(chunk, coin, commit=False)
     assert r.status.value == "unknown_object" and "layout" in r.message, r.message
-    assert main(args[:-1] + ["--no-signature", "--no-layout-guard", "--out", str(tmp_path / "c")]) == 1
+    assert main(key_bundle_args(canon, "--out", str(tmp_path / "c"), "--no-signature", "--no-layout-guard")) == 1
     assert "--no-signature leaves the layout guard" in capsys.readouterr().err
     refs = load_references(tmp_path / "b" / m.refinement_file)  # one map dropped, files rehashed: refused
     save_references(tmp_path / "b" / m.refinement_file, refs[:1])
@@ -317,10 +313,9 @@ def test_a_bundle_with_canonical_frames_stores_their_maps_for_the_slip_stage(tmp
     for k, rgb in enumerate(canonical.frames):
         cv2.imwrite(str(canon / f"key_{k:03d}.png"), np.ascontiguousarray(rgb[..., ::-1]))
     cv2.imwrite(str(canon / "background.png"), np.ascontiguousarray(canonical.background[..., ::-1]))
-    assert main(["bundle", "--reconstructor", str(DEFAULT_BUNDLE / "reconstructor.onnx"), "--estimator",
-                 str(DEFAULT_BUNDLE / "estimator.onnx"), "--background", str(canon / "background.png"),
-                 "--canonical", str(canon), "--out", str(tmp_path / "b"),
-                 "--contact-threshold", str(SIM_CONTACT_THRESHOLD_RGB_LEVELS)]) == 0  # the simulated sensor's noise
+    # the simulated sensor's contact threshold (its noise)
+    assert main(key_bundle_args(canon, "--out", str(tmp_path / "b"),
+                                "--contact-threshold", str(SIM_CONTACT_THRESHOLD_RGB_LEVELS))) == 0
     m = read_manifest(tmp_path / "b")[1]
     assert m.refinement is None and m.refinement_file == "canonical_normals.npz" and m.refinement_file in m.files
     t = [0.0]

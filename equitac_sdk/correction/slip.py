@@ -402,6 +402,7 @@ class SlipCorrector(TactileCorrector):
 def bundle_shifter(path, corrector: TactileCorrector, pad_shift: Any = None):
     """A PadShiftEstimator on the canonical normal maps a bundle stores (its manifest's refinement_file)."""
     from equitac_sdk.bundle import DEFAULT_BUNDLE
+    from equitac_sdk.bundle_format import maps_mm_per_px
     from equitac_sdk.estimation.pad_shift import PadShiftConfig, PadShiftEstimator
     from equitac_sdk.estimation.refinement import load_references
 
@@ -411,8 +412,6 @@ def bundle_shifter(path, corrector: TactileCorrector, pad_shift: Any = None):
         raise ConfigError(f"bundle {folder} stores no canonical normal maps; expected a bundle made with `equitac "
                           "bundle --canonical DIR`, or shifter=PadShiftEstimator(canonical normal maps, mm_per_px)")
     refs = load_references(folder / name)
-    manifest = corrector.provenance
-    probe = corrector.reconstructor.reconstruct(np.zeros(tuple(manifest.frame_hw_px) + (3,), np.uint8))  # its pitch
+    hw = corrector.provenance.runtime_reconstruct_hw_px  # the size and pitch of the maps it reconstructs
     cfg = coerce_config(pad_shift, PadShiftConfig).model_copy(update={"yaw_sign": corrector.config.yaw_sign})
-    h, w = probe.normals.shape[:2]
-    return PadShiftEstimator(refs, probe.mm_per_px, cfg, frame_hw_px=(int(h), int(w)))
+    return PadShiftEstimator(refs, maps_mm_per_px(corrector.reconstructor, hw), cfg, frame_hw_px=hw)

@@ -111,18 +111,12 @@ def sim_maps(name, n_canonical, n_test, reconstructor):
             test.yaws_rad)
 
 
-def sweep_maps(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
-    """{depth: [NormalMap]}: the object re-rendered at each press depth, n_yaws random yaws per offset.
-
-    Depths the object cannot be pressed to (its floor would touch the gel) are left out.
-    """
-    return {d: maps for d, (maps, _) in sweep_sets(name, depths, offsets_mm, n_yaws, reconstructor).items()}
-
-
 def sweep_sets(name, depths, offsets_mm, n_yaws, reconstructor) -> dict:
-    """{depth: ([NormalMap], (n,) in-hand yaws rad)}: sweep_maps with the yaw each frame was rendered at.
+    """{depth: ([NormalMap], (n,) in-hand yaws rad)}: the object re-rendered at each press depth, n_yaws random
+    yaws per offset, with the yaw each frame was rendered at.
 
-    name: a library name or an ObjectSpec (its seed from its JSON then).
+    name: a library name or an ObjectSpec (its seed from its JSON then). Depths the object cannot be pressed to
+    (its floor would touch the gel) are left out.
     """
     from equitac_sdk.errors import InputError
     from equitac_sdk.sim.dataset import render_object_set
@@ -199,15 +193,15 @@ def guarded_rows(sigs, layouts, sweeps, error_deg: float, step_deg: float, unsee
 
     sweeps / unseen: {object: {depth: ([NormalMap], yaws)}}.
     """
+    def signature_refuses(a, m):
+        return signature_score(sigs[a], m) > sigs[a].threshold
+
     def own(a):
-        rows = [(sigs[a].score(m)[0] > sigs[a].threshold if m.contact_mask.any() else True,
-                 layout_refuses_own(layouts[a], m, float(y), error_deg))
+        return [(signature_refuses(a, m), layout_refuses_own(layouts[a], m, float(y), error_deg))
                 for maps, yaws in sweeps[a].values() for m, y in zip(maps, yaws)]
-        return rows
 
     def other(a, sets):  # {object b: [(signature refuses, layout refuses)] of b's frames}
-        return {b: [(sigs[a].score(m)[0] > sigs[a].threshold if m.contact_mask.any() else True,
-                     layout_refuses_other(layouts[a], m, step_deg))
+        return {b: [(signature_refuses(a, m), layout_refuses_other(layouts[a], m, step_deg))
                     for maps, _ in by_depth.values() for m in maps] for b, by_depth in sets.items() if b != a}
 
     def rates(rows):
@@ -228,8 +222,13 @@ def guarded_rows(sigs, layouts, sweeps, error_deg: float, step_deg: float, unsee
     return out
 
 
+def signature_score(signature, normal_map) -> float:
+    """The signature's score of one map; inf for a map without contact (which the guard never passes)."""
+    return signature.score(normal_map)[0] if normal_map.contact_mask.any() else float("inf")
+
+
 def refusal_rate(signature, maps) -> tuple[float, list]:
-    scores = [signature.score(m)[0] if m.contact_mask.any() else float("inf") for m in maps]
+    scores = [signature_score(signature, m) for m in maps]
     return float(np.mean([s > signature.threshold for s in scores])), scores
 
 
@@ -317,11 +316,12 @@ def run(args) -> int:
         print(f"\nfalse refusal on own frames: mean {100 * np.mean(own):.1f} %, max {100 * np.max(own):.1f} % "
               f"({names[int(np.argmax(own))]}); {other_note}")
         if args.depths:
-            sweeps = {}
+            sets = {}
             for k, n in enumerate(names):
                 print(f"[bench unknown-object] sweep {k + 1}/{len(names)} {n}: depths {args.depths} mm",
                       file=sys.stderr, flush=True)
-                sweeps[n] = sweep_maps(n, args.depths, args.offsets_mm, args.sweep_yaws, rec)
+                sets[n] = sweep_sets(n, args.depths, args.offsets_mm, args.sweep_yaws, rec)
+            sweeps = {n: {d: maps for d, (maps, _) in by_depth.items()} for n, by_depth in sets.items()}
             sweep = sweep_rows(sigs, sweeps)
             depths = sorted({d for s_ in sweeps.values() for d in s_})
             own_rows = [[a] + [("-" if d not in sweep["own_false_refusal"][a]
@@ -335,7 +335,7 @@ def run(args) -> int:
                   f"{100 * np.max(all_own):.1f} %; other objects refused mean "
                   f"{100 * np.mean(list(sweep['others_refused'].values()) or [float('nan')]):.1f} %")
         if args.layout:
-            layout = run_layout(args, names, data, grips, sigs, rec)
+            layout = run_layout(args, names, data, grips, sigs, sets, rec)
             payload_layout = layout
         payload = {"protocol": {"objects": names, "test_frames": args.test_frames,
                                 "canonical_frames": args.canonical_frames, "threshold": sigs[names[0]].threshold,
@@ -379,8 +379,10 @@ def run(args) -> int:
     return 0
 
 
-def run_layout(args, names, data, grips, sigs, rec) -> dict:
-    """The --layout (and --unseen) part of run(): prints its tables, returns the JSON's "layout" entry."""
+def run_layout(args, names, data, grips, sigs, sweeps, rec) -> dict:
+    """The --layout (and --unseen) part of run(): prints its tables, returns the JSON's "layout" entry.
+
+    sweeps: {object: sweep_sets(...)}, the depth sweep's frames (scored again here, not rendered again)."""
     from equitac_sdk.bench.report import print_table
     from equitac_sdk.guards import LayoutGuard, LayoutGuardConfig
 
@@ -389,8 +391,6 @@ def run_layout(args, names, data, grips, sigs, rec) -> dict:
         args.layout_yaw_step_deg = cfg.yaw_step_deg
     layouts = {n: LayoutGuard(np.stack([m.normals for m in data[n][0]]), data[n][0][0].mm_per_px, cfg,
                               grip_presses=[m.normals for m in grips[n][0]] or None, trained_on=n) for n in names}
-    # the renders are cached: the same frames as the depth sweep's
-    sweeps = {n: sweep_sets(n, args.depths, args.offsets_mm, args.sweep_yaws, rec) for n in names}
     unseen = {}
     if args.unseen:
         for k, (n, spec) in enumerate(unseen_objects().items()):
