@@ -88,8 +88,8 @@ def cost(scratch: Path) -> None:
 
 
 def slides() -> None:
-    print("[slides] lowest correlation of 4 directions at yaw 0.3 rad, pressed to the reference depth; guard widened to "
-          "6.5 mm (threshold 0.75)")
+    print("[slides] lowest correlation of 4 directions at yaw 0.3 rad, pressed to the reference depth; guard "
+          "widened to 6.5 mm (threshold 0.75)")
     for obj in ("key", "brush", "stem"):
         canonical = canonical_set(obj, n_frames=5, progress=False)
         rec = make_reconstructor(canonical.background, None, SIM_CONTACT_THRESHOLD_RGB_LEVELS)
